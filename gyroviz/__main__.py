@@ -1,0 +1,5 @@
+import sys
+
+from gyroviz.cli import main
+
+sys.exit(main())

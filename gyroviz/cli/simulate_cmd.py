@@ -1,0 +1,52 @@
+"""`gyroviz simulate`: integrate the equations of motion and report the steady state."""
+
+from __future__ import annotations
+
+from gyroviz import __version__
+from gyroviz.cli.common import add_param_args, add_solver_args, params_from_args, print_json, tau_end_from_args
+from gyroviz.core.simulate import simulate
+
+
+def register(sub) -> None:
+    p = sub.add_parser("simulate", help="integrate the equations of motion; print the steady state",
+                       description="Integrate the exact or cubic equations of motion and print the "
+                                   "first-harmonic steady state over the last 200 drive periods.")
+    add_param_args(p)
+    add_solver_args(p)
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=run)
+
+
+def summary(run, periods: int = 200) -> dict:
+    ss = run.steady_state(periods=min(periods, int(run.tau[-1] / run.params.drive_period)))
+    return {
+        "a1": ss.a1, "a2": ss.a2, "psi1": ss.Psi1, "psi2": ss.Psi2,
+        "settle_tau_phi": ss.settle_tau_phi, "settle_tau_theta": ss.settle_tau_theta,
+        "peak_a1": ss.peak_a1, "peak_a2": ss.peak_a2,
+        "fit_periods": ss.periods,
+        "model": run.model, "tau_end": float(run.tau[-1]), "t_end_s": float(run.t[-1]),
+        "samples": len(run), "samples_per_period": run.samples_per_period,
+        "steps": run.stats.steps, "rejected": run.stats.rejected, "nfev": run.stats.nfev,
+        "elapsed_s": run.stats.elapsed_s, "rtol": run.stats.rtol, "atol": run.stats.atol,
+        "params": run.params.to_dict(), "version": __version__,
+    }
+
+
+def run(args) -> int:
+    params = params_from_args(args)
+    result = simulate(params, tau_end_from_args(args), model=args.model,
+                      samples_per_period=args.samples_per_period, rtol=args.rtol, atol=args.atol)
+    s = summary(result)
+    if args.json:
+        print_json(s)
+        return 0
+    fmt = lambda x: "not settled (run longer)" if x != x else f"{x:.6g}"  # noqa: E731
+    print(f"gyroviz simulate: preset {args.preset}, model {s['model']}, tau 0..{s['tau_end']:.6g} "
+          f"({s['t_end_s'] * 1e3:.4g} ms at omega1 = {params.omega1:.6g} rad/s), {s['samples']} samples")
+    print(f"  steady state (last {s['fit_periods']} drive periods, phi ~ a cos(p tau - psi)):")
+    print(f"    a1 = {s['a1']:.6g} rad   psi1 = {s['psi1']:+.6f} rad   settles at tau = {fmt(s['settle_tau_phi'])}")
+    print(f"    a2 = {s['a2']:.6g} rad   psi2 = {s['psi2']:+.6f} rad   settles at tau = {fmt(s['settle_tau_theta'])}")
+    print(f"  envelope peaks: a1 = {s['peak_a1']:.6g}, a2 = {s['peak_a2']:.6g}")
+    print(f"  solver: {s['steps']} steps ({s['rejected']} rejected), {s['nfev']} RHS evaluations, "
+          f"{s['elapsed_s']:.3f} s (rtol {s['rtol']:g}, atol {s['atol']:g})")
+    return 0

@@ -1,0 +1,107 @@
+"""Equations of motion (physics.md §2b exact, §2d cubic) and the energies.
+
+State y = [phi, phi', theta, theta'] (' = d/dtau). The packed parameter vector `q` has the
+layout of `gyroviz.core.params.RHS_FIELDS`. The right-hand sides are numba-compiled scalar
+code, since they are evaluated tens of millions of times per run.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+EXACT, CUBIC = 0, 1
+MODELS = {"exact": EXACT, "cubic": CUBIC}
+
+OMEGA_Z, F0, C1, C2, ALPHA1, ALPHA2, J1, J2, J3, J4, W, P = range(12)
+
+
+@njit(cache=True, fastmath=False)
+def rhs(model: int, tau: float, y: np.ndarray, q: np.ndarray, out: np.ndarray) -> None:
+    """dy/dtau of the `model` (EXACT or CUBIC) into `out`."""
+    phi, dphi, th, dth = y[0], y[1], y[2], y[3]
+    wz = q[OMEGA_Z]
+    j1, j2, j3, j4 = q[J1], q[J2], q[J3], q[J4]
+    force = q[F0] * math.sin(q[P] * tau)
+    w2 = q[W] * q[W]
+    if model == EXACT:
+        s2, c2 = math.sin(2.0 * th), math.cos(2.0 * th)
+        sth2 = 0.5 * (1.0 - c2)  # sin^2(theta)
+        sp, cp = math.sin(phi), math.cos(phi)
+        m11 = 1.0 + 0.5 * j4 * sth2
+        ddphi = (force - 0.5 * j4 * s2 * dth * dphi - wz * cp * dth * (j2 - j4 * sth2)
+                 - wz * wz * sp * cp * (j1 - 0.5 * j4 * sth2)
+                 - phi + q[ALPHA1] * phi * phi * phi - q[C1] * dphi) / m11
+        k = 1.0 - j3
+        ddth = (-wz * cp * dphi * (1.0 - k * c2) + 0.5 * k * s2 * dphi * dphi
+                - 0.5 * k * s2 * cp * cp * wz * wz
+                - w2 * th + q[ALPHA2] * th * th * th - q[C2] * dth)
+    else:
+        # theta'' carries no phi'' term, so eq. (10) is solved first and then eq. (9).
+        ddth = (-(w2 + (1.0 - j3) * wz * wz) * th + q[ALPHA2] * th * th * th - q[C2] * dth
+                - j3 * wz * dphi - (j3 - 1.0) * th * dphi * dphi)
+        ddphi = (force - (1.0 + j1 * wz * wz) * phi + q[ALPHA1] * phi * phi * phi - q[C1] * dphi
+                 - j2 * wz * dth - j4 * th * dth * dphi) / (1.0 + 0.5 * j4 * th * th)
+    out[0] = dphi
+    out[1] = ddphi
+    out[2] = dth
+    out[3] = ddth
+
+
+def rhs_python(model: str, params) -> "callable":
+    """A plain-Python `f(tau, y)` of the same equations, for scipy and for checks."""
+    q = params.as_array()
+    code = MODELS[model]
+    out = np.empty(4)
+
+    def f(tau: float, y: np.ndarray) -> np.ndarray:
+        rhs(code, tau, y, q, out)
+        return out.copy()
+
+    return f
+
+
+def energies(model: str, params, phi, dphi, theta, dtheta) -> dict[str, np.ndarray]:
+    """Kinetic and potential energy of each mode, in units of I0 omega1^2, and the Jacobi integral.
+
+    Drive: T1 = (1 + j4/2 s(theta)) phi'^2 / 2, V1 = phi^2/2 - alpha1 phi^4/4.
+    Sense: T2 = mu theta'^2 / 2, V2 = mu (w^2 theta^2/2 - alpha2 theta^4/4), mu = Jy/I0.
+    s(theta) = sin^2 theta (exact) or theta^2 (cubic). `total` = T1 + V1 + T2 + V2.
+
+    `jacobi` is T_2 - T_0 + V of the Lagrangian in the substrate frame: the quantity conserved
+    without damping and drive even when omega_z != 0 (the gyroscopic terms, linear in the rates,
+    do no work). T_0 is the centrifugal part, -omega_z^2/2 cos^2 phi (j1 - j4/2 sin^2 theta) for
+    `exact` and the omega_z^2 stiffness terms of §2d for `cubic` (constant parts dropped).
+    """
+    p = params
+    mu = p.mu
+    phi, dphi, theta, dtheta = (np.asarray(a, dtype=float) for a in (phi, dphi, theta, dtheta))
+    s = np.sin(theta) ** 2 if model == "exact" else theta**2
+    kin_drive = 0.5 * (1.0 + 0.5 * p.j4 * s) * dphi**2
+    pot_drive = 0.5 * phi**2 - 0.25 * p.alpha1 * phi**4
+    kin_sense = 0.5 * mu * dtheta**2
+    pot_sense = mu * (0.5 * p.w**2 * theta**2 - 0.25 * p.alpha2 * theta**4)
+    total = kin_drive + pot_drive + kin_sense + pot_sense
+    wz2 = p.omega_z**2
+    if model == "exact":
+        centrifugal = 0.5 * wz2 * np.cos(phi) ** 2 * (p.j1 - 0.5 * p.j4 * np.sin(theta) ** 2)
+        jacobi = total - centrifugal
+    else:
+        jacobi = total + wz2 * (0.5 * p.j1 * phi**2 + 0.5 * mu * (1.0 - p.j3) * theta**2)
+    return {
+        "kin_drive": kin_drive, "pot_drive": pot_drive,
+        "kin_sense": kin_sense, "pot_sense": pot_sense,
+        "total": total, "jacobi": jacobi,
+    }
+
+
+def barriers(params) -> tuple[float, float]:
+    """Angles of the tops of the softening potential wells, (phi_b, theta_b); inf if none.
+
+    V1 = phi^2/2 - alpha1 phi^4/4 peaks at phi_b = 1/sqrt(alpha1), V2 at theta_b = w/sqrt(alpha2).
+    """
+    phi_b = 1.0 / math.sqrt(params.alpha1) if params.alpha1 > 0 else math.inf
+    theta_b = params.w / math.sqrt(params.alpha2) if params.alpha2 > 0 else math.inf
+    return phi_b, theta_b

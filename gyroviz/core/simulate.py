@@ -1,0 +1,203 @@
+"""`simulate()`: the full (exact) or cubic equations integrated by the compiled DOP853."""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Callable
+
+import numpy as np
+
+from gyroviz.core import dop853
+from gyroviz.core.equations import MODELS, barriers, energies
+from gyroviz.core.kinematics import Orientations, orientations
+from gyroviz.core.params import Params
+from gyroviz.core.progress import Progress
+from gyroviz.core.steady import HarmonicEnvelope, SteadyState, harmonic_envelope, steady_state
+from gyroviz.errors import ParameterError, SimulationError
+
+# Refuse runs whose output alone would not fit comfortably in memory (4 float64 per sample).
+MAX_SAMPLES = 50_000_000
+CHUNK = 8192  # output samples per compiled call: the progress and callback granularity
+
+
+@dataclass(frozen=True)
+class SolverStats:
+    """Integrator statistics: accepted `steps`, `rejected` steps, RHS evaluations `nfev`,
+    integration wall time `elapsed_s` (compilation excluded), and the tolerances used."""
+
+    steps: int
+    rejected: int
+    nfev: int
+    elapsed_s: float
+    rtol: float
+    atol: float
+
+
+@dataclass(frozen=True)
+class Energies:
+    """Dimensionless energies (units of I0 omega1^2) per sample; see `equations.energies`."""
+
+    kin_drive: np.ndarray
+    pot_drive: np.ndarray
+    kin_sense: np.ndarray
+    pot_sense: np.ndarray
+    total: np.ndarray
+    jacobi: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class Run:
+    """A simulated trajectory on a uniform grid of `samples_per_period` samples per drive period.
+
+    Attributes
+    ----------
+    tau, t : ndarray
+        Dimensionless time and physical time in seconds (t = tau / omega1).
+    phi, dphi, theta, dtheta : ndarray
+        Drive angle, its rate d/dtau, sense angle, its rate.
+    params : Params
+    model : str
+        "exact" or "cubic".
+    samples_per_period : int
+    stats : SolverStats
+    """
+
+    tau: np.ndarray
+    phi: np.ndarray
+    dphi: np.ndarray
+    theta: np.ndarray
+    dtheta: np.ndarray
+    params: Params
+    model: str
+    samples_per_period: int
+    stats: SolverStats = field(repr=False)
+
+    @property
+    def t(self) -> np.ndarray:
+        return self.tau / self.params.omega1
+
+    def __len__(self) -> int:
+        return len(self.tau)
+
+    @cached_property
+    def energy(self) -> Energies:
+        return Energies(**energies(self.model, self.params, self.phi, self.dphi, self.theta, self.dtheta))
+
+    def orientations(self) -> Orientations:
+        """Substrate, gimbal and plate orientations at every sample (true scale)."""
+        return orientations(self.params.omega_z * self.tau, self.phi, self.theta)
+
+    def envelope(self) -> HarmonicEnvelope:
+        """Per-period first-harmonic amplitudes and phases of phi and theta."""
+        return harmonic_envelope(self.tau, self.phi, self.theta, self.params.p, self.samples_per_period)
+
+    def steady_state(self, periods: int = 200, tolerance: float = 0.01) -> SteadyState:
+        """First-harmonic fit over the last `periods` drive periods, settling taus, peaks."""
+        return steady_state(self.tau, self.phi, self.theta, self.params.p, self.samples_per_period,
+                            periods, tolerance)
+
+
+def _check_options(tau_end, model, samples_per_period, rtol, atol) -> None:
+    if model not in MODELS:
+        raise ParameterError(f"model={model!r} is not allowed; allowed: {', '.join(MODELS)}")
+    if isinstance(tau_end, bool) or not isinstance(tau_end, (int, float)) or not math.isfinite(tau_end) or tau_end <= 0:
+        raise ParameterError(f"tau_end={tau_end!r} is not allowed: the end time must be a finite number > 0")
+    if isinstance(samples_per_period, bool) or not isinstance(samples_per_period, (int, np.integer)) \
+            or samples_per_period < 4:
+        raise ParameterError(f"samples_per_period={samples_per_period!r} is not allowed: an integer >= 4")
+    if not (isinstance(rtol, (int, float)) and 1e-15 <= rtol < 1):
+        raise ParameterError(f"rtol={rtol!r} is not allowed: 1e-15 <= rtol < 1")
+    if not (isinstance(atol, (int, float)) and 0 < atol < 1 and math.isfinite(atol)):
+        raise ParameterError(f"atol={atol!r} is not allowed: 0 < atol < 1")
+
+
+def simulate(params: Params, tau_end: float, *, model: str = "cubic", samples_per_period: int = 32,
+             rtol: float = 1e-10, atol: float = 1e-14, progress: bool | None = None,
+             callback: Callable[[int, int, np.ndarray, np.ndarray], None] | None = None) -> Run:
+    """Integrate the equations of motion from the initial state of `params` to `tau_end`.
+
+    Parameters
+    ----------
+    params : Params
+        Nondimensional parameters and initial conditions.
+    tau_end : float
+        End of the run in dimensionless time (> 0); the last sample is the last grid point
+        not after it.
+    model : {"cubic", "exact"}
+        "cubic": the MSM-consistent truncation (physics.md §2d, eqs. 9-10 corrected);
+        "exact": the full Lagrangian equations (§2b).
+    samples_per_period : int
+        Output samples per drive period 2 pi / p (>= 4), by 7th-order dense output.
+    rtol, atol : float
+        Local error tolerances of the DOP853 step control (as in scipy's solve_ivp).
+    progress : bool or None
+        Progress bar on stderr; None shows it on a terminal once the run passes 1 s.
+    callback : callable, optional
+        ``callback(start, stop, tau, y)`` after each filled block of samples, with the new
+        columns ``y[:, start:stop]`` (rows phi, dphi, theta, dtheta): for writing while running.
+
+    Returns
+    -------
+    Run
+
+    Raises
+    ------
+    ParameterError
+        A bad option value.
+    SimulationError
+        The motion escaped over the softening barrier, or the step size collapsed.
+    """
+    if not isinstance(params, Params):
+        raise ParameterError(f"params={params!r} is not allowed: a gyroviz Params is required")
+    _check_options(tau_end, model, samples_per_period, rtol, atol)
+    dtau = params.drive_period / samples_per_period
+    n = int(math.floor(tau_end / dtau * (1 + 1e-12))) + 1
+    if n < 2:
+        raise ParameterError(f"tau_end={tau_end!r} is not allowed: shorter than one output sample "
+                             f"({dtau:.4g}); use tau_end >= {dtau:.4g}")
+    if n > MAX_SAMPLES:
+        raise ParameterError(f"tau_end={tau_end!r} with samples_per_period={samples_per_period} gives {n} samples;"
+                             f" at most {MAX_SAMPLES} are allowed")
+    code = MODELS[model]
+    q = params.as_array()
+    phi_b, theta_b = barriers(params)
+    # Past sqrt(2) times the barrier angle the quartic potential is below its value at rest:
+    # the motion has gone over the top and runs away.
+    limits = np.array([math.sqrt(2) * phi_b, math.sqrt(2) * theta_b])
+    out = np.empty((4, n))
+    stats = np.zeros(3, dtype=np.int64)
+    tau = np.arange(n) * dtau
+    t_end = (n - 1) * dtau
+    state = dop853.start(code, q, params.y0, t_end, float(rtol), float(atol), stats)
+    bar = Progress(f"simulate {model}", t_end, enabled=progress)
+    k_done = 0
+    elapsed = 0.0
+    try:
+        while True:
+            k_stop = min(k_done + CHUNK, n)
+            t0 = time.perf_counter()
+            status = dop853.integrate(code, q, state, out, dtau, k_stop, float(rtol), float(atol), limits, stats)
+            elapsed += time.perf_counter() - t0
+            k_new = int(state[2])
+            if callback is not None and k_new > k_done:
+                callback(k_done, k_new, tau, out)
+            k_done = k_new
+            bar.update(state[0])
+            if status != dop853.RUNNING:
+                break
+    finally:
+        bar.close()
+    if status == dop853.ESCAPED:
+        y = state[3:7]
+        which, angle, top = ("phi", y[0], phi_b) if not (abs(y[2]) > limits[1]) else ("theta", y[2], theta_b)
+        raise SimulationError(f"the motion escaped over the softening barrier at tau={state[0]:.6g}: "
+                              f"{which}={angle:.4g} rad (barrier top at |{which}|={top:.4g} rad); "
+                              "lower the drive f0 or the nonlinearity")
+    if status == dop853.STEP_TOO_SMALL:
+        raise SimulationError(f"the step size collapsed at tau={state[0]:.6g} (phi={state[3]:.4g}, "
+                              f"theta={state[5]:.4g}); the equations are too stiff or singular there")
+    solver = SolverStats(int(stats[0]), int(stats[1]), int(stats[2]), elapsed, float(rtol), float(atol))
+    return Run(tau, out[0], out[1], out[2], out[3], params, model, samples_per_period, solver)

@@ -1,0 +1,129 @@
+"""First-harmonic analysis of sampled motion: envelopes, steady amplitudes, settling.
+
+Convention (paper eq. 25, physics.md §3): phi ~ a1 cos(p tau - Psi1), theta ~ a2 cos(p tau - Psi2),
+so the complex amplitude (1/N) sum x e^{-i p tau} = (a/2) e^{-i Psi}.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from gyroviz.errors import ParameterError
+
+
+@dataclass(frozen=True)
+class HarmonicEnvelope:
+    """First-harmonic amplitude and phase of phi and theta, one value per drive period.
+
+    `tau` is the middle of each period window; `a1`, `Psi1` belong to phi, `a2`, `Psi2` to theta.
+    """
+
+    tau: np.ndarray
+    a1: np.ndarray
+    a2: np.ndarray
+    Psi1: np.ndarray
+    Psi2: np.ndarray
+
+
+@dataclass(frozen=True)
+class SteadyState:
+    """Steady first-harmonic response of a run.
+
+    Attributes
+    ----------
+    a1, a2 : float
+        Amplitudes of phi and theta, least-squares fit at the drive frequency p over the last
+        `periods` drive periods.
+    Psi1, Psi2 : float
+        Phase lags in (-pi, pi]: phi ~ a1 cos(p tau - Psi1) (Psi of eq. 25).
+    settle_tau_phi, settle_tau_theta : float
+        tau after which the per-period amplitude stays within `tolerance` of a1 (a2);
+        nan if the last period is still outside (the run is too short to settle).
+    peak_a1, peak_a2 : float
+        Largest per-period amplitude over the run, and the tau where it occurs
+        (`peak_tau_phi`, `peak_tau_theta`).
+    periods : int
+        Number of drive periods used in the fit.
+    """
+
+    a1: float
+    a2: float
+    Psi1: float
+    Psi2: float
+    settle_tau_phi: float
+    settle_tau_theta: float
+    peak_a1: float
+    peak_a2: float
+    peak_tau_phi: float
+    peak_tau_theta: float
+    periods: int
+    tolerance: float
+
+    def to_dict(self) -> dict[str, float]:
+        return {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in self.__dict__.items()}
+
+
+def fit_harmonic(tau: np.ndarray, x: np.ndarray, p: float) -> tuple[float, float]:
+    """Least-squares fit x ~ a cos(p tau - Psi) + c; returns (a, Psi)."""
+    M = np.column_stack([np.cos(p * tau), np.sin(p * tau), np.ones_like(tau)])
+    (ca, sa, _), *_ = np.linalg.lstsq(M, x, rcond=None)
+    return float(math.hypot(ca, sa)), float(math.atan2(sa, ca))
+
+
+def harmonic_envelope(tau: np.ndarray, phi: np.ndarray, theta: np.ndarray, p: float,
+                      samples_per_period: int) -> HarmonicEnvelope:
+    """Per-period first-harmonic amplitudes of phi and theta on a grid of `samples_per_period`
+    samples per drive period (the grid of `simulate`), one value per whole period."""
+    n = samples_per_period
+    m = (len(tau) - 1) // n
+    if m < 1:
+        empty = np.empty(0)
+        return HarmonicEnvelope(empty, empty, empty, empty, empty)
+    # exactly one period per block, so the bin-1 projection is an exact harmonic fit
+    blocks = slice(0, m * n)
+    tb = tau[blocks].reshape(m, n)
+    e = np.exp(-1j * p * tb)
+    A1 = (phi[blocks].reshape(m, n) * e).mean(axis=1)
+    A2 = (theta[blocks].reshape(m, n) * e).mean(axis=1)
+    mid = tb[:, 0] + 0.5 * (2.0 * math.pi / p)
+    return HarmonicEnvelope(mid, 2 * np.abs(A1), 2 * np.abs(A2), -np.angle(A1), -np.angle(A2))
+
+
+def settle_tau(tau: np.ndarray, a: np.ndarray, final: float, tolerance: float) -> float:
+    """tau after which `a` stays within `tolerance` (relative) of `final`; nan if it never does."""
+    if len(a) == 0:
+        return math.nan
+    outside = np.flatnonzero(np.abs(a - final) > tolerance * abs(final))
+    if len(outside) == 0:
+        return float(tau[0])
+    last = outside[-1]
+    return math.nan if last == len(a) - 1 else float(tau[last + 1])
+
+
+def steady_state(tau, phi, theta, p: float, samples_per_period: int, periods: int = 200,
+                 tolerance: float = 0.01) -> SteadyState:
+    """First-harmonic steady state of sampled motion (see `SteadyState`)."""
+    period = 2.0 * math.pi / p
+    if tau[-1] - tau[0] < periods * period * (1 - 1e-9):
+        raise ParameterError(
+            f"periods={periods} is not allowed: the run spans only {(tau[-1] - tau[0]) / period:.1f} "
+            "drive periods; use fewer periods or a longer run")
+    sel = tau >= tau[-1] - periods * period
+    a1, Psi1 = fit_harmonic(tau[sel], phi[sel], p)
+    a2, Psi2 = fit_harmonic(tau[sel], theta[sel], p)
+    env = harmonic_envelope(tau, phi, theta, p, samples_per_period)
+    i1 = int(np.argmax(env.a1)) if len(env.a1) else 0
+    i2 = int(np.argmax(env.a2)) if len(env.a2) else 0
+    return SteadyState(
+        a1=a1, a2=a2, Psi1=Psi1, Psi2=Psi2,
+        settle_tau_phi=settle_tau(env.tau, env.a1, a1, tolerance),
+        settle_tau_theta=settle_tau(env.tau, env.a2, a2, tolerance),
+        peak_a1=float(env.a1[i1]) if len(env.a1) else math.nan,
+        peak_a2=float(env.a2[i2]) if len(env.a2) else math.nan,
+        peak_tau_phi=float(env.tau[i1]) if len(env.tau) else math.nan,
+        peak_tau_theta=float(env.tau[i2]) if len(env.tau) else math.nan,
+        periods=periods, tolerance=tolerance,
+    )

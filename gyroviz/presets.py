@@ -1,0 +1,63 @@
+"""Named parameter sets: the paper's cases, a beating demo and the modelled device."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+from gyroviz.core.params import Params
+from gyroviz.errors import ParameterError
+
+
+@dataclass(frozen=True)
+class Preset:
+    """A named parameter set and the run length that shows it (`tau_end`)."""
+
+    name: str
+    description: str
+    make: Callable[[], Params]
+    tau_end: float
+
+    @property
+    def params(self) -> Params:
+        return self.make()
+
+
+def _paper(**changes: float) -> Callable[[], Params]:
+    return lambda: Params().replace(**changes)
+
+
+def _device() -> Params:
+    from gyroviz.geometry import device_params  # trimesh lives outside the core
+
+    return device_params()
+
+
+PRESETS: dict[str, Preset] = {
+    p.name: p
+    for p in (
+        Preset("paper", "Sec. 5 of the paper: c1 = c2 = 3.98e-5, from rest (Figs. 3-4)", _paper(), 4.0e5),
+        Preset("paper-small-damping", "Fig. 5, grey line: c1 = c2 = 2.2e-5 (multi-valued response)",
+               _paper(c1=2.2e-5, c2=2.2e-5), 6.0e5),
+        Preset("paper-large-damping", "Fig. 5, black line: c1 = c2 = 4.0e-5 (unique response)",
+               _paper(c1=4.0e-5, c2=4.0e-5), 4.0e5),
+        # Free decay from a drive-mode deflection: with c << omega_z the energy swings between
+        # drive and sense at the beat period 2 pi / omega_z several times before it dies out.
+        Preset("beating", "free drive<->sense energy exchange: phi0 = 5e-3, f0 = 0, c1 = c2 = 4e-6",
+               _paper(c1=4.0e-6, c2=4.0e-6, f0=0.0, phi0=5.0e-3), 6.0e5),
+        Preset("device", "the modelled device of gyroviz.geometry (dimensions in docs/geometry.md)",
+               _device, 4.0e5),
+    )
+}
+
+
+def get_preset(name: str) -> Preset:
+    try:
+        return PRESETS[name]
+    except KeyError:
+        raise ParameterError(f"unknown preset {name!r}; allowed: {', '.join(PRESETS)}") from None
+
+
+def preset(name: str) -> Params:
+    """The `Params` of a named preset (see `PRESETS`)."""
+    return get_preset(name).params
