@@ -33,6 +33,22 @@ RUNNING, DONE, ESCAPED, STEP_TOO_SMALL = 0, 1, 2, 3
 STEPS, REJECTED, NFEV = 0, 1, 2
 
 
+@njit(cache=True, inline="always")
+def _combine(a, K, s, y, h, out):
+    """out = y + h * sum_{j<s} a[j] K[j], with the four state lanes as scalars (no allocation)."""
+    a0 = a1 = a2 = a3 = 0.0
+    for j in range(s):
+        aj = a[j]
+        a0 += aj * K[j, 0]
+        a1 += aj * K[j, 1]
+        a2 += aj * K[j, 2]
+        a3 += aj * K[j, 3]
+    out[0] = y[0] + h * a0
+    out[1] = y[1] + h * a1
+    out[2] = y[2] + h * a2
+    out[3] = y[3] + h * a3
+
+
 @njit(cache=True)
 def initial_step(model, q, t0, y0, f0, t_end, rtol, atol):
     """Hairer's starting step (as scipy's `select_initial_step`, order 7)."""
@@ -101,17 +117,9 @@ def integrate(model, q, state, out, dtau, k_stop, rtol, atol, limits, stats):
             for i in range(N):
                 K[0, i] = f[i]
             for s in range(1, 12):
-                for i in range(N):
-                    acc = 0.0
-                    for j in range(s):
-                        acc += A[s, j] * K[j, i]
-                    ys[i] = y[i] + h * acc
+                _combine(A[s], K, s, y, h, ys)
                 rhs(model, t + C[s] * h, ys, q, K[s])
-            for i in range(N):
-                acc = 0.0
-                for j in range(12):
-                    acc += B[j] * K[j, i]
-                y_new[i] = y[i] + h * acc
+            _combine(B, K, 12, y, h, y_new)
             rhs(model, t + h, y_new, q, K[12])
             stats[NFEV] += 12
             # scipy's combined 5th/3rd-order error norm
@@ -148,11 +156,7 @@ def integrate(model, q, state, out, dtau, k_stop, rtol, atol, limits, stats):
         # dense output for the grid points inside (t, t_new]
         if k < n_out and k * dtau <= t_new:
             for s in range(13, 16):
-                for i in range(N):
-                    acc = 0.0
-                    for j in range(s):
-                        acc += A[s, j] * K[j, i]
-                    ys[i] = y[i] + h * acc
+                _combine(A[s], K, s, y, h, ys)
                 rhs(model, t + C[s] * h, ys, q, K[s])
             stats[NFEV] += 3
             for i in range(N):

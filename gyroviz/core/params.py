@@ -79,6 +79,13 @@ class Params:
         _require(self.omega1 > 0, "omega1", self.omega1, "the drive natural frequency must be > 0 rad/s")
         _require(self.j4 > -2, "j4", self.j4, "Ix + Jx cos^2(theta) + Jz sin^2(theta) > 0 needs j4 > -2")
         _require(self.mu > 0, "j2", self.j2, f"Jy/I0 = j4/2 - j2 must be > 0 (here {self.mu:g}), so j2 < j4/2")
+        # j1..j4 come from six inertias, and (Jz - Jx)/Jy is both 1 - j3 and (j4/2)/(Jy/I0):
+        # without this identity no rigid body has these ratios and the motion has no energy.
+        j3 = self.rigid_j3
+        if abs(self.j3 - j3) > 1e-9 * max(1.0, abs(j3)):
+            raise ParameterError(
+                f"j3={self.j3!r} is not allowed with j2={self.j2!r}, j4={self.j4!r}: a rigid plate has "
+                f"(Jz-Jx)/Jy = 1 - j3 = j4/(j4 - 2 j2), so j3 = {j3!r}")
 
     # Derived quantities -----------------------------------------------------------------
     @property
@@ -90,6 +97,11 @@ class Params:
     def mu(self) -> float:
         """Jy / I0 = j4/2 - j2: weighs the sense mode's energy against the drive's."""
         return 0.5 * self.j4 - self.j2
+
+    @property
+    def rigid_j3(self) -> float:
+        """The j3 that j2 and j4 imply for a rigid plate: 1 - j4 / (j4 - 2 j2)."""
+        return 1.0 - self.j4 / (self.j4 - 2.0 * self.j2)
 
     @property
     def drive_period(self) -> float:

@@ -1,0 +1,123 @@
+"""The equations of motion and the integrator against independent references."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from gyroviz import Params, SimulationError, simulate
+from gyroviz.core.equations import rhs_python
+
+FREE = dict(c1=0.0, c2=0.0, f0=0.0)
+# A general rigid-body inertia set (j4 != 0, j3 != 1): every coupling term of the models is active.
+GENERAL_J = dict(j1=0.3, j2=-0.8, j3=0.8, j4=0.4)
+
+
+def test_linear_undamped_limit_matches_the_exact_solution():
+    p = Params(omega_z=0.0, alpha1=0.0, alpha2=0.0, w=1.3, phi0=0.01, dphi0=-0.02, theta0=0.005,
+               dtheta0=0.004, **FREE)
+    for model in ("cubic", "exact"):
+        run = simulate(p, 200.0, model=model)
+        tau = run.tau
+        phi = p.phi0 * np.cos(tau) + p.dphi0 * np.sin(tau)
+        theta = p.theta0 * np.cos(p.w * tau) + p.dtheta0 / p.w * np.sin(p.w * tau)
+        assert np.max(np.abs(run.phi - phi)) < 1e-10, model
+        assert np.max(np.abs(run.theta - theta)) < 1e-10, model
+        assert np.max(np.abs(run.dphi - (-p.phi0 * np.sin(tau) + p.dphi0 * np.cos(tau)))) < 1e-10
+
+
+def test_linear_gyroscopic_modes_split_by_omega_z():
+    """phi + i theta obeys z'' + i wz z' + z = 0 (Sec. 5 inertias, linear): two exact modes."""
+    wz = 0.05
+    p = Params(omega_z=wz, alpha1=0.0, alpha2=0.0, j1=0.0, phi0=0.01, **FREE)
+    run = simulate(p, 300.0, model="cubic")
+    lam = 1j * (-wz + np.array([1, -1]) * math.sqrt(wz**2 + 4)) / 2
+    # z(0) = phi0, z'(0) = 0  ->  coefficients of the two exponentials
+    c = np.linalg.solve(np.array([[1, 1], lam]), np.array([p.phi0, 0.0]))
+    z = c[0] * np.exp(lam[0] * run.tau) + c[1] * np.exp(lam[1] * run.tau)
+    assert np.max(np.abs(run.phi - z.real)) < 1e-10
+    assert np.max(np.abs(run.theta - z.imag)) < 1e-10
+
+
+def test_linear_forced_damped_steady_state_matches_the_complex_amplitudes():
+    p = Params(omega_z=0.02, alpha1=0.0, alpha2=0.0, j1=0.0, c1=0.05, c2=0.04, f0=1e-3, sigma=0.01, w=1.0)
+    run = simulate(p, 1500.0, rtol=1e-11)  # transients decay as exp(-0.02 tau)
+    ss = run.steady_state(periods=20)
+    P = p.p
+    M = np.array([[1 - P**2 + 1j * P * p.c1, 1j * P * p.j2 * p.omega_z],
+                  [1j * P * p.j3 * p.omega_z, p.w**2 - P**2 + 1j * P * p.c2]])
+    Phi, Theta = np.linalg.solve(M, np.array([-1j * p.f0, 0.0]))
+    assert ss.a1 == pytest.approx(abs(Phi), rel=1e-6)
+    assert ss.a2 == pytest.approx(abs(Theta), rel=1e-6)
+    assert math.remainder(ss.Psi1 + np.angle(Phi), 2 * math.pi) == pytest.approx(0, abs=1e-6)
+    assert math.remainder(ss.Psi2 + np.angle(Theta), 2 * math.pi) == pytest.approx(0, abs=1e-6)
+
+
+@pytest.mark.parametrize("model", ["cubic", "exact"])
+@pytest.mark.parametrize("omega_z", [0.0, 0.03])
+def test_energy_or_jacobi_integral_is_conserved_over_1e4_periods(model, omega_z):
+    # Large angles, so the nonlinear and gyroscopic terms all matter.
+    p = Params(omega_z=omega_z, alpha1=1.0, alpha2=0.8, w=1.1, phi0=0.3, theta0=-0.2, dtheta0=0.1,
+               **GENERAL_J, **FREE)
+    run = simulate(p, 2 * math.pi * 1e4, model=model, samples_per_period=8)
+    e = run.energy
+    conserved = e.jacobi if omega_z else e.total
+    if omega_z == 0.0:
+        assert np.array_equal(e.jacobi, e.total)
+    scale = np.max(np.abs(e.kin_drive)) + np.max(np.abs(e.kin_sense))
+    drift = np.max(np.abs(conserved - conserved[0])) / scale
+    assert drift < 1e-7
+    # the modes really exchange energy, so conservation is not trivial
+    assert np.ptp(e.kin_sense + e.pot_sense) > 1e-3 * scale
+
+
+def test_jacobi_integral_is_not_the_mode_energy_sum_when_the_substrate_turns():
+    p = Params(omega_z=0.03, phi0=0.3, theta0=-0.2, **GENERAL_J, **FREE)
+    e = simulate(p, 2 * math.pi * 200, model="exact").energy
+    drift = lambda x: np.ptp(x) / np.max(np.abs(x))  # noqa: E731
+    assert drift(e.total) > 100 * drift(e.jacobi)
+
+
+def _max_difference_exact_vs_cubic(eps):
+    p = Params(omega_z=0.0, phi0=eps, theta0=0.8 * eps, dtheta0=0.3 * eps, **GENERAL_J, **FREE)
+    a, b = (simulate(p, 2 * math.pi * 20, model=m, rtol=1e-13, atol=1e-18) for m in ("exact", "cubic"))
+    return max(np.max(np.abs(a.phi - b.phi)), np.max(np.abs(a.theta - b.theta)))
+
+
+def test_exact_and_cubic_differ_at_fifth_order():
+    """With omega_z = 0 the models differ only by terms of degree 5 (sin, cos expansions)."""
+    d_small, d1, d2 = (_max_difference_exact_vs_cubic(e) for e in (1e-3, 0.02, 0.04))
+    assert d_small < 1e-12  # agree at small amplitude
+    assert d2 > 1e-7  # differ measurably at large amplitude
+    assert 2**5 * 0.75 < d2 / d1 < 2**5 * 1.25
+
+
+def test_compiled_integrator_matches_scipy_dop853():
+    p = Params(omega_z=0.01, phi0=0.1, theta0=0.05, c1=1e-3, c2=2e-3, f0=1e-3, **GENERAL_J)
+    tau_end = 2 * math.pi * 30
+    for model in ("cubic", "exact"):
+        run = simulate(p, tau_end, model=model, rtol=1e-9, atol=1e-12)
+        ref = solve_ivp(rhs_python(model, p), (0, run.tau[-1]), p.y0, method="DOP853",
+                        t_eval=run.tau, rtol=1e-9, atol=1e-12)
+        y = np.vstack([run.phi, run.dphi, run.theta, run.dtheta])
+        assert np.max(np.abs(y - ref.y)) < 1e-11, model
+        # the same algorithm: the same work, to within the different end-of-run handling
+        assert abs(run.stats.nfev - ref.nfev) <= 0.05 * ref.nfev
+
+
+def test_escape_over_the_barrier_is_reported_with_tau_and_angle():
+    p = Params(f0=0.3, c1=0.0)
+    with pytest.raises(SimulationError, match=r"escaped over the softening barrier at tau=[\d.]+: phi=-?[\d.]+ rad"):
+        simulate(p, 1000.0, model="exact")
+    with pytest.raises(SimulationError, match="theta="):
+        simulate(Params(f0=0.0, theta0=1.2, alpha2=1.0), 100.0)
+
+
+def test_samples_are_on_the_drive_period_grid():
+    p = Params(sigma=0.01)
+    run = simulate(p, 100.0, samples_per_period=16)
+    dtau = 2 * math.pi / p.p / 16
+    assert np.allclose(np.diff(run.tau), dtau, rtol=0, atol=1e-12)
+    assert run.tau[-1] <= 100.0 < run.tau[-1] + dtau
+    assert np.allclose(run.t, run.tau / p.omega1)
