@@ -99,6 +99,9 @@ def integrate(model, q, state, out, dtau, k_stop, rtol, atol, limits, stats):
     ys = np.empty(N)
     y_new = np.empty(N)
     F = np.empty((7, N))
+    zero = np.zeros(N)
+    err5 = np.empty(N)
+    err3 = np.empty(N)
     status = RUNNING
     while k < k_stop:
         min_step = 10.0 * abs(np.nextafter(t, np.inf) - t)
@@ -123,17 +126,14 @@ def integrate(model, q, state, out, dtau, k_stop, rtol, atol, limits, stats):
             rhs(model, t + h, y_new, q, K[12])
             stats[NFEV] += 12
             # scipy's combined 5th/3rd-order error norm
+            _combine(E5, K, 13, zero, 1.0, err5)
+            _combine(E3, K, 13, zero, 1.0, err3)
             e5 = 0.0
             e3 = 0.0
             for i in range(N):
                 sc = atol + max(abs(y[i]), abs(y_new[i])) * rtol
-                a5 = 0.0
-                a3 = 0.0
-                for j in range(13):
-                    a5 += E5[j] * K[j, i]
-                    a3 += E3[j] * K[j, i]
-                e5 += (a5 / sc) ** 2
-                e3 += (a3 / sc) ** 2
+                e5 += (err5[i] / sc) ** 2
+                e3 += (err3[i] / sc) ** 2
             if e5 == 0.0 and e3 == 0.0:
                 err = 0.0
             else:
@@ -164,11 +164,8 @@ def integrate(model, q, state, out, dtau, k_stop, rtol, atol, limits, stats):
                 F[0, i] = dy
                 F[1, i] = h * K[0, i] - dy
                 F[2, i] = 2.0 * dy - h * (K[12, i] + K[0, i])
-                for r in range(4):
-                    acc = 0.0
-                    for j in range(16):
-                        acc += D[r, j] * K[j, i]
-                    F[3 + r, i] = h * acc
+            for r in range(4):
+                _combine(D[r], K, 16, zero, h, F[3 + r])
             while k < n_out and k * dtau <= t_new:
                 x = (k * dtau - t) / h
                 for i in range(N):

@@ -190,6 +190,9 @@ def simulate(params: Params, tau_end: float, *, model: str = "cubic", samples_pe
                 break
     finally:
         bar.close()
+    if status == dop853.ESCAPED and not np.all(np.isfinite(state[3:7])):
+        raise SimulationError(f"the solution became non-finite at tau={state[0]:.6g}; "
+                              "with no softening barrier (alpha <= 0) this means the parameters blow up")
     if status == dop853.ESCAPED:
         y = state[3:7]
         which, angle, top = ("phi", y[0], phi_b) if not (abs(y[2]) > limits[1]) else ("theta", y[2], theta_b)
