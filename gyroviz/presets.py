@@ -46,7 +46,7 @@ PRESETS: dict[str, Preset] = {
         Preset("beating", "free drive<->sense energy exchange: phi0 = 5e-3, f0 = 0, c1 = c2 = 4e-6",
                _paper(c1=4.0e-6, c2=4.0e-6, f0=0.0, phi0=5.0e-3), 6.0e5),
         Preset("device", "the modelled device of gyroviz.geometry (dimensions in docs/geometry.md)",
-               _device, 4.0e5),
+               _device, 1.2e5),
     )
 }
 
