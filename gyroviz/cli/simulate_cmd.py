@@ -14,6 +14,10 @@ def register(sub) -> None:
     add_param_args(p)
     add_solver_args(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    r = p.add_argument_group("recording")
+    r.add_argument("--record", action="store_true", help="record the run to OUT/NAME.mcap while it runs")
+    r.add_argument("--name", default=None, help="recording name (default: PRESET-YYYYMMDD-HHMMSS)")
+    r.add_argument("--out", default="recordings", metavar="DIR", help="folder of the recording (default recordings)")
     p.set_defaults(func=run)
 
 
@@ -32,11 +36,33 @@ def summary(run, periods: int = 200) -> dict:
     }
 
 
+def _simulate_recorded(args, params, tau_end):
+    """simulate() with a Recorder as its callback (see gyroviz.recording)."""
+    from gyroviz.recording import Recorder
+
+    solver = {"tau_end": tau_end, "samples_per_period": args.samples_per_period, "rtol": args.rtol, "atol": args.atol}
+    with Recorder(args.out, args.name, params=params, preset=args.preset, model=args.model, solver=solver,
+                  config={"command": "simulate", "preset": args.preset, "config": args.config, "set": args.sets}) as rec:
+        result = simulate(params, tau_end, model=args.model, samples_per_period=args.samples_per_period,
+                          rtol=args.rtol, atol=args.atol, callback=rec.on_samples)
+        return result, rec.finish(result)
+
+
 def run(args) -> int:
     params = params_from_args(args)
-    result = simulate(params, tau_end_from_args(args), model=args.model,
-                      samples_per_period=args.samples_per_period, rtol=args.rtol, atol=args.atol)
+    if getattr(args, "record", False):
+        result, recording = _simulate_recorded(args, params, tau_end_from_args(args))
+    else:
+        if args.name is not None:
+            from gyroviz.errors import ParameterError
+
+            raise ParameterError(f"--name {args.name!r} is not allowed without --record")
+        result, recording = simulate(params, tau_end_from_args(args), model=args.model,
+                                     samples_per_period=args.samples_per_period, rtol=args.rtol,
+                                     atol=args.atol), None
     s = summary(result)
+    if recording is not None:
+        s["recording"] = str(recording)
     if args.json:
         print_json(s)
         return 0
@@ -49,4 +75,6 @@ def run(args) -> int:
     print(f"  envelope peaks: a1 = {s['peak_a1']:.6g}, a2 = {s['peak_a2']:.6g}")
     print(f"  solver: {s['steps']} steps ({s['rejected']} rejected), {s['nfev']} RHS evaluations, "
           f"{s['elapsed_s']:.3f} s (rtol {s['rtol']:g}, atol {s['atol']:g})")
+    if recording is not None:
+        print(f"  recorded {recording} ({recording.stat().st_size / 1e6:.1f} MB)")
     return 0

@@ -1,0 +1,27 @@
+"""`gyroviz recover FILE.mcap.part`: a valid recording from what a killed or failed run left."""
+
+from __future__ import annotations
+
+
+def register(sub) -> None:
+    p = sub.add_parser("recover", help="rebuild a recording from the .mcap.part of a killed run",
+                       description="Read an unfinished recording (NAME.mcap.part) up to its last complete "
+                                   "chunk, CRCs checked, and write NAME.mcap from it, marked incomplete "
+                                   "(status 'recovered'). The .part is removed unless --keep.")
+    p.add_argument("file", metavar="FILE.mcap.part", help="the unfinished recording")
+    p.add_argument("--out", default=None, metavar="FILE.mcap", help="where to write (default: NAME.mcap beside it)")
+    p.add_argument("--keep", action="store_true", help="keep the .part file")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from gyroviz.recording import load, recover
+
+    out = recover(args.file, args.out, keep=args.keep)
+    rec = load(out)
+    print(f"gyroviz recover: wrote {out} ({out.stat().st_size / 1e6:.1f} MB): {len(rec.run):,} samples, "
+          f"tau 0..{rec.run.tau[-1] if len(rec.run) else 0:.6g}, marked incomplete "
+          f"({rec.status.get('message', '')})")
+    if not args.keep:
+        print(f"  removed {args.file}")
+    return 0

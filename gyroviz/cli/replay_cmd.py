@@ -1,0 +1,56 @@
+"""`gyroviz replay FILE.mcap`: show a recorded run in Rerun, through the same code as a live run."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+def register(sub) -> None:
+    p = sub.add_parser("replay", help="show a recorded run (MCAP) in the Rerun viewer, without simulating",
+                       description="Load a gyroviz MCAP recording (CRC-checked, bit-exact) and show it in "
+                                   "the Rerun viewer exactly as `gyroviz run` shows a live run: 3D motion, "
+                                   "angles with the recorded slow-flow envelope, energies, frequency response.")
+    p.add_argument("file", metavar="FILE.mcap", help="the recording")
+    g = p.add_argument_group("view")
+    g.add_argument("--exaggerate", default="auto", metavar="K",
+                   help="factor on phi and theta in the 3D view; 1 = true scale (default auto)")
+    g.add_argument("--exaggerate-turn", default="auto", metavar="K",
+                   help="factor on the substrate turn Omega_z t in the 3D view (default auto)")
+    g.add_argument("--analytic", action="store_true", help="overlay the analytic solution (30)-(31)")
+    g.add_argument("--no-response", action="store_true", help="skip the frequency-response curves")
+    g.add_argument("--out", default="recordings", metavar="DIR", help="folder of the automatic .rrd (default recordings)")
+    from gyroviz.viewer.sink import add_viewer_args
+
+    add_viewer_args(p)
+    p.set_defaults(func=run)
+
+
+def slow_envelope(recording):
+    """The recorded envelope if it is a slow flow (what the viewer draws and fits against)."""
+    env = recording.envelope
+    return env if env is not None and hasattr(env, "psi1") else None
+
+
+def run(args) -> int:
+    from gyroviz.cli.run_cmd import _response
+    from gyroviz.recording import load
+    from gyroviz.viewer import build_blueprint, log_run, open_sink
+
+    rec = load(args.file)
+    run_ = rec.run
+    p = run_.params
+    state = "complete" if rec.complete else f"INCOMPLETE ({rec.state}: {rec.status.get('message', '')})"
+    print(f"gyroviz replay: {Path(args.file).name}: preset {rec.preset or '-'}, model {run_.model}, "
+          f"{len(run_):,} samples, tau 0..{run_.tau[-1]:.6g} (t = {run_.t[-1]:.4g} s), {state}")
+    envelope = slow_envelope(rec)
+    notes = [f"replayed from {args.file} ({state})"]
+    branches = None if args.no_response else _response(p, envelope, notes)
+    with open_sink(args, f"{rec.name}-replay", recordings_dir=args.out) as sink:
+        info = log_run(run_, envelope, branches, exaggerate=args.exaggerate, exaggerate_turn=args.exaggerate_turn,
+                       analytic=args.analytic, recording=sink.rec, name=f"{rec.name} · replay", notes=notes)
+        sink.send_blueprint(build_blueprint(exaggerate=info.exaggerate, exaggerate_turn=info.exaggerate_turn,
+                                            response_plot=branches is not None, residuals=envelope is not None,
+                                            size=info.size, drive_period_s=p.drive_period / p.omega1))
+        print(f"  viewer: {info.decimation}; 3D angles ×{info.exaggerate:g} (1 = true scale); "
+              f"logged in {info.elapsed_s:.1f} s")
+    return 0

@@ -1,0 +1,152 @@
+"""The channels and records of a gyroviz MCAP file, shared by the writer and `recover`.
+
+Channels (all protobuf; schemas in `schema` and foxglove_schemas_protobuf):
+
+===================  ======================  =============================================
+topic                schema                  content
+===================  ======================  =============================================
+/gyroviz/samples     gyroviz.SampleBlock     every sample: tau, t, phi, dphi, theta, dtheta,
+                                             8192 samples per message
+/gyroviz/plot        gyroviz.Sample          decimated samples, one per message (Foxglove Plot)
+/gyroviz/envelope    gyroviz.EnvelopeBlock   slow-flow envelope tau, t, a1, a2, Psi1, Psi2
+/tf                  foxglove.FrameTransforms world->substrate->gimbal->plate, decimated
+/gyroviz/scene       foxglove.SceneUpdate    the GLB meshes, once, at t = 0
+===================  ======================  =============================================
+
+Log times are the physical time t = tau / omega1 in nanoseconds.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import zlib
+from dataclasses import dataclass
+from typing import Mapping
+
+import numpy as np
+from mcap.writer import Writer
+
+from gyroviz.recording import scene, schema
+
+TOPIC_SAMPLES = "/gyroviz/samples"
+TOPIC_PLOT = "/gyroviz/plot"
+TOPIC_ENVELOPE = "/gyroviz/envelope"
+TOPIC_TF = "/tf"
+TOPIC_SCENE = "/gyroviz/scene"
+META_RUN = "gyroviz"
+META_STATUS = "gyroviz.status"
+CONFIG_ATTACHMENT = "config.json"
+SCHEMA_VERSION = "1"
+BLOCK = 8192           # samples per SampleBlock message (simulate hands over 8192 at a time)
+CHUNK_SIZE = 1 << 20   # bytes: a chunk is closed and written once it passes this
+MAX_FRAMES = 1024      # decimated samples (plot channel and 3D frames) per run
+
+
+def ns(t: float) -> int:
+    """Seconds -> integer nanoseconds, the MCAP log time."""
+    return int(round(t * 1e9))
+
+
+def strobe_stride(n: int, samples_per_period: int, max_frames: int = MAX_FRAMES) -> int:
+    """Stride of the decimated channels: 1 if the run has at most `max_frames` samples, else
+    m N + 1 (N samples per drive period): a stroboscope that advances the drive phase by
+    2 pi / N per frame, so the carrier is seen slowed down to one cycle per N frames while
+    the amplitude follows the true envelope (docs/recording.md)."""
+    if n <= max_frames:
+        return 1
+    m = math.ceil((n / max_frames - 1) / samples_per_period)
+    return m * samples_per_period + 1
+
+
+@dataclass(frozen=True)
+class Channels:
+    samples: int
+    plot: int
+    tf: int
+    scene: int
+    envelope_schema: int
+
+
+def register(w: Writer, exaggerate: float) -> Channels:
+    """Schemas and channels of a gyroviz recording (the envelope channel comes at the end)."""
+    from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
+    from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
+    from mcap_protobuf.schema import build_file_descriptor_set
+
+    def own(name):
+        return w.register_schema(f"gyroviz.{name}", "protobuf", schema.SCHEMA_DATA)
+
+    def foxglove(cls):
+        return w.register_schema(cls.DESCRIPTOR.full_name, "protobuf",
+                                 build_file_descriptor_set(cls).SerializeToString())
+
+    return Channels(
+        samples=w.register_channel(TOPIC_SAMPLES, "protobuf", own("SampleBlock"),
+                                   {"samples_per_message": str(BLOCK)}),
+        plot=w.register_channel(TOPIC_PLOT, "protobuf", own("Sample")),
+        tf=w.register_channel(TOPIC_TF, "protobuf", foxglove(FrameTransforms), {"exaggerate": repr(exaggerate)}),
+        scene=w.register_channel(TOPIC_SCENE, "protobuf", foxglove(SceneUpdate)),
+        envelope_schema=own("EnvelopeBlock"),
+    )
+
+
+def write_scene(w: Writer, ch: Channels, glbs: Mapping[str, bytes]) -> None:
+    w.add_message(ch.scene, 0, scene.scene_update(glbs), 0)
+
+
+def write_samples(w: Writer, ch: Channels, start: int, stop: int, tau: np.ndarray, y: np.ndarray,
+                  omega1: float) -> None:
+    """SampleBlock messages for samples [start, stop) of `tau` and `y` (rows phi, dphi, theta, dtheta)."""
+    for s in range(start, stop, BLOCK):
+        e = min(s + BLOCK, stop)
+        tb = tau[s:e]
+        t = tb / omega1  # the expression of Run.t, so the stored t is bit-equal to run.t
+        stamp = ns(t[0])
+        w.add_message(ch.samples, stamp, schema.encode_block(s, (tb, t, y[0, s:e], y[1, s:e], y[2, s:e], y[3, s:e])),
+                      stamp, s // BLOCK)
+
+
+def write_views(w: Writer, ch: Channels, tau: np.ndarray, y: np.ndarray, n: int, params,
+                stride: int, exaggerate: float) -> None:
+    """The decimated /gyroviz/plot samples and /tf frames of the first `n` samples."""
+    idx = np.arange(0, n, stride)
+    if not len(idx):
+        return
+    t = tau[idx] / params.omega1
+    plot = schema.encode_samples(idx, (tau[idx], t, y[0, idx], y[1, idx], y[2, idx], y[3, idx]))
+    tfs = scene.frame_transforms(t, params.omega_z * tau[idx], exaggerate * y[0, idx], exaggerate * y[2, idx])
+    size = schema.SAMPLE_SIZE
+    for j, (i, tj) in enumerate(zip(idx.tolist(), t.tolist())):
+        stamp = ns(tj)
+        w.add_message(ch.plot, stamp, plot[j * size:(j + 1) * size], stamp, i)
+        w.add_message(ch.tf, stamp, tfs[j], stamp, i)
+
+
+def write_envelope(w: Writer, ch: Channels, kind: str, env, omega1: float) -> None:
+    if env is None or len(env.tau) == 0:
+        return
+    meta = {"kind": kind}
+    if hasattr(env, "equations"):
+        meta.update(equations=str(env.equations), refined=str(bool(getattr(env, "refined", False))))
+    channel = w.register_channel(TOPIC_ENVELOPE, "protobuf", ch.envelope_schema, meta)
+    tau = np.asarray(env.tau, float)
+    t = tau / omega1
+    cols = [np.asarray(getattr(env, k), float) for k in ("a1", "a2", "Psi1", "Psi2")]
+    for s in range(0, len(tau), BLOCK):
+        sl = slice(s, s + BLOCK)
+        stamp = ns(t[s])
+        w.add_message(channel, stamp, schema.encode_envelope((tau[sl], t[sl], *(c[sl] for c in cols))),
+                      stamp, s // BLOCK)
+
+
+def seal(meta: Mapping[str, str]) -> int:
+    """CRC-32 of the canonical JSON of a metadata dict without its ``crc32`` key."""
+    body = {k: v for k, v in meta.items() if k != "crc32"}
+    return zlib.crc32(json.dumps(body, sort_keys=True, ensure_ascii=False).encode())
+
+
+def sealed(meta: Mapping[str, str]) -> dict[str, str]:
+    """`meta` plus its ``crc32``: MCAP Metadata records carry no CRC of their own, and the
+    data-section CRC would cost a second pass over every sample."""
+    return {**meta, "crc32": str(seal(meta))}

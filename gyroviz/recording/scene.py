@@ -1,0 +1,96 @@
+"""Foxglove 3D content of a recording: the GLB meshes (one SceneUpdate) and the frame transforms.
+
+Frames: ``world`` -> ``substrate`` (Omega_z t about z) -> ``gimbal`` (phi about x) -> ``plate``
+(theta about the gimbal's y), the scene graph of gyroviz.core.kinematics. Each mesh is
+attached to the frame it turns with: substrate and anchors to ``substrate``, the gimbal to
+``gimbal``, the plate to ``plate``.
+"""
+
+from __future__ import annotations
+
+import struct
+from pathlib import Path
+
+import numpy as np
+from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
+
+from gyroviz.core.kinematics import orientations
+from gyroviz.recording.schema import varint
+
+FRAMES = (("world", "substrate"), ("substrate", "gimbal"), ("gimbal", "plate"))
+MESH_FRAMES = {"substrate": "substrate", "anchors": "substrate", "gimbal": "gimbal", "plate": "plate"}
+ASSETS = Path(__file__).resolve().parents[2] / "assets"
+
+
+def _placeholder_meshes() -> dict:
+    """Boxes with the device's layout (metres), until the geometry helper's meshes exist."""
+    import trimesh
+
+    def box(extents, z=0.0, x=0.0, y=0.0):
+        m = trimesh.creation.box(extents=extents)
+        m.apply_translation([x, y, z])
+        return m
+
+    mm = 1e-3
+    ring = [box([1.6 * mm, 0.2 * mm, 0.03 * mm], y=s * 0.7 * mm) for s in (-1, 1)] \
+        + [box([0.2 * mm, 1.2 * mm, 0.03 * mm], x=s * 0.7 * mm) for s in (-1, 1)]
+    return {
+        "substrate": box([2.4 * mm, 2.4 * mm, 0.05 * mm], z=-0.1 * mm),
+        "anchors": trimesh.util.concatenate([box([0.2 * mm, 0.2 * mm, 0.1 * mm], x=s * 1.05 * mm, z=-0.05 * mm)
+                                             for s in (-1, 1)]),
+        "gimbal": trimesh.util.concatenate(ring),
+        "plate": box([0.9 * mm, 0.9 * mm, 0.03 * mm]),
+    }
+
+
+def mesh_glbs(assets: Path | None = None) -> tuple[dict[str, bytes], str]:
+    """GLB bytes per body and where they came from: ``assets/<body>.glb`` when all exist,
+    else placeholder boxes exported to GLB in memory."""
+    assets = ASSETS if assets is None else Path(assets)
+    files = {name: assets / f"{name}.glb" for name in MESH_FRAMES}
+    if all(f.is_file() for f in files.values()):
+        return {name: f.read_bytes() for name, f in files.items()}, str(assets)
+    return {name: m.export(file_type="glb") for name, m in _placeholder_meshes().items()}, "placeholder boxes"
+
+
+def scene_update(glbs: dict[str, bytes]) -> bytes:
+    """One SceneUpdate with a frame-locked model entity per body."""
+    update = SceneUpdate()
+    for name, data in glbs.items():
+        entity = update.entities.add(frame_id=MESH_FRAMES.get(name, "substrate"), id=name, frame_locked=True)
+        model = entity.models.add(media_type="model/gltf-binary", data=data)
+        model.pose.orientation.w = 1.0
+        model.scale.x = model.scale.y = model.scale.z = 1.0
+    return update.SerializeToString()
+
+
+def _tf_head(parent: str, child: str) -> tuple[bytes, bytes]:
+    names = b"".join(b"%c%s%s" % (tag, varint(len(n)), n) for tag, n in ((0x12, parent.encode()), (0x1A, child.encode())))
+    return names + b"\x22\x00", b"\x2a\x24"  # empty translation; rotation: 4 tagged doubles
+
+
+_HEADS = [_tf_head(parent, child) for parent, child in FRAMES]
+_QUAT = struct.Struct("<BdBdBdBd")
+
+
+def frame_transforms(t: np.ndarray, substrate_angle: np.ndarray, phi: np.ndarray,
+                     theta: np.ndarray) -> list[bytes]:
+    """Serialized `foxglove.FrameTransforms` (world->substrate->gimbal->plate), one per sample.
+
+    Encoded directly (timestamp, frame ids, zero translation, rotation) — 4x faster than
+    building message objects; the tests parse them with the foxglove protobuf classes.
+    """
+    o = orientations(substrate_angle, phi, theta)
+    quats = np.stack([o.substrate_quat, o.gimbal_local, o.plate_local], axis=1).tolist()
+    stamps = np.round(np.asarray(t) * 1e9).astype(np.int64).tolist()
+    out = []
+    for stamp, q3 in zip(stamps, quats):
+        sec, nanos = divmod(stamp, 1_000_000_000)
+        ts = (b"\x08" + varint(sec) if sec else b"") + (b"\x10" + varint(nanos) if nanos else b"")
+        ts = b"\x0a" + varint(len(ts)) + ts
+        parts = []
+        for (names, rot), (x, y, z, w) in zip(_HEADS, q3):
+            body = ts + names + rot + _QUAT.pack(0x09, x, 0x11, y, 0x19, z, 0x21, w)
+            parts += (b"\x0a", varint(len(body)), body)
+        out.append(b"".join(parts))
+    return out

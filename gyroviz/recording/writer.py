@@ -1,0 +1,433 @@
+"""`Recorder`: writes a run to ``NAME.mcap`` while `simulate` produces it.
+
+The samples are encoded and written in the callback, chunk by chunk; a helper thread
+syncs the file to disk as it grows, so the final fsync is short. The decimated views (plot samples, 3D frames) and the envelope are written
+by `finish`, in one vectorised pass. See the package docstring for the contract and
+docs/recording.md for the file layout.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import errno
+import json
+import math
+import os
+import re
+import threading
+import zlib
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+from mcap.writer import CompressionType, Writer
+
+from gyroviz.core.params import PARAM_NAMES, Params
+from gyroviz.errors import RecordingError
+from gyroviz.recording import layout, scene
+
+SUFFIX, PART = ".mcap", ".mcap.part"
+_NAME_OK = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._+=-]*$")
+
+
+def default_name(preset: str | None, when: _dt.datetime | None = None) -> str:
+    """``PRESET-YYYYMMDD-HHMMSS`` (local time): the name of a recording without ``--name``."""
+    when = when or _dt.datetime.now()
+    return f"{preset or 'run'}-{when:%Y%m%d-%H%M%S}"
+
+
+def open_writer(fd: int, path: Path):
+    """(file, mcap Writer) on a new file descriptor, header written."""
+    file = _File(fd, path)
+    # Chunks are stored raw: float64 samples barely compress (lz4 saves ~5 %), and any
+    # compression costs more than the whole write budget.
+    writer = Writer(file, chunk_size=layout.CHUNK_SIZE, compression=CompressionType.NONE,
+                    enable_crcs=True, enable_data_crcs=False)
+    writer.start(profile="", library=f"gyroviz {_version()} / mcap-python")
+    return file, writer
+
+
+def create_exclusive(path: Path) -> int:
+    """A new file, failing with FileExistsError if `path` exists (no race with other writers)."""
+    return os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+
+
+class Recorder:
+    """Record a run to ``OUT_DIR/NAME.mcap`` while it is simulated.
+
+    Parameters
+    ----------
+    out_dir : path, default "recordings"
+        Folder of the recording; created if missing.
+    name : str, optional
+        File stem. Default: ``PRESET-YYYYMMDD-HHMMSS``, made unique with ``-2``, ``-3``...
+        An explicit name that exists (as ``.mcap`` or ``.mcap.part``) raises `RecordingError`:
+        recordings are never overwritten.
+    params : Params
+        Parameters of the run.
+    preset : str, optional
+        Preset the parameters came from (stored; shown by ``gyroviz list``).
+    model : str
+        "cubic" or "exact".
+    solver : mapping, optional
+        Solver settings (tau_end, samples_per_period, rtol, atol), stored as exact reprs.
+    config : mapping, optional
+        The full configuration (CLI options, config-file values...), stored with the rest
+        as the JSON attachment ``config.json``.
+    exaggerate : float, default 1
+        Factor on phi and theta in the /tf frames only; the samples are always exact.
+    max_frames : int, default 1024
+        At most this many decimated samples on /gyroviz/plot and /tf.
+    meshes : mapping of str to bytes, optional
+        Body name -> GLB bytes; default ``assets/*.glb`` (or placeholder boxes).
+
+    Attributes
+    ----------
+    path : Path
+        The finished recording ``NAME.mcap`` (exists after `finish`).
+    part_path : Path
+        ``NAME.mcap.part``, the file being written.
+    status : str
+        "" while open; then "complete", "failed", "interrupted" or "unfinished".
+    """
+
+    def __init__(self, out_dir: str | os.PathLike = "recordings", name: str | None = None, *,
+                 params: Params, preset: str | None = None, model: str = "cubic",
+                 solver: Mapping[str, Any] | None = None, config: Mapping[str, Any] | None = None,
+                 exaggerate: float = 1.0, max_frames: int = layout.MAX_FRAMES,
+                 meshes: Mapping[str, bytes] | None = None) -> None:
+        if not isinstance(params, Params):
+            raise RecordingError(f"params={params!r} is not allowed: a gyroviz Params is required")
+        if isinstance(exaggerate, bool) or not (isinstance(exaggerate, (int, float)) and math.isfinite(exaggerate)
+                                                and exaggerate > 0):
+            raise RecordingError(f"exaggerate={exaggerate!r} is not allowed: a finite number > 0")
+        if isinstance(max_frames, bool) or not isinstance(max_frames, int) or max_frames < 2:
+            raise RecordingError(f"max_frames={max_frames!r} is not allowed: an integer >= 2")
+        if name is not None and not (isinstance(name, str) and _NAME_OK.match(name)):
+            raise RecordingError(f"name={name!r} is not allowed: letters, digits and . _ + = - "
+                                 "(starting with a letter or digit), no path separators")
+        self.out_dir = Path(out_dir)
+        self.params, self.preset, self.model = params, preset, model
+        self.solver = dict(solver or {})
+        self.config = dict(config or {})
+        self.exaggerate = float(exaggerate)
+        self.max_frames = max_frames
+        self.meshes = meshes
+        self.created = _dt.datetime.now().astimezone()
+        self._auto_name = name is None
+        self.name = self._unique(name or default_name(preset, self.created.replace(tzinfo=None)))
+        self.status = ""
+        self._file = self._writer = self._channels = None
+        self._tau = self._y = None
+        self._written = 0  # samples recorded, contiguous from 0
+
+    # Names --------------------------------------------------------------------------------
+    @property
+    def path(self) -> Path:
+        return self.out_dir / f"{self.name}{SUFFIX}"
+
+    @property
+    def part_path(self) -> Path:
+        return self.out_dir / f"{self.name}{PART}"
+
+    def _unique(self, name: str) -> str:
+        def taken(stem):
+            return any((self.out_dir / f"{stem}{s}").exists() for s in (SUFFIX, PART))
+
+        if not taken(name):
+            return name
+        if not self._auto_name:
+            which = next(self.out_dir / f"{name}{s}" for s in (SUFFIX, PART) if (self.out_dir / f"{name}{s}").exists())
+            raise RecordingError(f"recording {str(which)!r} already exists; recordings are never "
+                                 "overwritten: choose another --name or --out folder")
+        k = 2
+        while taken(f"{name}-{k}"):
+            k += 1
+        return f"{name}-{k}"
+
+    # Context manager ------------------------------------------------------------------------
+    def __enter__(self) -> "Recorder":
+        return self.open()
+
+    def __exit__(self, exc_type, exc, tb) -> bool:
+        if not self.status:
+            if exc_type is None:
+                self.abort("unfinished", "the recording block ended without Recorder.finish()")
+            elif issubclass(exc_type, KeyboardInterrupt):
+                self.abort("interrupted", "interrupted (Ctrl-C)")
+            else:
+                self.abort("failed", f"{exc_type.__name__}: {exc}")
+        return False
+
+    def open(self) -> "Recorder":
+        """Create ``NAME.mcap.part``; write the header, metadata, configuration and meshes."""
+        if self._writer is not None:
+            raise RecordingError(f"recording {str(self.part_path)!r} is already open")
+        try:
+            self.out_dir.mkdir(parents=True, exist_ok=True)
+            while True:
+                try:
+                    fd = create_exclusive(self.part_path)
+                    break
+                except FileExistsError:
+                    if not self._auto_name:
+                        raise RecordingError(f"recording {str(self.part_path)!r} already exists; "
+                                             "recordings are never overwritten") from None
+                    self.name = self._unique(self.name)
+        except OSError as exc:
+            raise RecordingError(f"cannot create a recording in {str(self.out_dir)!r}: "
+                                 f"{exc.strerror or exc}") from None
+        try:
+            self._file, w = open_writer(fd, self.part_path)
+            config = json.dumps(self._configuration(), indent=2).encode()
+            # The mcap reader skips attachment CRCs: keep one in the sealed metadata.
+            w.add_metadata(layout.META_RUN, layout.sealed({**self._metadata(), "config_crc32": str(zlib.crc32(config))}))
+            w.add_attachment(layout.ns(self.created.timestamp()), 0, layout.CONFIG_ATTACHMENT, "application/json", config)
+            self._channels = layout.register(w, self.exaggerate)
+            layout.write_scene(w, self._channels, dict(self.meshes) if self.meshes is not None else scene.mesh_glbs()[0])
+        except BaseException as exc:
+            # nothing recorded yet: leave no file behind
+            try:
+                if self._file is not None:
+                    self._file.close()
+                else:
+                    os.close(fd)
+            except OSError:
+                pass
+            self.part_path.unlink(missing_ok=True)
+            if isinstance(exc, OSError):
+                raise RecordingError(f"cannot write {str(self.part_path)!r}: {exc.strerror or exc}") from None
+            raise
+        self._writer = w
+        return self
+
+    # Samples --------------------------------------------------------------------------------
+    def on_samples(self, start: int, stop: int, tau: np.ndarray, y: np.ndarray) -> None:
+        """`simulate` callback: record samples ``[start, stop)``; rows of `y`: phi, dphi, theta, dtheta.
+
+        `tau` and `y` are kept by reference for the decimated views written by `finish`:
+        pass arrays that are not overwritten afterwards (simulate's never are).
+        """
+        if self._writer is None or self.status:
+            raise RecordingError(f"recording {str(self.part_path)!r} is not open: use it inside 'with Recorder(...)'")
+        if start != self._written or stop <= start:
+            raise RecordingError(f"samples {start}..{stop} are not allowed: they must follow on from {self._written}")
+        try:
+            layout.write_samples(self._writer, self._channels, start, stop, tau, y, self.params.omega1)
+        except OSError as exc:
+            self._fail(exc)
+        self._tau, self._y, self._written = tau, y, stop
+
+    # Closing --------------------------------------------------------------------------------
+    def finish(self, run, envelope=None) -> Path:
+        """Write the views, the envelope and the closing status; move the file to ``NAME.mcap``.
+
+        Parameters
+        ----------
+        run : Run
+            The result of the `simulate` call that fed `on_samples`.
+        envelope : Envelope or HarmonicEnvelope, optional
+            The envelope to store (anything with tau, a1, a2, Psi1, Psi2). None: the slow
+            flow `gyroviz.core.slowflow.slow_flow` over the run when that module exists,
+            else the run's per-period harmonic envelope.
+
+        Returns
+        -------
+        Path
+            `path`, the finished recording.
+        """
+        if self._writer is None or self.status:
+            raise RecordingError(f"recording {str(self.part_path)!r} is not open")
+        if len(run) != self._written:
+            self.abort("failed", f"the run has {len(run)} samples but {self._written} were recorded")
+            raise RecordingError(f"recording {str(self.part_path)!r}: the run has {len(run)} samples but "
+                                 f"{self._written} were recorded; pass Recorder.on_samples as simulate's callback")
+        try:
+            kind, envelope = _envelope(run, envelope)
+        except Exception as exc:
+            self.abort("failed", f"envelope: {type(exc).__name__}: {exc}")
+            raise
+        self._close("complete", "", run.stats, (kind, envelope))
+        self._publish()
+        return self.path
+
+    def abort(self, status: str = "failed", message: str = "") -> None:
+        """Close the file as a valid MCAP with `status`, left at ``NAME.mcap.part``."""
+        if self._writer is not None and not self.status:
+            self._close(status, message, None, None)
+
+    def _close(self, status: str, message: str, stats, envelope) -> None:
+        self.status = status
+        w, ch = self._writer, self._channels
+        info = {"status": status, "message": message, "samples": str(self._written),
+                "tau_last": repr(float(self._tau[self._written - 1])) if self._written else "nan",
+                "finished": _dt.datetime.now().astimezone().isoformat()}
+        if stats is not None:
+            info.update({f"stats.{k}": repr(getattr(stats, k))
+                         for k in ("steps", "rejected", "nfev", "elapsed_s", "rtol", "atol")})
+        try:
+            if self._written:
+                spp = int(self.solver.get("samples_per_period") or round(self.params.drive_period / (self._tau[1] - self._tau[0])))
+                stride = layout.strobe_stride(len(self._tau), spp, self.max_frames)
+                info["stride"] = str(stride)
+                layout.write_views(w, ch, self._tau, self._y, self._written, self.params, stride, self.exaggerate)
+            if envelope is not None:
+                layout.write_envelope(w, ch, *envelope, self.params.omega1)
+            w.add_metadata(layout.META_STATUS, layout.sealed(info))
+            w.finish()
+            self._file.flush()
+            os.fsync(self._file.fileno())
+        except OSError as exc:
+            self._fail(exc)
+        finally:
+            self._file.close()
+
+    def _fail(self, exc: OSError):
+        self.status = self.status or "failed"
+        try:
+            self._file.close()
+        except OSError:
+            pass
+        raise RecordingError(f"cannot write {str(self.part_path)!r}: {exc.strerror or exc}") from None
+
+    def _publish(self) -> None:
+        """NAME.mcap.part -> NAME.mcap, never replacing an existing file."""
+        publish(self.part_path, self.path)
+
+    # Records -----------------------------------------------------------------------------------
+    def _metadata(self) -> dict[str, str]:
+        meta = {"name": self.name, "created": self.created.isoformat(), "gyroviz_version": _version(),
+                "schema_version": layout.SCHEMA_VERSION, "preset": self.preset or "", "model": self.model,
+                "exaggerate": repr(self.exaggerate), "block_samples": str(layout.BLOCK)}
+        # repr of a float is the shortest string that reads back to the same double
+        meta.update({f"params.{k}": repr(getattr(self.params, k)) for k in PARAM_NAMES})
+        meta.update({f"solver.{k}": repr(v) for k, v in self.solver.items()})
+        return meta
+
+    def _configuration(self) -> dict:
+        return {"name": self.name, "preset": self.preset, "model": self.model,
+                "params": self.params.to_dict(), "solver": _jsonable(self.solver),
+                "config": _jsonable(self.config), "exaggerate": self.exaggerate,
+                "gyroviz_version": _version(), "created": self.created.isoformat()}
+
+
+def publish(part: Path, final: Path) -> None:
+    """Move a closed, fsynced `part` to `final`, refusing to replace an existing file.
+
+    A hard link fails atomically if the target exists; filesystems without hard links get
+    a check followed by `os.replace`.
+    """
+    try:
+        os.link(part, final)
+        os.unlink(part)
+    except FileExistsError:
+        raise RecordingError(f"recording {str(final)!r} already exists; the run is kept in {str(part)!r}") from None
+    except OSError as exc:
+        if exc.errno not in (errno.EPERM, errno.EOPNOTSUPP, errno.ENOTSUP, errno.EXDEV, errno.EMLINK, errno.EACCES):
+            raise RecordingError(f"cannot rename {str(part)!r} to {str(final)!r}: {exc.strerror}") from None
+        if final.exists():
+            raise RecordingError(f"recording {str(final)!r} already exists; the run is kept in {str(part)!r}") from None
+        os.replace(part, final)
+    _fsync_dir(final.parent)
+
+
+class _File:
+    """Unbuffered file for mcap.Writer: each record or chunk reaches the kernel when the
+    writer emits it, so a killed process loses only the chunk being filled.
+
+    A helper thread runs `os.fdatasync` every `SYNC_EVERY` bytes. It spends its time
+    waiting for the disk with the GIL released, so the final fsync finds little left.
+    """
+
+    SYNC_EVERY = 16 << 20
+
+    def __init__(self, fd: int, path: Path) -> None:
+        self._fd, self._pos, self._unsynced = fd, 0, 0
+        self._wake = threading.Event()
+        self._closing = False
+        self._thread = threading.Thread(target=self._sync, name=f"gyroviz-sync-{path.name}", daemon=True)
+        self._thread.start()
+
+    def _sync(self) -> None:
+        while True:
+            self._wake.wait()
+            self._wake.clear()
+            if self._closing:
+                return
+            try:
+                os.fdatasync(self._fd)
+            except OSError:
+                pass  # the final fsync reports it
+
+    def write(self, data) -> int:
+        view = memoryview(data)
+        while view:
+            view = view[os.write(self._fd, view):]
+        n = len(data)
+        self._pos += n
+        self._unsynced += n
+        if self._unsynced > self.SYNC_EVERY:
+            self._unsynced = 0
+            self._wake.set()
+        return n
+
+    def tell(self) -> int:
+        return self._pos
+
+    def flush(self) -> None:
+        pass
+
+    def fileno(self) -> int:
+        return self._fd
+
+    def close(self) -> None:
+        if self._thread is not None:
+            self._closing = True
+            self._wake.set()
+            self._thread.join()
+            self._thread = None
+            os.close(self._fd)
+
+
+def _envelope(run, envelope):
+    """(kind, envelope) for the envelope channel."""
+    if envelope is not None:
+        return ("slowflow" if hasattr(envelope, "psi1") else "harmonic"), envelope
+    try:
+        from gyroviz.core.slowflow import slow_flow
+    except ImportError:
+        return "harmonic", run.envelope()
+    return "slowflow", slow_flow(run.params, float(run.tau[-1]))
+
+
+def _jsonable(value):
+    if isinstance(value, Mapping):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return repr(value)
+    if isinstance(value, (str, int, float, bool)) or value is None:
+        return value
+    if isinstance(value, np.generic):
+        return _jsonable(value.item())
+    return str(value)
+
+
+def _version() -> str:
+    from gyroviz import __version__
+
+    return __version__
+
+
+def _fsync_dir(path: Path) -> None:
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)

@@ -1,0 +1,323 @@
+"""MCAP recordings: bit-exact round trip (through the mcap library's own reader too), the
+decimated channels, refusal of damaged files, kill + recover, no overwriting, listing."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from mcap_protobuf.decoder import DecoderFactory
+
+import gyroviz
+from gyroviz.core.kinematics import orientations
+from gyroviz.core.simulate import simulate
+from gyroviz.errors import RecordingError, SimulationError
+from gyroviz.presets import get_preset
+from gyroviz.recording import Recorder, list_recordings, load, recover
+from gyroviz.recording import layout
+
+TAU_END = 2.0e4  # ~100k samples: several chunks, 0.1 s of integration
+
+
+def bits(x) -> np.ndarray:
+    return np.ascontiguousarray(x, dtype=np.float64).view(np.uint64)
+
+
+def record(out, name=None, preset="paper", tau_end=TAU_END, **changes):
+    params = get_preset(preset).params.replace(**changes) if changes else get_preset(preset).params
+    solver = {"tau_end": tau_end, "samples_per_period": 32, "rtol": 1e-10, "atol": 1e-14}
+    with Recorder(out, name, params=params, preset=preset, solver=solver, config={"test": True}) as rec:
+        run = simulate(params, tau_end, callback=rec.on_samples)
+        rec.finish(run)
+    return rec.path, run
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory):
+    out = tmp_path_factory.mktemp("rec")
+    path, run = record(out, "paper-a")
+    return path, run
+
+
+def test_round_trip_through_the_mcap_library(recorded):
+    """The mcap library's reader (CRC checks on) + protobuf decoding give the run bit for bit."""
+    path, run = recorded
+    cols = {k: [] for k in ("tau", "t", "phi", "dphi", "theta", "dtheta")}
+    starts = []
+    with open(path, "rb") as f:
+        reader = make_reader(f, validate_crcs=True, decoder_factories=[DecoderFactory()])
+        for _, channel, message, decoded in reader.iter_decoded_messages(topics=[layout.TOPIC_SAMPLES]):
+            starts.append(decoded.start)
+            for k in cols:
+                cols[k].append(np.array(getattr(decoded, k)))
+        meta = {m.name: m.metadata for m in reader.iter_metadata()}
+    assert starts == sorted(starts) and starts[0] == 0
+    for k in ("tau", "phi", "dphi", "theta", "dtheta"):
+        np.testing.assert_array_equal(bits(np.concatenate(cols[k])), bits(getattr(run, k)), err_msg=k)
+    np.testing.assert_array_equal(bits(np.concatenate(cols["t"])), bits(run.t))
+    # parameters as exact float reprs
+    for k, v in run.params.to_dict().items():
+        assert float(meta["gyroviz"][f"params.{k}"]) == v
+    assert meta["gyroviz.status"]["status"] == "complete"
+    assert int(meta["gyroviz.status"]["samples"]) == len(run)
+
+
+def test_load_gives_the_run_back_bit_exact(recorded):
+    path, run = recorded
+    rec = gyroviz.load(path)  # the public lazy name
+    for k in ("tau", "phi", "dphi", "theta", "dtheta", "t"):
+        np.testing.assert_array_equal(bits(getattr(rec.run, k)), bits(getattr(run, k)), err_msg=k)
+    assert rec.run.stats == run.stats
+    assert rec.params == run.params and rec.run.model == run.model
+    assert rec.run.samples_per_period == run.samples_per_period
+    assert rec.complete and rec.preset == "paper" and rec.name == "paper-a"
+    assert rec.config["config"] == {"test": True} and rec.config["params"] == run.params.to_dict()
+    # the envelope is the slow flow of the same parameters (an independent computation)
+    from gyroviz.core.slowflow import slow_flow
+
+    env = slow_flow(run.params, float(run.tau[-1]))
+    np.testing.assert_array_equal(rec.envelope.a1, env.a1)
+    np.testing.assert_array_equal(rec.envelope.psi2, env.psi2)
+    # derived quantities work on the loaded run
+    assert rec.run.steady_state(periods=100).a1 == run.steady_state(periods=100).a1
+
+
+def test_decimated_channels_decode_with_the_protobuf_classes(recorded):
+    path, run = recorded
+    plot, tfs = [], []
+    with open(path, "rb") as f:
+        reader = make_reader(f, validate_crcs=True, decoder_factories=[DecoderFactory()])
+        for _, channel, message, m in reader.iter_decoded_messages(topics=[layout.TOPIC_PLOT, layout.TOPIC_TF,
+                                                                             layout.TOPIC_SCENE]):
+            if channel.topic == layout.TOPIC_PLOT:
+                plot.append((m.index, m.tau, m.phi, m.theta, message.log_time))
+            elif channel.topic == layout.TOPIC_TF:
+                tfs.append(m)
+            else:
+                scene = m
+    idx = np.array([p[0] for p in plot])
+    stride = layout.strobe_stride(len(run), 32)
+    assert stride % 32 == 1 and len(idx) <= layout.MAX_FRAMES
+    np.testing.assert_array_equal(idx, np.arange(0, len(run), stride))
+    assert [p[2] for p in plot] == run.phi[idx].tolist()
+    assert [p[4] for p in plot] == [layout.ns(x) for x in run.t[idx]]
+    o = orientations(run.params.omega_z * run.tau[idx], run.phi[idx], run.theta[idx])
+    assert [[t.child_frame_id for t in m.transforms] for m in tfs[:1]] == [["substrate", "gimbal", "plate"]]
+    q = np.array([[[t.rotation.x, t.rotation.y, t.rotation.z, t.rotation.w] for t in m.transforms] for m in tfs])
+    np.testing.assert_array_equal(q[:, 1], o.gimbal_local)
+    np.testing.assert_array_equal(q[:, 2], o.plate_local)
+    assert {e.frame_id for e in scene.entities} == {"substrate", "gimbal", "plate"}
+    assert all(e.models[0].data[:4] == b"glTF" for e in scene.entities)
+
+
+def test_rerun_mcap_import_yields_the_gimbal_and_plate_transforms(recorded, tmp_path):
+    from rerun.chunk import RrdReader
+
+    path, run = recorded
+    exe = Path(sys.executable).with_name("rerun")
+    rrd = tmp_path / "a.rrd"
+    subprocess.run([str(exe), "mcap", "convert", str(path), "-o", str(rrd)], check=True, capture_output=True)
+    frames: dict[str, list] = {}
+    for chunk in RrdReader(rrd).store().stream().to_chunks():
+        if chunk.entity_path == layout.TOPIC_TF and not chunk.is_static:
+            rb = chunk.to_record_batch()
+            stamps = rb.column("timestamp").cast("int64").to_pylist()
+            for stamp, child, q in zip(stamps, rb.column("Transform3D:child_frame").to_pylist(),
+                                       rb.column("Transform3D:quaternion").to_pylist()):
+                frames.setdefault(child[0], []).append((stamp, q[0]))
+    assert {"gimbal", "plate"} <= set(frames)
+    idx = np.arange(0, len(run), layout.strobe_stride(len(run), 32))
+    o = orientations(run.params.omega_z * run.tau[idx], run.phi[idx], run.theta[idx])
+    for body, want in (("gimbal", o.gimbal_local), ("plate", o.plate_local)):
+        got = sorted(frames[body])
+        assert [s for s, _ in got] == [layout.ns(x) for x in run.t[idx]]
+        np.testing.assert_allclose(np.array([q for _, q in got]), want, atol=1e-7)  # Rerun keeps float32
+
+
+@pytest.mark.parametrize("where", ["chunk", "metadata", "summary"])
+def test_flipped_bytes_give_a_clear_error(recorded, tmp_path, where):
+    path, run = recorded
+    data = bytearray(path.read_bytes())
+    with open(path, "rb") as f:
+        summary = make_reader(f).get_summary()
+    if where == "chunk":
+        ci = summary.chunk_indexes[1]
+        pos = ci.chunk_start_offset + ci.chunk_length // 2  # inside the sample floats
+    elif where == "metadata":
+        pos = data.index(b"3.98e-05") + 2  # c1 = 3.98e-05 -> 3.9?e-05
+    else:
+        pos = len(data) - 100
+    data[pos] ^= 0x10
+    bad = tmp_path / f"bad-{where}.mcap"
+    bad.write_bytes(bytes(data))
+    with pytest.raises(RecordingError) as err:
+        load(bad)
+    assert str(bad) in str(err.value) and "damaged" in str(err.value)
+    if where == "chunk":
+        assert "CRC" in str(err.value)
+        # what the check protects against: the library without CRC checks returns wrong samples
+        with open(bad, "rb") as f:
+            reader = make_reader(f, validate_crcs=False, decoder_factories=[DecoderFactory()])
+            phi = np.concatenate([np.array(m.phi) for *_, m in reader.iter_decoded_messages(topics=[layout.TOPIC_SAMPLES])])
+        assert len(phi) == len(run) and not np.array_equal(phi, run.phi)
+
+
+def test_truncated_empty_and_foreign_files_give_one_clear_error(recorded, tmp_path):
+    path, _ = recorded
+    data = path.read_bytes()
+    cases = {"trunc.mcap": data[: len(data) // 2], "tail.mcap": data[:-5], "empty.mcap": b"",
+             "text.mcap": b"hello, this is not MCAP at all\n" * 3, "magic.mcap": data[:8]}
+    expect = {"trunc.mcap": "truncated", "tail.mcap": "truncated", "empty.mcap": "empty",
+              "text.mcap": "not an MCAP file", "magic.mcap": "truncated"}
+    for name, blob in cases.items():
+        p = tmp_path / name
+        p.write_bytes(blob)
+        with pytest.raises(RecordingError) as err:
+            load(p)
+        msg = str(err.value)
+        assert str(p) in msg and expect[name] in msg, msg
+        assert "\n" not in msg
+    with pytest.raises(RecordingError, match="does not exist"):
+        load(tmp_path / "missing.mcap")
+    with pytest.raises(RecordingError, match="is a directory"):
+        load(tmp_path)
+
+
+def test_never_overwrites_and_names_are_unique(tmp_path):
+    params = get_preset("paper").params
+    first, _ = record(tmp_path, "same", tau_end=200.0)
+    before = first.read_bytes()
+    with pytest.raises(RecordingError, match="already exists"):
+        Recorder(tmp_path, "same", params=params)  # refused before anything is simulated
+    assert first.read_bytes() == before
+    a = Recorder(tmp_path, params=params, preset="paper")
+    (tmp_path / f"{a.name}.mcap").write_bytes(b"taken")
+    b = Recorder(tmp_path, params=params, preset="paper")
+    assert b.name == f"{a.name}-2" and b.name.startswith("paper-")
+    with pytest.raises(RecordingError, match="not allowed"):
+        Recorder(tmp_path, "../escape", params=params)
+
+
+def test_an_exception_in_the_block_leaves_a_closed_part(tmp_path):
+    params = get_preset("paper").params
+    handed = []
+    with pytest.raises(SimulationError):
+        with Recorder(tmp_path, "boom", params=params, preset="paper") as rec:
+            def cb(start, stop, tau, y):
+                rec.on_samples(start, stop, tau, y)
+                handed.append(stop)
+                if stop > 20000:
+                    raise SimulationError("stop here")
+            simulate(params, TAU_END, callback=cb)
+    assert not (tmp_path / "boom.mcap").exists() and rec.part_path.exists()
+    got = load(rec.part_path)
+    assert not got.complete and got.state == "failed" and "stop here" in got.status["message"]
+    assert len(got.run) == handed[-1]  # every sample handed over before the error
+    assert got.envelope is None
+
+
+KILLED = textwrap.dedent("""
+    import sys
+    from gyroviz.core.simulate import simulate
+    from gyroviz.presets import get_preset
+    from gyroviz.recording import Recorder
+    params = get_preset("paper").params
+    with Recorder(sys.argv[1], "killed", params=params, preset="paper", solver={"samples_per_period": 32}) as rec:
+        def cb(start, stop, tau, y):
+            rec.on_samples(start, stop, tau, y)
+            print(stop, flush=True)
+        simulate(params, 4e5, callback=cb)
+        rec.finish(None)
+""")
+
+
+def test_sigkill_leaves_a_part_that_recover_turns_into_a_recording(tmp_path):
+    proc = subprocess.Popen([sys.executable, "-c", KILLED, str(tmp_path)], stdout=subprocess.PIPE, text=True)
+    reported = 0
+    for line in proc.stdout:
+        reported = int(line)
+        if reported >= 250_000:
+            break
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    part = tmp_path / "killed.mcap.part"
+    assert part.exists() and not (tmp_path / "killed.mcap").exists()
+    with pytest.raises(RecordingError, match="truncated"):
+        load(part)
+    out = recover(part)
+    assert out == tmp_path / "killed.mcap" and not part.exists()
+    got = load(out)
+    assert not got.complete and got.state == "recovered"
+    n = len(got.run)
+    # everything but at most the chunk being filled (a chunk closes past CHUNK_SIZE bytes)
+    per_chunk = -(-layout.CHUNK_SIZE // (layout.BLOCK * 48)) * layout.BLOCK
+    assert reported - per_chunk <= n <= reported
+    ref = simulate(get_preset("paper").params, 4e5)  # independent full run
+    for k in ("tau", "phi", "dphi", "theta", "dtheta"):
+        np.testing.assert_array_equal(bits(getattr(got.run, k)), bits(getattr(ref, k)[:n]), err_msg=k)
+    with pytest.raises(RecordingError, match="nothing to recover"):
+        recover(out)
+
+
+def test_list_shows_complete_and_incomplete(tmp_path):
+    record(tmp_path, "done", tau_end=2000.0)
+    record(tmp_path, "small", preset="paper-small-damping", tau_end=1000.0)
+    params = get_preset("paper").params
+    with pytest.raises(KeyboardInterrupt):
+        with Recorder(tmp_path, "stopped", params=params, preset="paper") as rec:
+            rec.on_samples(0, 2, np.array([0.0, 0.1]), np.zeros((4, 2)))
+            raise KeyboardInterrupt
+    data = (tmp_path / "done.mcap").read_bytes()
+    (tmp_path / "cut.mcap.part").write_bytes(data[: len(data) // 2])
+    (tmp_path / "junk.mcap").write_bytes(b"junk")
+    infos = {i.path.name.split(".mcap")[0]: i for i in list_recordings(tmp_path)}
+    assert infos["done"].complete and infos["done"].samples == len(simulate(params, 2000.0))
+    assert infos["small"].complete and infos["small"].preset == "paper-small-damping"
+    assert infos["small"].params["c1"] == 2.2e-5
+    assert not infos["stopped"].complete and infos["stopped"].status == "interrupted"
+    assert not infos["cut"].complete and infos["cut"].status == "killed"
+    assert infos["junk"].status == "damaged"
+    from gyroviz.cli import main
+
+    out = subprocess.run([sys.executable, "-m", "gyroviz", "list", str(tmp_path)], capture_output=True, text=True)
+    assert out.returncode == 0
+    rows = [line for line in out.stdout.splitlines() if line.startswith(("done ", "stopped "))]
+    assert len(rows) == 3  # done, and the cut copy of it (same metadata name), and stopped
+    assert sum(r.rstrip().endswith("  complete") for r in rows) == 1
+    assert any("INCOMPLETE (killed)" in r for r in rows) and any("INCOMPLETE (interrupted)" in r for r in rows)
+    assert "junk.mcap: damaged" in out.stdout
+    assert main(["list", str(tmp_path / "nope")]) != 0
+
+
+def test_simulate_record_cli(tmp_path):
+    cmd = [sys.executable, "-m", "gyroviz", "simulate", "--tau-end", "2000", "--record", "--out", str(tmp_path),
+           "--name", "cli", "--json"]
+    out = subprocess.run(cmd, capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    s = json.loads(out.stdout)
+    rec = load(s["recording"])
+    assert rec.complete and len(rec.run) == s["samples"] and rec.run.stats.nfev == s["nfev"]
+    again = subprocess.run(cmd, capture_output=True, text=True)
+    assert again.returncode != 0 and "already exists" in again.stderr and "Traceback" not in again.stderr
+
+
+def test_replay_draws_the_recording_through_the_viewer(recorded, tmp_path):
+    """`gyroviz replay` logs the loaded run with gyroviz.viewer: the .rrd holds the plate pose."""
+    from rerun.chunk import RrdReader
+
+    path, run = recorded
+    rrd = tmp_path / "replay.rrd"
+    out = subprocess.run([sys.executable, "-m", "gyroviz", "replay", str(path), "--save", str(rrd), "--no-response"],
+                         capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert f"{len(run):,} samples" in out.stdout and "complete" in out.stdout
+    entities = {str(c.entity_path) for c in RrdReader(rrd).store().stream().to_chunks()}
+    assert "/world/substrate/gimbal/plate" in entities and "/plots/phi/phi" in entities
