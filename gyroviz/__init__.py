@@ -23,6 +23,9 @@ _LAZY = {
     "frequency_response": "gyroviz.core.response",
     "Branches": "gyroviz.core.response",
     "sweep": "gyroviz.core.sweep",
+    "Sweep": "gyroviz.core.sweep",
+    "analytic_solution": "gyroviz.core.analytic",
+    "residuals": "gyroviz.core.analytic",
     "load": "gyroviz.recording",
 }
 

@@ -1,0 +1,69 @@
+"""`gyroviz sweep`: quasi-static frequency sweeps with the slow flow or the full equations."""
+
+from __future__ import annotations
+
+import sys
+
+from gyroviz import __version__
+from gyroviz.cli.common import add_param_args, params_from_args, print_json
+from gyroviz.cli.response_cmd import add_sigma_args, sigma_from_args, write_csv
+
+
+def register(sub) -> None:
+    p = sub.add_parser("sweep", help="quasi-static sweep of sigma up and/or down (hysteresis, jumps)",
+                       description="Step sigma up or down, carrying the state from each step to the next "
+                                   "and running each until the amplitudes settle. psi1/psi2 are the phase "
+                                   "lags Psi1, Psi2 (phi ~ a1 cos(p tau - Psi1)).")
+    add_param_args(p)
+    add_sigma_args(p, 41)
+    p.add_argument("--direction", default="both", choices=("up", "down", "both"), help="default: both")
+    p.add_argument("--model", default="slowflow", choices=("slowflow", "cubic", "exact"),
+                   help="slow flow (fast) or the full equations of motion (default: slowflow)")
+    p.add_argument("--chunk-tau", type=float, default=None, metavar="T",
+                   help="settling check interval in tau (default 1/min(c1, c2))")
+    p.add_argument("--max-chunks", type=int, default=None, metavar="K",
+                   help="chunks per step at most (default 20; slow flow 60)")
+    p.add_argument("--tol", type=float, default=None,
+                   help="settled when a1, a2 change less than this, relative (default 1e-3; slow flow 1e-5)")
+    p.add_argument("--rtol", type=float, default=1e-9, help="full models: relative tolerance (default 1e-9)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--csv", metavar="FILE", help="also write the sweep points as CSV")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from gyroviz.core.sweep import sweep
+
+    params = params_from_args(args)
+    sigma = sigma_from_args(args)
+    directions = ("up", "down") if args.direction == "both" else (args.direction,)
+    show = args.model != "slowflow" and sys.stderr.isatty()
+
+    def progress(i, s, a1, a2, n=len(sigma)):
+        print(f"\r  {i + 1}/{n} sigma = {s:+.4e}  a1 = {a1:.5g}  a2 = {a2:.5g}", end="", file=sys.stderr)
+
+    sweeps = []
+    for d in directions:
+        sweeps.append(sweep(params, sigma, d, args.model, chunk_tau=args.chunk_tau, max_chunks=args.max_chunks,
+                            tol=args.tol, rtol=args.rtol, callback=progress if show else None))
+        if show:
+            print(file=sys.stderr)
+    records = [r for sw in sweeps for r in sw.records()]
+    if args.csv:
+        keys = ["direction", "sigma", "a1", "a2", "psi1", "psi2", "settled", "tau"]
+        write_csv(args.csv, keys, ([r[k] if not isinstance(r[k], float) else repr(r[k]) for k in keys]
+                                   for r in records))
+    if args.json:
+        print_json({"points": records, "model": args.model, "params": params.to_dict(),
+                    "elapsed_s": sum(sw.elapsed_s for sw in sweeps), "version": __version__})
+        return 0
+    print(f"gyroviz sweep: preset {args.preset}, model {args.model}, {len(sigma)} sigma in "
+          f"[{sigma.min():.6g}, {sigma.max():.6g}]")
+    for sw in sweeps:
+        print(f"  {sw.direction}: {sw.elapsed_s:.3g} s, {int((~sw.settled).sum())} step(s) not settled")
+        print("     sigma          a1           a2        settled")
+        for s, a1, a2, ok in zip(sw.sigma, sw.a1, sw.a2, sw.settled):
+            print(f"    {s:+.5e}  {a1:.6e}  {a2:.6e}  {'yes' if ok else 'no (modulated or slow)'}")
+    if args.csv:
+        print(f"  wrote {args.csv}")
+    return 0

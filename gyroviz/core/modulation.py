@@ -1,0 +1,198 @@
+"""The modulation equations (physics.md §3) in the complex rotating frame, for general j1..j4.
+
+With phi ~ A1 e^{i p tau} + c.c., theta ~ A2 e^{i p tau} + c.c. and A_k = (a_k/2) e^{-i Psi_k}:
+
+    A1' = -i s1 A1 - (3i/2) g1 |A1|^2 A1 - (i/2) h1 |A2|^2 A1 + (i/4) h2 A2^2 conj(A1)
+          - (c1/2) A1 - (j2 omega_z/2) A2 - f0/4
+    A2' = -i s2 A2 - (3i/2) alpha2 |A2|^2 A2 - i kappa |A1|^2 A2 + (i/2) kappa A1^2 conj(A2)
+          - (c2/2) A2 - (j3 omega_z/2) A1
+
+kappa = 1 - j3. The corrected equations have g1 = alpha1, h1 = h2 = j4; the paper's printed
+(26)-(27) correspond to g1 = 0, h1 = 0, h2 = 2 j4 (kept only to show what their error does).
+The detunings are s1 = sigma and s2 = sigma - (w - 1): the sense mode may be mistuned
+(w = 1 + O(eps^2)). With `refined=True` the O(omega_z^2) shifts of physics.md §3 are added.
+
+The state vector is real, x = [Re A1, Im A1, Re A2, Im A2]: it has no polar singularity at
+a = 0, so a start from rest is an ordinary point.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from gyroviz.core.params import Params
+from gyroviz.errors import ParameterError
+
+# layout of the packed coefficient vector
+S1, S2, G1, AL2, H1, H2, C1, C2, K2, K3, KAP, F0 = range(12)
+NQ = 12
+EQUATIONS = ("corrected", "paper")
+
+
+def coefficients(params: Params, sigma: float | None = None, *, equations: str = "corrected",
+                 refined: bool = False) -> np.ndarray:
+    """The packed coefficients of the modulation equations for `params` (at `sigma` if given)."""
+    if equations not in EQUATIONS:
+        raise ParameterError(f"equations={equations!r} is not allowed; allowed: {', '.join(EQUATIONS)}")
+    p = params
+    sig = p.sigma if sigma is None else float(sigma)
+    wz = p.omega_z
+    s1, s2 = sig, sig - (p.w - 1.0)
+    if refined:
+        s1 += wz * wz * (p.j2 * p.j3 / 8.0 - p.j1 / 2.0)
+        s2 += wz * wz * (p.j2 * p.j3 / 8.0 - (1.0 - p.j3) / 2.0)
+    q = np.zeros(NQ)
+    q[S1], q[S2] = s1, s2
+    q[AL2] = p.alpha2
+    q[C1], q[C2] = p.c1, p.c2
+    q[K2], q[K3] = p.j2 * wz, p.j3 * wz
+    q[KAP] = 1.0 - p.j3
+    q[F0] = p.f0
+    if equations == "corrected":
+        q[G1], q[H1], q[H2] = p.alpha1, p.j4, p.j4
+    else:
+        q[G1], q[H1], q[H2] = 0.0, 0.0, 2.0 * p.j4
+    return q
+
+
+def initial_amplitudes(params: Params) -> tuple[complex, complex]:
+    """A1(0), A2(0) matching eq. (11): phi = A e^{ip tau} + c.c. and phi' = ip A e^{ip tau} + c.c.
+    give phi(0) = 2 Re A, phi'(0) = -2 p Im A."""
+    p = params.p
+    return (complex(0.5 * params.phi0, -0.5 * params.dphi0 / p),
+            complex(0.5 * params.theta0, -0.5 * params.dtheta0 / p))
+
+
+@njit(cache=True)
+def rhs(x, q, out):
+    """dx/dtau of the slow flow, x = [Re A1, Im A1, Re A2, Im A2]."""
+    A1 = complex(x[0], x[1])
+    A2 = complex(x[2], x[3])
+    r1 = x[0] * x[0] + x[1] * x[1]
+    r2 = x[2] * x[2] + x[3] * x[3]
+    d1 = (-1j * (q[S1] + 1.5 * q[G1] * r1 + 0.5 * q[H1] * r2) * A1 + 0.25j * q[H2] * A2 * A2 * A1.conjugate()
+          - 0.5 * q[C1] * A1 - 0.5 * q[K2] * A2 - 0.25 * q[F0])
+    d2 = (-1j * (q[S2] + 1.5 * q[AL2] * r2 + q[KAP] * r1) * A2 + 0.5j * q[KAP] * A1 * A1 * A2.conjugate()
+          - 0.5 * q[C2] * A2 - 0.5 * q[K3] * A1)
+    out[0] = d1.real
+    out[1] = d1.imag
+    out[2] = d2.real
+    out[3] = d2.imag
+
+
+# ---- vectorised numpy versions (steady states, stability, residuals) --------------------
+
+def _unpack(q):
+    """Coefficients as columns, so that a (n, 12) array broadcasts against n states."""
+    q = np.asarray(q, dtype=float)
+    return [q[..., i] for i in range(NQ)]
+
+
+def field(A1, A2, q):
+    """(A1', A2') for complex arrays A1, A2 and coefficients q of shape (12,) or (n, 12)."""
+    s1, s2, g1, al2, h1, h2, c1, c2, k2, k3, kap, f0 = _unpack(q)
+    r1 = (A1 * A1.conj()).real
+    r2 = (A2 * A2.conj()).real
+    d1 = (-1j * (s1 + 1.5 * g1 * r1 + 0.5 * h1 * r2) * A1 + 0.25j * h2 * A2 * A2 * A1.conj()
+          - 0.5 * c1 * A1 - 0.5 * k2 * A2 - 0.25 * f0)
+    d2 = (-1j * (s2 + 1.5 * al2 * r2 + kap * r1) * A2 + 0.5j * kap * A1 * A1 * A2.conj()
+          - 0.5 * c2 * A2 - 0.5 * k3 * A1)
+    return d1, d2
+
+
+def wirtinger(A1, A2, q):
+    """The 2x2 complex blocks dF/dA and dF/dconj(A) of the field F = (A1', A2')."""
+    s1, s2, g1, al2, h1, h2, c1, c2, k2, k3, kap, f0 = _unpack(q)
+    r1 = (A1 * A1.conj()).real
+    r2 = (A2 * A2.conj()).real
+    shape = np.broadcast(A1, A2, s1).shape
+    dA = np.zeros(shape + (2, 2), dtype=complex)
+    dC = np.zeros(shape + (2, 2), dtype=complex)
+    dA[..., 0, 0] = -1j * (s1 + 3.0 * g1 * r1 + 0.5 * h1 * r2) - 0.5 * c1
+    dC[..., 0, 0] = -1.5j * g1 * A1 * A1 + 0.25j * h2 * A2 * A2
+    dA[..., 0, 1] = -0.5j * h1 * A2.conj() * A1 + 0.5j * h2 * A2 * A1.conj() - 0.5 * k2
+    dC[..., 0, 1] = -0.5j * h1 * A2 * A1
+    dA[..., 1, 1] = -1j * (s2 + 3.0 * al2 * r2 + kap * r1) - 0.5 * c2
+    dC[..., 1, 1] = -1.5j * al2 * A2 * A2 + 0.5j * kap * A1 * A1
+    dA[..., 1, 0] = -1j * kap * A1.conj() * A2 + 1j * kap * A1 * A2.conj() - 0.5 * k3
+    dC[..., 1, 0] = -1j * kap * A1 * A2
+    return dA, dC
+
+
+def jacobian(x, q):
+    """Real 4x4 Jacobian of the slow flow at states x of shape (..., 4)."""
+    x = np.asarray(x, dtype=float)
+    A1 = x[..., 0] + 1j * x[..., 1]
+    A2 = x[..., 2] + 1j * x[..., 3]
+    dA, dC = wirtinger(A1, A2, q)
+    dX = dA + dC          # d/d(Re A_j)
+    dY = 1j * (dA - dC)   # d/d(Im A_j)
+    J = np.empty(dA.shape[:-2] + (4, 4))
+    J[..., 0::2, 0::2] = dX.real
+    J[..., 1::2, 0::2] = dX.imag
+    J[..., 0::2, 1::2] = dY.real
+    J[..., 1::2, 1::2] = dY.imag
+    return J
+
+
+def field_real(x, q):
+    """The slow flow as a real array of shape (..., 4)."""
+    x = np.asarray(x, dtype=float)
+    d1, d2 = field(x[..., 0] + 1j * x[..., 1], x[..., 2] + 1j * x[..., 3], q)
+    return np.stack([d1.real, d1.imag, d2.real, d2.imag], axis=-1)
+
+
+def polar(x):
+    """(a1, a2, Psi1, Psi2) of states x (..., 4): A_k = (a_k/2) e^{-i Psi_k}."""
+    x = np.asarray(x, dtype=float)
+    A1 = x[..., 0] + 1j * x[..., 1]
+    A2 = x[..., 2] + 1j * x[..., 3]
+    return 2 * np.abs(A1), 2 * np.abs(A2), -np.angle(A1), -np.angle(A2)
+
+
+def from_polar(a1, a2, Psi1, Psi2):
+    """States x (..., 4) from amplitudes and phases."""
+    A1 = 0.5 * np.asarray(a1) * np.exp(-1j * np.asarray(Psi1))
+    A2 = 0.5 * np.asarray(a2) * np.exp(-1j * np.asarray(Psi2))
+    return np.stack([A1.real, A1.imag, A2.real, A2.imag], axis=-1)
+
+
+def amplitude_scale(params: Params) -> float:
+    """A typical steady amplitude |A| (not a): the smaller of the linear peak f0/(2 c) and the
+    amplitude at which the Duffing shift equals the forcing, (f0/alpha)^(1/3)."""
+    f0 = max(params.f0, 1e-300)
+    c = max(params.c1, params.c2, abs(params.omega_z), 1e-300)
+    alpha = max(abs(params.alpha1), abs(params.alpha2))
+    lin = 0.25 * f0 / c
+    nonlin = (f0 / alpha) ** (1.0 / 3.0) if alpha > 0 else math.inf
+    return min(lin, nonlin)
+
+
+@njit(cache=True)
+def rhs_jac(x, q, f, J):
+    """The slow flow f and its real Jacobian J at one state x (compiled, for continuation)."""
+    rhs(x, q, f)
+    A1 = complex(x[0], x[1])
+    A2 = complex(x[2], x[3])
+    r1 = x[0] * x[0] + x[1] * x[1]
+    r2 = x[2] * x[2] + x[3] * x[3]
+    kap = q[KAP]
+    dA00 = -1j * (q[S1] + 3.0 * q[G1] * r1 + 0.5 * q[H1] * r2) - 0.5 * q[C1]
+    dC00 = -1.5j * q[G1] * A1 * A1 + 0.25j * q[H2] * A2 * A2
+    dA01 = -0.5j * q[H1] * A2.conjugate() * A1 + 0.5j * q[H2] * A2 * A1.conjugate() - 0.5 * q[K2]
+    dC01 = -0.5j * q[H1] * A2 * A1
+    dA11 = -1j * (q[S2] + 3.0 * q[AL2] * r2 + kap * r1) - 0.5 * q[C2]
+    dC11 = -1.5j * q[AL2] * A2 * A2 + 0.5j * kap * A1 * A1
+    dA10 = -1j * kap * A1.conjugate() * A2 + 1j * kap * A1 * A2.conjugate() - 0.5 * q[K3]
+    dC10 = -1j * kap * A1 * A2
+    blocks = ((0, 0, dA00, dC00), (0, 1, dA01, dC01), (1, 0, dA10, dC10), (1, 1, dA11, dC11))
+    for k, j, a, c in blocks:
+        dX = a + c
+        dY = 1j * (a - c)
+        J[2 * k, 2 * j] = dX.real
+        J[2 * k + 1, 2 * j] = dX.imag
+        J[2 * k, 2 * j + 1] = dY.real
+        J[2 * k + 1, 2 * j + 1] = dY.imag

@@ -1,0 +1,218 @@
+"""`sweep()`: quasi-static frequency sweeps up or down in sigma, carrying the state along.
+
+At each sigma the motion starts from where the previous sigma left it and runs until the
+amplitudes settle, so a sweep follows one stable branch until it ends at a fold and then
+jumps: the hysteresis of the multi-valued response shows as different up and down curves.
+
+With the full equations ("cubic", "exact") each step lasts a whole number of drive periods,
+so the drive phase p tau is 0 mod 2 pi when the next step (with its new p) starts at tau = 0:
+the carried state meets a continuous drive. The slow flow carries A1, A2, which are defined
+relative to the drive phase, for the same reason.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from gyroviz.core import modulation as mod
+from gyroviz.core.equations import MODELS
+from gyroviz.core.params import Params
+from gyroviz.core.simulate import simulate
+from gyroviz.core.slowflow import integrate_states, settle
+from gyroviz.core.steady import fit_harmonic
+from gyroviz.errors import ParameterError
+
+SWEEP_MODELS = ("slowflow", "cubic", "exact")
+DIRECTIONS = ("up", "down")
+
+
+@dataclass(frozen=True, eq=False)
+class Sweep:
+    """Settled first-harmonic response at each sigma of a quasi-static sweep, in sweep order.
+
+    Attributes
+    ----------
+    sigma, a1, a2, Psi1, Psi2 : ndarray
+        Detuning and the settled amplitudes and phase lags (phi ~ a1 cos(p tau - Psi1)).
+    settled : ndarray of bool
+        The amplitudes changed by less than `tol` over the last settling chunk.
+    tau : ndarray
+        Time spent at each sigma.
+    a1_range, a2_range : ndarray, shape (n, 2)
+        Smallest and largest amplitude over the last chunk: a wide range means the motion
+        never settles there (a slow modulation past a Hopf point, or a step still jumping).
+    direction : str
+        "up" (sigma ascending) or "down".
+    model : str
+        "slowflow", "cubic" or "exact".
+    params : Params
+    elapsed_s : float
+    """
+
+    sigma: np.ndarray
+    a1: np.ndarray
+    a2: np.ndarray
+    Psi1: np.ndarray
+    Psi2: np.ndarray
+    settled: np.ndarray
+    tau: np.ndarray
+    a1_range: np.ndarray
+    a2_range: np.ndarray
+    direction: str
+    model: str
+    params: Params = field(repr=False)
+    elapsed_s: float = 0.0
+
+    def __len__(self) -> int:
+        return len(self.sigma)
+
+    def records(self) -> list[dict]:
+        return [{"sigma": float(s), "a1": float(a), "a2": float(b), "psi1": float(p1), "psi2": float(p2),
+                 "settled": bool(ok), "tau": float(t), "direction": self.direction}
+                for s, a, b, p1, p2, ok, t in zip(self.sigma, self.a1, self.a2, self.Psi1, self.Psi2,
+                                                  self.settled, self.tau)]
+
+
+def _chunk_tau(params: Params, model: str) -> float:
+    """The settling chunk: one slow time 1/c for the full models, 4/c for the (cheap) slow flow."""
+    c = max(min(params.c1, params.c2), 1e-7)
+    return min((4.0 if model == "slowflow" else 1.0) / c, 4e6)
+
+
+def sweep(params: Params, sigma, direction: str = "up", model: str = "slowflow", *,
+          chunk_tau: float | None = None, max_chunks: int | None = None, tol: float | None = None, fit_periods: int = 200,
+          samples_per_period: int = 8, rtol: float = 1e-9, atol: float = 1e-14,
+          callback: Callable[[int, float, float, float], None] | None = None) -> Sweep:
+    """Sweep sigma quasi-statically over `sigma` in the given direction.
+
+    Parameters
+    ----------
+    params : Params
+        Parameters and the initial state at the first sigma (default: at rest).
+    sigma : array_like
+        Detunings; sorted ascending for "up", descending for "down".
+    direction : {"up", "down"}
+    model : {"slowflow", "cubic", "exact"}
+        The slow flow (milliseconds per step) or the full equations of motion.
+    chunk_tau : float, optional
+        Settling is checked every `chunk_tau` (default 1/min(c1, c2), 4/min(c1, c2) for the
+        slow flow); a step ends when a1 and a2 change by less than `tol` (relative) over a
+        chunk and the changes decay fast enough that the rest is below `tol` too, or after
+        `max_chunks` chunks (`settled` is False then). Defaults: tol 1e-3 and 20 chunks for
+        the full models, 1e-5 and 60 chunks for the slow flow.
+    fit_periods : int
+        Full models: drive periods of the harmonic fit at the end of each chunk.
+    samples_per_period, rtol, atol
+        Full models: passed to `simulate`.
+    callback : callable, optional
+        ``callback(i, sigma, a1, a2)`` after each settled step (progress).
+
+    Returns
+    -------
+    Sweep
+    """
+    if direction not in DIRECTIONS:
+        raise ParameterError(f"direction={direction!r} is not allowed; allowed: {', '.join(DIRECTIONS)}")
+    if model not in SWEEP_MODELS:
+        raise ParameterError(f"model={model!r} is not allowed; allowed: {', '.join(SWEEP_MODELS)}")
+    s = np.atleast_1d(np.asarray(sigma, dtype=float))
+    if s.ndim != 1 or len(s) == 0 or not np.all(np.isfinite(s)) or np.any(s <= -1):
+        raise ParameterError("sigma is not allowed: one or more finite detunings > -1 are required")
+    slow = model == "slowflow"
+    # the slow flow costs milliseconds per chunk, so it can afford to settle much further
+    tol = (1e-5 if slow else 1e-3) if tol is None else tol
+    max_chunks = (60 if slow else 20) if max_chunks is None else max_chunks
+    if not (isinstance(tol, (int, float)) and 0 < tol < 1):
+        raise ParameterError(f"tol={tol!r} is not allowed: 0 < tol < 1")
+    if not (isinstance(max_chunks, int) and max_chunks >= 1):
+        raise ParameterError(f"max_chunks={max_chunks!r} is not allowed: an integer >= 1")
+    s = np.sort(s) if direction == "up" else np.sort(s)[::-1]
+    T = _chunk_tau(params, model) if chunk_tau is None else float(chunk_tau)
+    if not T > 0:
+        raise ParameterError(f"chunk_tau={chunk_tau!r} is not allowed: must be > 0")
+    t0 = time.perf_counter()
+    step = _slow_step if model == "slowflow" else _full_step
+    out = np.empty((len(s), 10))
+    state = None
+    for i, sig in enumerate(s):
+        state, row = step(params, sig, state, T, max_chunks, tol, model=model, fit_periods=fit_periods,
+                          spp=samples_per_period, rtol=rtol, atol=atol)
+        out[i] = row
+        if callback is not None:
+            callback(i, float(sig), row[0], row[1])
+    return Sweep(s, out[:, 0], out[:, 1], out[:, 2], out[:, 3], out[:, 4].astype(bool), out[:, 5],
+                 out[:, 6:8], out[:, 8:10], direction, model, params, time.perf_counter() - t0)
+
+
+class _Settling:
+    """Decides when a step has settled from the amplitudes at the ends of successive chunks.
+
+    The transient of the coupled modes decays while it beats at about omega_z/2, so the
+    chunk-to-chunk changes shrink unevenly: a step counts as settled when the last two
+    changes are both below tol/3 (the remainder of a decay by e^{-1/2} per chunk is then
+    below tol), or when nothing moved at all over the first chunk.
+    """
+
+    def __init__(self, tol: float):
+        self.tol = tol
+        self.last = None
+        self.changes: list[float] = []
+
+    def update(self, a1: float, a2: float) -> bool:
+        new = np.array([a1, a2])
+        if self.last is not None:
+            self.changes.append(float(np.max(np.abs(new - self.last)) / max(np.max(np.abs(new)), 1e-300)))
+        self.last = new
+        c = self.changes
+        return (len(c) >= 2 and max(c[-2:]) <= self.tol / 3) or (len(c) == 1 and c[0] <= 0.01 * self.tol)
+
+
+def _slow_step(params, sig, state, T, max_chunks, tol, **_):
+    q = mod.coefficients(params, sig)
+    if state is None:
+        A1, A2 = mod.initial_amplitudes(params.replace(sigma=sig))
+        state = np.array([A1.real, A1.imag, A2.real, A2.imag])
+    check = _Settling(tol)
+    check.update(*mod.polar(state)[:2])
+    ok = False
+    for k in range(max_chunks):
+        last = state
+        state = settle(q, state, T)
+        ok = check.update(*mod.polar(state)[:2])
+        if ok:
+            break
+    xs, _ = integrate_states(q, last, np.linspace(0.0, T, 101))
+    a1s, a2s, _, _ = mod.polar(xs)
+    a1, a2, P1, P2 = mod.polar(state)
+    return state, (a1, a2, P1, P2, ok, (k + 1) * T, a1s.min(), a1s.max(), a2s.min(), a2s.max())
+
+
+def _full_step(params, sig, state, T, max_chunks, tol, *, model, fit_periods, spp, rtol, atol):
+    if model not in MODELS:
+        raise ParameterError(f"model={model!r} is not allowed; allowed: {', '.join(SWEEP_MODELS)}")
+    p = 1.0 + sig
+    period = 2 * math.pi / p
+    n_periods = max(int(math.ceil(T / period)), 2 * fit_periods)
+    check = _Settling(tol)
+    ok = False
+    spent = 0.0
+    for k in range(max_chunks):
+        init = params.replace(sigma=sig) if state is None else params.replace(
+            sigma=sig, phi0=state[0], dphi0=state[1], theta0=state[2], dtheta0=state[3])
+        run = simulate(init, n_periods * period, model=model, samples_per_period=spp, rtol=rtol, atol=atol,
+                       progress=False)
+        state = np.array([run.phi[-1], run.dphi[-1], run.theta[-1], run.dtheta[-1]])
+        spent += run.tau[-1]
+        sel = slice(len(run.tau) - fit_periods * spp - 1, None)
+        a1, P1 = fit_harmonic(run.tau[sel], run.phi[sel], p)
+        a2, P2 = fit_harmonic(run.tau[sel], run.theta[sel], p)
+        ok = check.update(a1, a2)
+        if ok:
+            break
+    env = run.envelope()
+    return state, (a1, a2, P1, P2, ok, spent, env.a1.min(), env.a1.max(), env.a2.min(), env.a2.max())

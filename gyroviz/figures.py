@@ -1,0 +1,210 @@
+"""The paper's Figs. 3-5, recomputed with the corrected equations (PNG and SVG).
+
+matplotlib is an optional extra (``pip install 'gyroviz[figures]'``); it is imported only here,
+on first use, never by gyroviz.core.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from gyroviz.errors import GyrovizError, ParameterError
+
+FORMATS = ("png", "svg")
+GREY, BLACK = "0.55", "black"
+
+
+def _pyplot():
+    try:
+        import matplotlib
+    except ImportError:
+        raise GyrovizError("matplotlib is not installed; install the figures extra: "
+                           "pip install 'gyroviz[figures]'") from None
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import matplotlib.ticker  # noqa: F401  (plt.matplotlib.ticker)
+
+    plt.rcParams.update({"font.size": 9, "axes.grid": True, "grid.alpha": 0.3, "savefig.dpi": 150,
+                         "axes.formatter.use_mathtext": True, "svg.fonttype": "none"})
+    return plt
+
+
+def _save(fig, out: Path, name: str, formats) -> list[Path]:
+    paths = []
+    for ext in formats:
+        target = out / f"{name}.{ext}"
+        part = out / f".{name}.part.{ext}"
+        fig.savefig(part, format=ext, bbox_inches="tight")
+        os.replace(part, target)
+        paths.append(target)
+    return paths
+
+
+def _per_period_max(tau, y, n):
+    m = len(y) // n
+    return tau[:m * n].reshape(m, n).mean(axis=1), np.abs(y[:m * n]).reshape(m, n).max(axis=1)
+
+
+def figure3(plt, tau_end: float = 4.0e5):
+    """Time histories of phi and theta from (30)-(31), with the slow-flow envelope."""
+    from gyroviz.core.analytic import analytic_solution
+    from gyroviz.core.slowflow import slow_flow
+    from gyroviz.presets import preset
+
+    params = preset("paper")
+    # the oscillation, drawn as its per-period extremes from 32 samples per period (a plain
+    # line plot of 10^5 periods samples the crests unevenly and seems to miss the envelope)
+    n = 32
+    tau = np.arange(0.0, tau_end, params.drive_period / n)
+    phi, theta = np.empty_like(tau), np.empty_like(tau)
+    for i in range(0, len(tau), 200_000):
+        block = np.concatenate([[0.0], tau[i:i + 200_000]]) if i else tau[:200_000]
+        sol = analytic_solution(slow_flow(params, tau=block))
+        k = len(block) - (1 if i else 0)
+        phi[i:i + k], theta[i:i + k] = sol.phi[-k:], sol.theta[-k:]
+    env = slow_flow(params, tau_end)
+    fig, axes = plt.subplots(2, 1, figsize=(7.0, 4.6), sharex=True)
+    m = len(tau) // n
+    t_mid = tau[:m * n].reshape(m, n).mean(axis=1)
+    for ax, y, a, label in ((axes[0], phi, env.a1, r"$\varphi$"), (axes[1], theta, env.a2, r"$\vartheta$")):
+        blocks = y[:m * n].reshape(m, n)
+        ax.fill_between(t_mid, blocks.min(axis=1), blocks.max(axis=1), color=GREY, lw=0, rasterized=True,
+                        label="(30)-(31)")
+        ax.plot(env.tau, a, color=BLACK, lw=1.8)
+        ax.plot(env.tau, -a, color=BLACK, lw=1.8)
+        ax.set_ylabel(label + " [rad]")
+        ax.ticklabel_format(axis="y", style="sci", scilimits=(-2, 2))
+        # a few drive periods, so the fast oscillation under the envelope is visible
+        ins = ax.inset_axes([0.70, 0.30, 0.26, 0.36])  # between the envelope lines
+        t0 = 0.75 * tau_end
+        fine = np.linspace(t0, t0 + 5 * params.drive_period, 400)
+        y_fine = analytic_solution(slow_flow(params, tau=np.concatenate([[0.0], fine])))
+        ins.plot(fine, (y_fine.phi if label == r"$\varphi$" else y_fine.theta)[1:], color=BLACK, lw=0.8)
+        ins.set_xticks([]), ins.set_yticks([])
+        ins.set_title(f"5 periods at τ = {t0:.0f}", fontsize=7)
+    axes[1].set_xlabel(r"$\tau$")
+    axes[0].set_title(f"Fig. 3 — time histories, paper case (c = {params.c1:g}, $\\omega_z$ = {params.omega_z:g}); "
+                      "thick: envelope $\\pm a_k$", fontsize=9)
+    axes[1].set_xlim(0, tau_end)
+    return fig
+
+
+def figure4(plt, tau_end: float = 4.0e5, rtol: float = 1e-10):
+    """Residuals of (30)-(31) in eqs. (9)-(10): corrected vs printed (26); and the error (E20)."""
+    from gyroviz.core.analytic import analytic_solution, solution_error
+    from gyroviz.core.simulate import simulate
+    from gyroviz.core.slowflow import slow_flow
+    from gyroviz.presets import preset
+
+    params = preset("paper")
+    n = 16
+    tau = np.arange(0.0, tau_end, params.drive_period / n)
+    fig, axes = plt.subplots(3, 1, figsize=(7.0, 6.4), sharex=True)
+    for eq, color, label in (("paper", GREY, "printed (26)-(27)"), ("corrected", BLACK, "corrected")):
+        r = analytic_solution(slow_flow(params, tau=tau, equations=eq)).residuals()
+        for ax, d in ((axes[0], r.Delta1), (axes[1], r.Delta2)):
+            t, m = _per_period_max(tau, d, n)
+            ax.semilogy(t, m, color=color, lw=0.9, label=label)
+    axes[0].set_ylabel(r"$|\Delta_1|$ (max per period)")
+    axes[1].set_ylabel(r"$|\Delta_2|$ (max per period)")
+    axes[0].legend(loc="center right", fontsize=8)
+    for ax in axes:
+        ax.yaxis.set_major_locator(plt.matplotlib.ticker.LogLocator(subs=(1.0, 3.0), numticks=8))
+        ax.yaxis.set_major_formatter(plt.matplotlib.ticker.LogFormatterSciNotation(labelOnlyBase=False))
+        ax.yaxis.set_minor_formatter(plt.matplotlib.ticker.NullFormatter())
+    axes[0].set_title("Fig. 4 — residuals of the analytic solution in eqs. (9)-(10), paper case", fontsize=9)
+    run = simulate(params, tau_end, samples_per_period=n, rtol=rtol, atol=1e-15)
+    err = solution_error(run)
+    for y, color, label in ((err.phi, BLACK, r"$\varphi$"), (err.theta, GREY, r"$\vartheta$")):
+        t, m = _per_period_max(run.tau, y, n)
+        axes[2].semilogy(t, m, color=color, lw=0.9, label=label)
+    axes[2].set_ylabel("|analytic − numerical|")
+    axes[2].legend(loc="upper right", fontsize=8, ncols=2,
+                   title=f"max rel. error {max(err.rel_phi, err.rel_theta):.1e}", title_fontsize=7)
+    axes[2].set_xlabel(r"$\tau$")
+    axes[2].set_xlim(0, tau_end)
+    axes[2].set_title(f"error against the cubic model integrated by DOP853, rtol = {rtol:g} (E20)", fontsize=9)
+    return fig
+
+
+def figure5(plt, sweep_model: str = "cubic", sweep_points: int = 25,
+            sigma=(-2.5e-4, 1.5e-4), progress: Callable[[str], None] | None = None):
+    """Amplitudes vs detuning for c = 2.2e-5 (grey) and 4.0e-5 (black), with sweeps."""
+    from gyroviz.core.response import frequency_response
+    from gyroviz.core.sweep import sweep
+    from gyroviz.presets import preset
+
+    fig, axes = plt.subplots(1, 2, figsize=(9.0, 3.9), sharex=True)
+    grid = np.linspace(sigma[0], sigma[1], 1201)
+    sw_sigma = np.linspace(-2.0e-4, 0.8e-4, sweep_points)
+    for name, color in (("paper-small-damping", GREY), ("paper-large-damping", BLACK)):
+        params = preset(name)
+        b = frequency_response(params, grid)
+        for c in b.curves:
+            for i0, i1 in c.segments():
+                for ax, a in ((axes[0], c.a1), (axes[1], c.a2)):
+                    ax.plot(c.sigma[i0:i1], a[i0:i1], color=color, lw=1.4, ls="-" if c.stable[i0] else "--")
+        for ax, k in ((axes[0], 1), (axes[1], 2)):
+            if len(b.folds):
+                ax.plot(b.folds[:, 0], b.folds[:, k], "o", mfc="white", mec=color, ms=5, zorder=5)
+            if len(b.hopf):
+                ax.plot(b.hopf[:, 0], b.hopf[:, k], "D", mfc=color, mec=color, ms=3.5, zorder=5)
+        for direction, marker in (("up", "^"), ("down", "v")):
+            if progress:
+                progress(f"{name}: {direction}-sweep with the {sweep_model} model")
+            sw = sweep(params, sw_sigma, direction, sweep_model)
+            for ax, a, rng in ((axes[0], sw.a1, sw.a1_range), (axes[1], sw.a2, sw.a2_range)):
+                # a step that never settles because the motion is modulated shows its range
+                mod = ~sw.settled & (rng[:, 1] - rng[:, 0] > 0.02 * a)
+                ax.plot(sw.sigma[~mod], a[~mod], marker, color=color, ms=4, mfc="none", mew=0.9)
+                if mod.any():
+                    ax.vlines(sw.sigma[mod], rng[mod, 0], rng[mod, 1], color=color, lw=0.9, alpha=0.7)
+    h = [plt.Line2D([], [], color=GREY, lw=1.4, label="c = 2.2e-5"),
+         plt.Line2D([], [], color=BLACK, lw=1.4, label="c = 4.0e-5"),
+         plt.Line2D([], [], color="0.3", ls="--", lw=1.2, label="unstable"),
+         plt.Line2D([], [], ls="", marker="o", mfc="white", mec="0.3", label="fold (jump)"),
+         plt.Line2D([], [], ls="", marker="D", color="0.3", ms=3.5, label="Hopf"),
+         plt.Line2D([], [], ls="", marker="^", mfc="none", color="0.3", label=f"up-sweep ({sweep_model})"),
+         plt.Line2D([], [], ls="", marker="v", mfc="none", color="0.3", label=f"down-sweep ({sweep_model})"),
+         plt.Line2D([], [], color="0.3", lw=0.9, label="modulated: amplitude range")]
+    axes[0].set_ylabel(r"$a_1$ (drive, $\varphi$) [rad]")
+    axes[1].set_ylabel(r"$a_2$ (sense, $\vartheta$) [rad]")
+    for ax in axes:
+        ax.set_xlabel(r"detuning $\sigma$")
+        ax.set_xlim(*sigma)
+        ax.set_ylim(bottom=0)
+        ax.ticklabel_format(style="sci", scilimits=(-2, 2))
+    fig.legend(handles=h, fontsize=7.5, loc="lower center", ncols=4, frameon=False)
+    fig.suptitle("Fig. 5 — steady-state amplitude vs detuning (slow flow, corrected); "
+                 "solid stable, dashed unstable", fontsize=9)
+    fig.tight_layout(rect=(0, 0.12, 1, 1))
+    return fig
+
+
+def make_figures(out: str | Path = "figures", *, formats=FORMATS, which=(3, 4, 5), sweep_model: str = "cubic",
+                 sweep_points: int = 25, progress: Callable[[str], None] | None = None) -> list[Path]:
+    """Write fig3, fig4, fig5 (PNG and SVG) into `out`; returns the paths written."""
+    plt = _pyplot()
+    out = Path(out)
+    bad = [f for f in formats if f not in FORMATS]
+    if bad:
+        raise ParameterError(f"format {bad[0]!r} is not allowed; allowed: {', '.join(FORMATS)}")
+    if out.exists() and not out.is_dir():
+        raise ParameterError(f"--out {str(out)!r} is not allowed: it exists and is not a directory")
+    out.mkdir(parents=True, exist_ok=True)
+    makers = {3: lambda: figure3(plt), 4: lambda: figure4(plt),
+              5: lambda: figure5(plt, sweep_model, sweep_points, progress=progress)}
+    paths = []
+    for k in which:
+        if k not in makers:
+            raise ParameterError(f"figure {k!r} is not allowed; allowed: 3, 4, 5")
+        if progress:
+            progress(f"figure {k}")
+        fig = makers[k]()
+        paths += _save(fig, out, f"fig{k}", formats)
+        plt.close(fig)
+    return paths

@@ -1,0 +1,81 @@
+"""Quasi-static sweeps: hysteresis on the slow flow and on the full equations."""
+
+import math
+
+import numpy as np
+import pytest
+
+from gyroviz import preset, simulate
+from gyroviz.core.response import frequency_response
+from gyroviz.core.steady import fit_harmonic
+from gyroviz.core.sweep import sweep
+from gyroviz.errors import ParameterError
+
+
+def _which(b, s, a1, a2):
+    """(index of the nearest predicted state at sigma s, its relative distance)."""
+    sel = np.flatnonzero(b.sigma == s)
+    d = np.hypot(b.a1[sel] - a1, b.a2[sel] - a2) / np.hypot(b.a1[sel], b.a2[sel])
+    return sel[int(np.argmin(d))], float(d.min())
+
+
+def test_slowflow_up_and_down_land_on_different_stable_branches():
+    p = preset("paper-small-damping")
+    sigma = np.linspace(-3e-4, 1e-4, 81)
+    b = frequency_response(p, sigma, backbone=False)
+    lo, hi = b.multivalued()
+    up, down = sweep(p, sigma, "up"), sweep(p, sigma, "down")
+    assert np.all(np.diff(up.sigma) > 0) and np.all(np.diff(down.sigma) < 0)
+    differ = 0
+    for s in sigma[(sigma > lo) & (sigma < hi)]:
+        iu = np.flatnonzero(up.sigma == s)[0]
+        idn = np.flatnonzero(down.sigma == s)[0]
+        if not (up.settled[iu] and down.settled[idn]):
+            continue  # past a Hopf point the motion is modulated: no steady state to land on
+        ku, du = _which(b, s, up.a1[iu], up.a2[iu])
+        kd, dd = _which(b, s, down.a1[idn], down.a2[idn])
+        assert b.stable[ku] and b.stable[kd] and du < 1e-3 and dd < 1e-3
+        differ += ku != kd
+    assert differ >= 5
+    # outside the multi-valued range both sweeps agree
+    out = (sigma < lo) | (sigma > hi)
+    assert np.allclose(up.a1[out], down.a1[::-1][out], rtol=2e-3)
+
+
+def test_cubic_sweeps_show_hysteresis():
+    p = preset("paper-small-damping")
+    sigma = np.array([-1.25e-4, -1.15e-4])
+    b = frequency_response(p, sigma, backbone=False)
+    up = sweep(p, sigma, "up", "cubic", rtol=1e-8, tol=2e-3)
+    # the down-sweep starts on the upper branch (as if it had come down from above)
+    i = int(np.argmax(np.where(b.sigma == sigma[1], b.a1, -1)))
+    start = dict(phi0=b.a1[i] * math.cos(b.Psi1[i]), dphi0=(1 + sigma[1]) * b.a1[i] * math.sin(b.Psi1[i]),
+                 theta0=b.a2[i] * math.cos(b.Psi2[i]), dtheta0=(1 + sigma[1]) * b.a2[i] * math.sin(b.Psi2[i]))
+    down = sweep(p.replace(**start), sigma, "down", "cubic", rtol=1e-8, tol=2e-3)
+    for s in sigma:
+        ku, du = _which(b, s, up.a1[up.sigma == s][0], up.a2[up.sigma == s][0])
+        kd, dd = _which(b, s, down.a1[down.sigma == s][0], down.a2[down.sigma == s][0])
+        assert ku != kd and b.stable[ku] and b.stable[kd] and du < 1e-2 and dd < 1e-2
+        assert b.a1[kd] > 5 * b.a1[ku]
+
+
+def test_full_model_steps_carry_the_state_with_a_continuous_drive():
+    # two sweep steps at one sigma must equal one run twice as long
+    p = preset("paper").replace(sigma=3e-5)
+    n = 2000
+    sw = sweep(p, [p.sigma, p.sigma], "up", "cubic", chunk_tau=n * p.drive_period, max_chunks=1,
+               rtol=1e-10, samples_per_period=16)
+    run = simulate(p, 2 * n * p.drive_period, rtol=1e-10, samples_per_period=16)
+    sel = slice(len(run.tau) - 200 * 16 - 1, None)
+    a1, P1 = fit_harmonic(run.tau[sel], run.phi[sel], p.p)
+    assert sw.a1[1] == pytest.approx(a1, rel=1e-7)
+    assert abs(sw.Psi1[1] - P1) < 1e-6
+
+
+def test_bad_arguments():
+    with pytest.raises(ParameterError):
+        sweep(preset("paper"), [0.0], "sideways")
+    with pytest.raises(ParameterError):
+        sweep(preset("paper"), [0.0], model="rk4")
+    with pytest.raises(ParameterError):
+        sweep(preset("paper"), [])
