@@ -17,6 +17,7 @@ from scipy.integrate._ivp.rk import RK45 as _RK45
 
 from gyroviz.core import modulation as mod
 from gyroviz.core.params import Params
+from gyroviz.core.simulate import SolverStats
 from gyroviz.errors import ParameterError, SimulationError
 
 _C = np.ascontiguousarray(_RK45.C, dtype=np.float64)
@@ -129,19 +130,6 @@ def integrate(q, x0, t_out, rtol, atol, out, stats):
     return status
 
 
-@dataclass(frozen=True)
-class SlowFlowStats:
-    """Integrator statistics: accepted `steps`, `rejected` steps, RHS evaluations `nfev`,
-    wall time `elapsed_s`, and the tolerances."""
-
-    steps: int
-    rejected: int
-    nfev: int
-    elapsed_s: float
-    rtol: float
-    atol: float
-
-
 @dataclass(frozen=True, eq=False)
 class Envelope:
     """Amplitude and phase envelopes of phi and theta from the slow flow.
@@ -162,7 +150,7 @@ class Envelope:
     params : Params
     equations : str
         "corrected" (physics.md §3) or "paper" (the printed eqs. 26-27).
-    stats : SlowFlowStats
+    stats : SolverStats
     """
 
     tau: np.ndarray
@@ -175,7 +163,7 @@ class Envelope:
     params: Params
     equations: str = "corrected"
     refined: bool = False
-    stats: SlowFlowStats | None = field(default=None, repr=False)
+    stats: SolverStats | None = field(default=None, repr=False)
 
     @property
     def A1(self) -> np.ndarray:
@@ -272,7 +260,7 @@ def slow_flow(params: Params, tau_end: float | None = None, *, tau=None, rtol: f
     Psi1, Psi2 = np.unwrap(Psi1), np.unwrap(Psi2)
     sig = params.sigma
     return Envelope(tau, a1, a2, Psi1, Psi2, sig * tau - Psi1, sig * tau - Psi2, params, equations, refined,
-                    SlowFlowStats(int(st[0]), int(st[1]), int(st[2]), elapsed, float(rtol), float(atol)))
+                    SolverStats(int(st[0]), int(st[1]), int(st[2]), elapsed, float(rtol), float(atol)))
 
 
 def settle(q: np.ndarray, x0: np.ndarray, tau_settle: float, rtol: float = 1e-9,
