@@ -1,0 +1,167 @@
+"""`gyroviz run`: simulate with the slow flow alongside, record to MCAP, show it in Rerun.
+
+With no arguments: the paper preset from rest until steady state; the viewer is spawned if
+there is a display, else the run is saved to recordings/NAME.rrd and the command that opens
+it is printed. Every run is recorded to OUT/NAME.mcap (issue 6).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from gyroviz.cli.common import add_param_args, add_solver_args, params_from_args, tau_end_from_args
+from gyroviz.errors import GyrovizError, ParameterError
+from gyroviz.presets import get_preset
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "run", help="simulate, record and show a run in the Rerun viewer (the main job)",
+        description="Simulate the gyroscope (default: the paper preset from rest until steady state) "
+                    "with the multiple-scales slow flow and the frequency response alongside, record "
+                    "it to OUT/NAME.mcap, and show it in the Rerun viewer. Without a display the "
+                    "viewer data is saved to OUT/NAME.rrd and the command that opens it is printed.")
+    add_param_args(p)
+    add_solver_args(p)
+    g = p.add_argument_group("view")
+    g.add_argument("--exaggerate", default="auto", metavar="K",
+                   help="factor on phi and theta in the 3D view; 1 = true scale (default auto: the "
+                        "peak angle near 20 degrees, a 1-2-5 value, shown in the view)")
+    g.add_argument("--exaggerate-turn", default="auto", metavar="K",
+                   help="factor on the substrate turn Omega_z t in the 3D view (default auto: 1 if the "
+                        "run turns a quarter turn or more)")
+    g.add_argument("--analytic", action="store_true",
+                   help="overlay the analytic solution (30)-(31) on phi and theta (full resolution)")
+    g.add_argument("--max-points", type=int, default=None, metavar="N",
+                   help="plotted points per series before min/max decimation (default 400000)")
+    g.add_argument("--max-transforms", type=int, default=None, metavar="N",
+                   help="3D poses per body before striding (default 1000000)")
+    r = p.add_argument_group("recording")
+    r.add_argument("--name", default=None, help="recording name (default: PRESET-YYYYMMDD-HHMMSS)")
+    r.add_argument("--out", default="recordings", metavar="DIR",
+                   help="folder of the MCAP recording and of the automatic .rrd (default recordings)")
+    from gyroviz.viewer.sink import add_viewer_args
+
+    add_viewer_args(p)
+    p.set_defaults(func=run)
+
+
+def _positive(name: str, value):
+    if value is not None and value < 2:
+        raise ParameterError(f"--{name} {value} is not allowed: an integer >= 2")
+    return value
+
+
+def run(args) -> int:
+    from gyroviz.core.simulate import simulate
+    from gyroviz.recording import Recorder
+    from gyroviz.viewer import build_blueprint, log_run, open_sink
+    from gyroviz.viewer import log as vlog
+
+    t_wall = time.perf_counter()
+    params = params_from_args(args)
+    tau_end = tau_end_from_args(args)
+    preset = get_preset(args.preset)
+    max_points = _positive("max-points", args.max_points) or vlog.MAX_POINTS
+    max_transforms = _positive("max-transforms", args.max_transforms) or vlog.MAX_TRANSFORMS
+    print(f"gyroviz run: preset {preset.name} ({preset.description})" if not (args.config or args.sets)
+          else f"gyroviz run: preset {preset.name} with overrides")
+
+    # the slow flow first: it is cheap and it sets the exaggeration before anything is written
+    envelope, notes = _slow_flow(params, tau_end)
+    k, kt = _exaggeration(args, params, tau_end, envelope)
+    branches = _response(params, envelope, notes)
+    blueprint = build_blueprint(exaggerate=k, exaggerate_turn=kt, response_plot=branches is not None,
+                                residuals=envelope is not None, drive_period_s=params.drive_period / params.omega1)
+
+    solver = {"tau_end": tau_end, "samples_per_period": args.samples_per_period, "rtol": args.rtol, "atol": args.atol}
+    recorder = Recorder(args.out, args.name, params=params, preset=args.preset, model=args.model, solver=solver,
+                        config={"command": "run", "preset": args.preset, "config": args.config, "set": args.sets},
+                        exaggerate=k)
+    sink = open_sink(args, recorder.name, blueprint=blueprint, recordings_dir=args.out)
+    try:
+        with recorder:
+            result = simulate(params, tau_end, model=args.model, samples_per_period=args.samples_per_period,
+                              rtol=args.rtol, atol=args.atol, callback=recorder.on_samples)
+            mcap = recorder.finish(result, envelope)
+        _report(result, envelope, mcap)
+        info = log_run(result, envelope, branches, exaggerate=k, exaggerate_turn=kt, analytic=args.analytic,
+                       recording=sink.rec, max_points=max_points, max_transforms=max_transforms,
+                       name=f"{recorder.name} · {preset.name}", notes=[f"recording: {mcap}", *notes])
+        sink.send_blueprint(build_blueprint(exaggerate=k, exaggerate_turn=kt, response_plot=branches is not None,
+                                            residuals=envelope is not None, size=info.size,
+                                            drive_period_s=params.drive_period / params.omega1))
+    except BaseException:
+        sink.abort()
+        raise
+    print(f"  viewer: {info.decimation}; 3D angles ×{k:g}, substrate turn ×{kt:g} (1 = true scale); "
+          f"logged in {info.elapsed_s:.1f} s")
+    sink.finish()
+    print(f"  done in {time.perf_counter() - t_wall:.1f} s")
+    return 0
+
+
+def _slow_flow(params, tau_end: float):
+    """The slow-flow envelope on one point per drive period (None, with a note, if it fails)."""
+    from gyroviz.core.slowflow import slow_flow
+
+    grid = np.arange(0.0, tau_end, params.drive_period)
+    try:
+        return slow_flow(params, tau=grid), []
+    except GyrovizError as exc:
+        return None, [f"slow flow not shown: {exc}"]
+
+
+def _exaggeration(args, params, tau_end: float, envelope) -> tuple[float, float]:
+    from gyroviz.viewer.log import TARGET_ANGLE, TARGET_TURN, _factor, nice_factor
+
+    peak = max(float(np.max(envelope.a1)), float(np.max(envelope.a2))) if envelope is not None else 0.0
+    peak = max(peak, abs(params.phi0), abs(params.theta0))
+    k_auto = nice_factor(TARGET_ANGLE / peak) if peak > 0 else 1.0
+    turn = abs(params.omega_z) * tau_end
+    kt_auto = nice_factor(TARGET_TURN / turn) if turn > 0 else 1.0
+    return _factor(args.exaggerate, k_auto, "--exaggerate"), _factor(args.exaggerate_turn, kt_auto, "--exaggerate-turn")
+
+
+def _response(params, envelope, notes: list):
+    """Branches over a detuning window around the resonance (None without a drive)."""
+    if not params.f0 > 0:
+        notes.append("frequency response not shown: no drive (f0 = 0), the motion is a free decay")
+        return None
+    from gyroviz.core.response import frequency_response
+    from gyroviz.viewer.response import sigma_range
+
+    peak = float(np.max(envelope.a1)) if envelope is not None else 0.0
+    lo, hi = sigma_range(params, peak)
+    try:
+        return frequency_response(params, np.linspace(lo, hi, 401))
+    except GyrovizError as exc:
+        notes.append(f"frequency response not shown: {exc}")
+        return None
+
+
+def _report(result, envelope, mcap) -> None:
+    from gyroviz.viewer.summary import beat, peak_envelope, seconds
+
+    p = result.params
+    s = result.stats
+    print(f"  simulated {result.model} equations, tau 0..{result.tau[-1]:.6g} (t = {result.t[-1]:.4g} s at "
+          f"omega1 = 2pi*{p.omega1 / (2 * math.pi):.6g} Hz): {len(result):,} samples, {s.steps:,} steps in "
+          f"{s.elapsed_s:.1f} s")
+    periods = min(200, int(result.tau[-1] / p.drive_period))
+    if periods >= 1:
+        ss = result.steady_state(periods=periods)
+        settle = max(ss.settle_tau_phi, ss.settle_tau_theta)
+        when = ("free decay, f0 = 0" if not p.f0 > 0 else "not settled: run longer" if math.isnan(settle)
+                else f"settles at t = {settle / p.omega1:.3g} s")
+        slow = (f"; slow flow {envelope.a1[-1]:.4g}, {envelope.a2[-1]:.4g}" if envelope is not None else "")
+        print(f"  end state: a1 = {ss.a1:.4g} rad, a2 = {ss.a2:.4g} rad{slow} ({when})")
+    b = beat(*peak_envelope(result), p)
+    measured = (f"{seconds(b.measured_s)} measured" if math.isfinite(b.measured_tau)
+                else "not measurable (fewer than two envelope maxima)")
+    print(f"  beat period: {measured}, {seconds(b.predicted_s)} predicted (2pi/omega_z); "
+          f"{b.exchanges} drive->sense exchange{'s' if b.exchanges != 1 else ''} seen")
+    print(f"  recorded {mcap} ({mcap.stat().st_size / 1e6:.1f} MB)")

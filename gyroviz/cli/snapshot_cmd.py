@@ -1,0 +1,33 @@
+"""`gyroviz snapshot FILE.rrd --out PNG`: a screenshot of the real viewer, headless."""
+
+from __future__ import annotations
+
+import time
+
+
+def register(sub) -> None:
+    p = sub.add_parser("snapshot", help="screenshot a saved .rrd in a headless Rerun viewer",
+                       description="Render a saved .rrd in a headless Rerun viewer (software Vulkan where "
+                                   "there is no GPU: apt-get install mesa-vulkan-drivers) and save a PNG.")
+    p.add_argument("file", metavar="FILE.rrd", help="the saved viewer file (gyroviz run --save)")
+    p.add_argument("--out", required=True, metavar="PNG", help="the PNG to write")
+    p.add_argument("--time", type=float, default=None, metavar="T",
+                   help="time cursor: seconds on the t timeline, or a sample index with --timeline sample "
+                        "(default: the end)")
+    p.add_argument("--timeline", default="t", choices=("t", "sample"), help="timeline of --time (default t)")
+    p.add_argument("--size", default="1600x900", metavar="WxH", help="window size in points (default 1600x900)")
+    p.add_argument("--view", default=None, metavar="NAME",
+                   help="capture only the view whose name starts with NAME (e.g. 'device 3D')")
+    p.add_argument("--timeout", type=float, default=120.0, metavar="S", help="give up after S seconds (120)")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from gyroviz.viewer.snapshot import parse_size, snapshot
+
+    size = parse_size(args.size)
+    t0 = time.perf_counter()
+    out = snapshot(args.file, args.out, time_s=args.time, timeline=args.timeline, size=size, view=args.view,
+                   timeout=args.timeout)
+    print(f"gyroviz snapshot: wrote {out} ({out.stat().st_size / 1e3:.0f} kB) in {time.perf_counter() - t0:.1f} s")
+    return 0

@@ -1,0 +1,80 @@
+"""The default layout, built in code: the 3D device large, then the angles with their
+envelopes, the energies, the residuals and rates, the frequency response and the summary.
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+from gyroviz.viewer import entities as E
+from gyroviz.viewer import response
+
+
+def build_blueprint(*, prefixes: Sequence[str] = ("/",), exaggerate: float | None = None,
+                    exaggerate_turn: float | None = None, response_plot: bool = True,
+                    residuals: bool = True, drive_period_s: float | None = None, size: float = 1.4,
+                    time_panel: str = "collapsed"):
+    """The default `rerun.blueprint.Blueprint` of one run (or of several, for `compare`).
+
+    Parameters
+    ----------
+    prefixes : sequence of str
+        Entity-path prefix of each run; each gets its own 3D view, the plots overlay them.
+    exaggerate, exaggerate_turn : float, optional
+        Shown in the 3D view's title.
+    response_plot, residuals : bool
+        Include the frequency-response and residual views.
+    drive_period_s : float, optional
+        One drive period in seconds: sets the playback speed so that a period lasts ~2 s.
+    size : float
+        Size of the device in scene units (mm, `LogInfo.size`), to place the camera.
+    time_panel : {"collapsed", "expanded", "hidden"}
+        State of the time panel.
+    """
+    import rerun.blueprint as rrb
+
+    def under(path: str) -> list[str]:
+        return [f"{E.join(p, path)}/**" for p in prefixes]
+
+    title = "device 3D"
+    if exaggerate is not None:
+        title += f" · φ, θ ×{exaggerate:g}"
+    if exaggerate_turn is not None:
+        title += f" · Ω_z·t ×{exaggerate_turn:g}"
+    eye = rrb.EyeControls3D(position=[0.78 * size, -0.98 * size, 0.62 * size], look_target=[0.0, 0.0, -0.06 * size],
+                            eye_up=[0.0, 0.0, 1.0])
+    views3d = [rrb.Spatial3DView(origin=E.join(p, E.WORLD), name=title if len(prefixes) == 1 else f"{title} {p}",
+                                 background=(22, 24, 30), eye_controls=eye,
+                                 line_grid=rrb.LineGrid3D(visible=False))
+               for p in prefixes]
+    three_d = views3d[0] if len(views3d) == 1 else rrb.Horizontal(*views3d)
+
+    def plot(name: str, path: str, legend=True):
+        return rrb.TimeSeriesView(name=name, origin="/", contents=under(path),
+                                  plot_legend=rrb.PlotLegend(corner="RightTop", visible=legend))
+
+    angles = rrb.Vertical(plot("φ drive angle (rad) · ±a₁ envelope", E.PHI),
+                          plot("θ sense angle (rad) · ±a₂ envelope", E.THETA))
+    energy = plot("energy (I0 ω1²): drive ↔ sense exchange", E.ENERGY)
+    lower = [rrb.Tabs(*([plot("residuals Δ₁, Δ₂ of eqs. (30)-(31) in (9)-(10)", E.RESIDUAL)] if residuals else []),
+                      plot("kinetic T and potential V energy", E.ENERGY_PARTS),
+                      plot("rates dφ/dτ, dθ/dτ", E.RATES))]
+    x_range, y_range = response.bounds()
+    side = []
+    if response_plot:
+        side.append(rrb.Spatial2DView(name="frequency response a(σ) · operating point", origin="/",
+                                      contents=under(E.RESPONSE),
+                                      visual_bounds=rrb.VisualBounds2D(x_range=x_range, y_range=y_range),
+                                      background=(22, 24, 30)))
+    side.append(rrb.TextDocumentView(name="summary & parameters", origin="/",
+                                     contents=[E.join(p, E.SUMMARY) for p in prefixes]))
+    left = rrb.Vertical(three_d, rrb.Horizontal(*side, column_shares=[3, 2][: len(side)]), row_shares=[5, 4])
+    right = rrb.Vertical(angles, energy, *lower, row_shares=[2, 1, 1])
+    speed = None if not drive_period_s else 0.5 * drive_period_s
+    return rrb.Blueprint(
+        rrb.Horizontal(left, right, column_shares=[1, 1]),
+        rrb.TimePanel(timeline=E.TIMELINE_T, playback_speed=speed, play_state="paused", state=time_panel),
+        rrb.SelectionPanel(state="collapsed"),
+        rrb.BlueprintPanel(state="collapsed"),
+        collapse_panels=False,
+    )

@@ -1,0 +1,319 @@
+"""`log_run`: one Run (and its envelope and response branches) into Rerun, in bulk.
+
+Every per-sample quantity goes through `rr.send_columns` (one call per entity), never a
+per-sample `rr.log` loop; the static parts (meshes, axes, styles, summary) are logged once.
+The entity tree is in `gyroviz.viewer.entities`, the decimation rule in
+`gyroviz.viewer.decimate`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from gyroviz.errors import ParameterError
+from gyroviz.viewer import entities as E
+from gyroviz.viewer.decimate import bucket_size, minmax_indices, stride
+from gyroviz.viewer.scene import device_meshes
+
+MAX_POINTS = 400_000       # per plotted series, before min/max decimation
+MAX_TRANSFORMS = 1_000_000  # 3D poses per body, before striding
+TARGET_ANGLE = 0.35        # rad: the automatic exaggeration aims the peak angle at about 20 degrees
+MM = 1e3                   # scene units per metre: the 3D view is in millimetres
+TURN_STEP = 0.005          # rad: the substrate pose is logged about every TURN_STEP of its turn
+ENVELOPE_COLOR = (240, 240, 240)
+TARGET_TURN = math.pi / 2  # rad: ... and the substrate's total turn at a quarter turn or more
+
+
+@dataclass(frozen=True)
+class LogInfo:
+    """What `log_run` wrote.
+
+    Attributes
+    ----------
+    exaggerate, exaggerate_turn : float
+        Factors applied to phi, theta and to Omega_z t in the 3D view (1 = true scale).
+    transform_stride : int
+        Every `transform_stride`-th sample's pose was logged (1 = all).
+    bucket : int
+        Samples per min/max bucket of the plotted series (1 = full resolution).
+    points : dict
+        Logged sample count per entity path (without prefix).
+    elapsed_s : float
+        Wall time of the logging.
+    mesh_source : str
+        Where the meshes came from.
+    size : float
+        Largest extent of the device in scene units (mm), to place a camera.
+    """
+
+    exaggerate: float
+    exaggerate_turn: float
+    transform_stride: int
+    bucket: int
+    points: dict = field(default_factory=dict)
+    elapsed_s: float = 0.0
+    mesh_source: str = ""
+    size: float = 1.4
+
+    @property
+    def decimation(self) -> str:
+        """One sentence saying what was decimated."""
+        pose = "every pose" if self.transform_stride == 1 else f"1 pose in {self.transform_stride}"
+        series = ("plotted series at full resolution" if self.bucket == 1 else
+                  f"plotted series as min/max of every {self.bucket} samples (envelope exact)")
+        return f"3D: {pose}; {series}"
+
+
+def nice_factor(raw: float) -> float:
+    """The largest of 1, 2, 5 x 10^k not above `raw`, and at least 1."""
+    if not math.isfinite(raw) or raw <= 1:
+        return 1.0
+    mag = 10.0 ** math.floor(math.log10(raw))
+    return max(m * mag for m in (1, 2, 5) if m * mag <= raw * (1 + 1e-12))
+
+
+def auto_exaggeration(run) -> tuple[float, float]:
+    """Default factors: peak |phi|, |theta| near 0.35 rad; the substrate turning at least pi/2."""
+    peak = float(max(np.max(np.abs(run.phi)), np.max(np.abs(run.theta))))
+    k = nice_factor(TARGET_ANGLE / peak) if peak > 0 else 1.0
+    turn = abs(run.params.omega_z) * float(run.tau[-1])
+    kt = nice_factor(TARGET_TURN / turn) if turn > 0 else 1.0
+    return k, kt
+
+
+def _factor(value, default: float, what: str) -> float:
+    if value is None or value == "auto":
+        return default
+    try:
+        k = float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{what}={value!r} is not allowed: a number > 0 or 'auto'") from None
+    if not (math.isfinite(k) and k > 0):
+        raise ParameterError(f"{what}={value!r} is not allowed: a number > 0 (1 = true scale) or 'auto'")
+    return k
+
+
+def _rgb(c, scale: float = 1.0, alpha: int | None = None):
+    out = tuple(int(min(255, max(0, round(v * scale)))) for v in c[:3])
+    return out + ((alpha,) if alpha is not None else ())
+
+
+def log_run(run, envelope=None, branches=None, *, exaggerate="auto", exaggerate_turn="auto", analytic: bool = False,
+            recording=None, prefix: str = "/", max_points: int = MAX_POINTS,
+            max_transforms: int = MAX_TRANSFORMS, name: str | None = None, notes=(), scene: bool = True,
+            steady=None) -> LogInfo:
+    """Log a run into a Rerun recording: 3D motion, time series, envelopes, response, summary.
+
+    Parameters
+    ----------
+    run : gyroviz.Run
+        The simulated (or replayed) trajectory.
+    envelope : gyroviz.core.slowflow.Envelope, optional
+        Slow-flow envelope drawn as +-a1, +-a2 over phi and theta. Without it the run's own
+        per-period harmonic envelope is drawn instead.
+    branches : Branches, optional
+        Frequency-response branches (`gyroviz.core.response.frequency_response`).
+    exaggerate : float or "auto"
+        Factor on phi and theta in the 3D view only (1 = true scale). "auto": a 1-2-5 value
+        that puts the peak angle near 0.35 rad.
+    exaggerate_turn : float or "auto"
+        Factor on the substrate turn Omega_z t in the 3D view; "auto": 1 if the run turns
+        a quarter turn or more, else enough to turn about that far.
+    analytic : bool
+        Also draw the analytic solution (30)-(31) over phi and theta (needs the envelope).
+    recording : rerun.RecordingStream, optional
+        Where to log (default: the global recording).
+    prefix : str
+        Entity-path prefix, e.g. "/a" and "/b" to put two runs in one recording.
+    max_points, max_transforms : int
+        Decimation budgets (see `gyroviz.viewer.decimate`).
+    name : str, optional
+        Title of the summary panel.
+    notes : sequence of str
+        Extra lines for the summary (e.g. the MCAP path).
+    scene : bool
+        Log the static scene (meshes, axes, labels); off for a second run in the same space.
+    steady : SteadyState, optional
+        ``run.steady_state(...)`` if already computed (it is shown in the summary).
+
+    Returns
+    -------
+    LogInfo
+    """
+    import rerun as rr
+
+    t_start = time.perf_counter()
+    rec = recording
+    P = lambda path: E.join(prefix, path)  # noqa: E731
+    params = run.params
+    n = len(run)
+    if n < 2:
+        raise ParameterError(f"run with {n} samples is not allowed: at least 2 are needed to draw it")
+    k_auto, kt_auto = auto_exaggeration(run)
+    k = _factor(exaggerate, k_auto, "exaggerate")
+    kt = _factor(exaggerate_turn, kt_auto, "exaggerate_turn")
+    t = run.tau / params.omega1
+    points: dict[str, int] = {}
+
+    meshes, mesh_source = device_meshes()
+    colors = {"gimbal": (66, 135, 245), "plate": (245, 166, 35), **{b: m.color for b, m in meshes.items()}}
+    cd, cs = colors["gimbal"], colors["plate"]
+    size = max((m.size for m in meshes.values()), default=1e-3) * MM
+    if scene:
+        _log_scene(rr, rec, P, meshes, size, k, kt)
+
+    # 3D poses: gimbal and plate every s-th sample; the slow substrate turn needs fewer
+    s = stride(n, max_transforms)
+    dtau = params.drive_period / run.samples_per_period
+    turn_per_sample = abs(kt * params.omega_z) * dtau
+    s_sub = max(s, s * int(TURN_STEP / (turn_per_sample * s))) if turn_per_sample > 0 else n
+    sel = np.arange(0, n, s)
+    sub = np.arange(0, n, s_sub)
+    # the local rotations of the scene graph (gyroviz.core.kinematics.orientations: substrate
+    # about z, gimbal about x, plate about the gimbal's y), without the world products
+    for body, idx, q in (("substrate", sub, _axis_quat(kt * params.omega_z * run.tau[sub], 2)),
+                         ("gimbal", sel, _axis_quat(k * run.phi[sel], 0)),
+                         ("plate", sel, _axis_quat(k * run.theta[sel], 1))):
+        rr.send_columns(P(E.BODIES[body]), indexes=_index(rr, t, idx),
+                        columns=rr.Transform3D.columns(quaternion=q), recording=rec)
+        points[E.BODIES[body]] = len(idx)
+
+    # plotted series: full resolution, or min/max per bucket ------------------------------------
+    energy = run.energy
+    series = {
+        f"{E.PHI}/phi": (run.phi, cd, 1.2),
+        f"{E.THETA}/theta": (run.theta, cs, 1.2),
+        f"{E.RATES}/dphi": (run.dphi, cd, 1.0),
+        f"{E.RATES}/dtheta": (run.dtheta, cs, 1.0),
+        f"{E.ENERGY}/drive": (energy.kin_drive + energy.pot_drive, cd, 2.0),
+        f"{E.ENERGY}/sense": (energy.kin_sense + energy.pot_sense, cs, 2.0),
+        f"{E.ENERGY_PARTS}/kin_drive": (energy.kin_drive, _rgb(cd, 0.6), 1.0),
+        f"{E.ENERGY_PARTS}/pot_drive": (energy.pot_drive, _rgb(cd, 1.4), 1.0),
+        f"{E.ENERGY_PARTS}/kin_sense": (energy.kin_sense, _rgb(cs, 0.6), 1.0),
+        f"{E.ENERGY_PARTS}/pot_sense": (energy.pot_sense, _rgb(cs, 1.4), 1.0),
+    }
+    # The analytic solution (30)-(31) and its residuals in eqs. (9)-(10) cost several us a
+    # sample. Unless the overlay is asked for, the residuals are sampled stroboscopically, every
+    # m*spp + 1 samples (1/spp of a period further each time), and drawn as points: the band
+    # they fill is their envelope, and no false waveform is drawn between them.
+    grid = np.arange(n) if analytic else np.arange(0, n, _strobe(n, max(max_points // 8, 2), run.samples_per_period))
+    solution = _analytic(run, envelope, grid) if envelope is not None else None
+    coarse = {}
+    if solution is not None:
+        (phi_a, theta_a), (d1, d2) = solution
+        coarse[f"{E.RESIDUAL}/delta1"] = (d1, cd, 1.0)
+        coarse[f"{E.RESIDUAL}/delta2"] = (d2, cs, 1.0)
+        if analytic:
+            series[f"{E.PHI}/analytic"] = (phi_a, (255, 255, 255, 150), 0.8)
+            series[f"{E.THETA}/analytic"] = (theta_a, (255, 255, 255, 150), 0.8)
+    names = {**{p_: v[0] for p_, v in E.SERIES.items()}, **E.ANALYTIC}
+    for table, on in ((series, np.arange(n)), (coarse, grid)):
+        points_only = table is coarse and not analytic
+        for path, (x, color, width) in table.items():
+            c = _rgb(color, alpha=color[3] if len(color) > 3 else None)
+            style = (rr.SeriesPoints(colors=c, marker_sizes=width, names=names[path]) if points_only else
+                     rr.SeriesLines(colors=c, widths=width, names=names[path], aggregation_policy="MinMax"))
+            rr.log(P(path), style, static=True, recording=rec)
+            keep = minmax_indices(np.asarray(x), max_points)
+            rr.send_columns(P(path), indexes=_index(rr, t, on[keep]), columns=rr.Scalars.columns(scalars=x[keep]),
+                            recording=rec)
+            points[path] = len(keep)
+
+    # envelopes +-a over phi and theta: the slow flow, else the run's per-period harmonic fit
+    if envelope is not None:
+        env_tau, env_a1, env_a2, env_label = envelope.tau, envelope.a1, envelope.a2, "slow flow"
+    else:
+        h = run.envelope()
+        env_tau, env_a1, env_a2, env_label = h.tau, h.a1, h.a2, "harmonic fit of the run"
+    es = stride(len(env_tau), max_points)
+    env_tau, env_a1, env_a2 = (np.asarray(v)[::es] for v in (env_tau, env_a1, env_a2))
+    env_index = [rr.TimeColumn(E.TIMELINE_T, duration=env_tau / params.omega1),
+                 rr.TimeColumn(E.TIMELINE_SAMPLE, sequence=np.round(env_tau / dtau).astype(np.int64))]
+    for (path, labels), a in zip(E.ENVELOPES.items(), (env_a1, env_a2)):
+        rr.log(P(path), rr.SeriesLines(colors=[ENVELOPE_COLOR] * 2, widths=[2.0, 2.0],
+                                       names=[f"{lab} ({env_label})" for lab in labels]), static=True, recording=rec)
+        if len(a):
+            rr.send_columns(P(path), indexes=env_index, columns=rr.Scalars.columns(scalars=np.column_stack([a, -a])),
+                            recording=rec)
+        points[path] = len(a)
+
+    # frequency response ------------------------------------------------------------------------
+    steady = _steady(run) if steady is None else steady
+    if branches is not None:
+        from gyroviz.viewer.response import log_response
+
+        log_response(rr, rec, P(E.RESPONSE), branches, sigma_run=params.sigma, colors=colors,
+                     env_t=env_index, env_a1=env_a1, env_a2=env_a2,
+                     steady=None if steady is None else (steady.a1, steady.a2))
+        points[E.RESPONSE] = len(np.asarray(branches.sigma))
+
+    # summary -----------------------------------------------------------------------------------
+    from gyroviz.viewer.summary import beat, markdown, peak_envelope
+
+    info = LogInfo(k, kt, s, bucket_size(n, max_points), points, 0.0, mesh_source, size)
+    text = markdown(run, beat_info=beat(*peak_envelope(run), params), steady=steady, slow=envelope,
+                    exaggerate=k, exaggerate_turn=kt, decimation=info.decimation, name=name,
+                    notes=[*notes, f"meshes: {mesh_source}"])
+    rr.log(P(E.SUMMARY), rr.TextDocument(text, media_type=rr.MediaType.MARKDOWN), static=True, recording=rec)
+    return dataclasses.replace(info, elapsed_s=time.perf_counter() - t_start)
+
+
+def _strobe(n: int, budget: int, spp: int) -> int:
+    """Stride m*spp + 1 (m >= 0) keeping at most about `budget` of `n` samples."""
+    need = stride(n, budget)
+    if need <= 1:
+        return 1
+    return spp * math.ceil((need - 1) / spp) + 1
+
+
+def _axis_quat(angle: np.ndarray, axis: int) -> np.ndarray:
+    """(x, y, z, w) quaternions of rotations by `angle` about coordinate `axis`."""
+    q = np.zeros((len(angle), 4))
+    q[:, axis] = np.sin(0.5 * angle)
+    q[:, 3] = np.cos(0.5 * angle)
+    return q
+
+
+def _index(rr, t: np.ndarray, idx: np.ndarray) -> list:
+    """Both timelines of the samples `idx`: t (physical seconds) and sample."""
+    return [rr.TimeColumn(E.TIMELINE_T, duration=t[idx]), rr.TimeColumn(E.TIMELINE_SAMPLE, sequence=idx)]
+
+
+def _log_scene(rr, rec, P, meshes, size: float, k: float, kt: float) -> None:
+    rr.log(P(E.WORLD), rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True, recording=rec)
+    for body, path in E.MESHES.items():
+        m = meshes.get(body)
+        if m is not None:
+            rr.log(P(path), rr.Mesh3D(vertex_positions=m.positions * MM, vertex_normals=m.normals,
+                                      vertex_colors=m.vertex_colors,
+                                      albedo_factor=None if m.vertex_colors is not None else _rgb(m.color)),
+                   static=True, recording=rec)
+    for body, path in E.BODIES.items():
+        length = {"substrate": 0.45, "gimbal": 0.38, "plate": 0.3}[body] * size
+        rr.log(P(path), rr.TransformAxes3D(length, show_frame=False), static=True, recording=rec)
+    rr.log(P(E.LABEL), rr.Points3D([[-0.42 * size, -0.4 * size, -0.1 * size]], radii=0.0, show_labels=True,
+                                   labels=[f"φ, θ ×{k:g}   Ω_z·t ×{kt:g}   (1 = true scale)"],
+                                   colors=(230, 230, 230)), static=True, recording=rec)
+
+
+def _steady(run):
+    periods = min(200, int((run.tau[-1] - run.tau[0]) / run.params.drive_period))
+    if periods < 1:
+        return None
+    return run.steady_state(periods=periods)
+
+
+def _analytic(run, envelope, grid: np.ndarray):
+    """((phi, theta) of eqs. (30)-(31) at run.tau[grid], (Delta1, Delta2)); None if unavailable."""
+    try:
+        from gyroviz.core.analytic import analytic_solution
+    except ImportError:
+        return None
+    sol = analytic_solution(envelope, tau=run.tau[grid])
+    res = sol.residuals()
+    return (sol.phi, sol.theta), (res.Delta1, res.Delta2)

@@ -1,0 +1,86 @@
+"""`gyroviz run` / `view` without a display: saves, explains, never hangs."""
+
+from __future__ import annotations
+
+import os
+import socket
+import subprocess
+import sys
+
+import pytest
+
+GYROVIZ = [sys.executable, "-m", "gyroviz"]
+
+
+def _no_display_env():
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    env["RERUN_ANALYTICS"] = "0"
+    return env
+
+
+def _run(args, cwd, timeout=180):
+    return subprocess.run(GYROVIZ + args, cwd=cwd, env=_no_display_env(), capture_output=True, text=True,
+                          timeout=timeout)
+
+
+def test_run_without_arguments_saves_and_explains(tmp_path):
+    """The README's first command: the paper preset until steady state, no display."""
+    p = _run(["run"], tmp_path)
+    assert p.returncode == 0, p.stderr
+    rrd = list((tmp_path / "recordings").glob("*.rrd"))
+    mcap = list((tmp_path / "recordings").glob("*.mcap"))
+    assert len(rrd) == 1 and len(mcap) == 1 and rrd[0].stem == mcap[0].stem
+    assert "no display" in p.stdout and f"rerun recordings/{rrd[0].name}" in p.stdout
+    assert "preset paper" in p.stdout and "settles at" in p.stdout
+    assert not list((tmp_path / "recordings").glob("*.part"))
+
+
+@pytest.fixture
+def no_display(monkeypatch, tmp_path):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    monkeypatch.chdir(tmp_path)
+    return tmp_path
+
+
+def test_run_options_name_out_save(no_display, capsys):
+    from gyroviz.cli import main
+
+    tmp_path = no_display
+    assert main(["run", "--tau-end", "2000", "--name", "short", "--out", "recs", "--save", "view.rrd",
+                 "--exaggerate", "1"]) == 0
+    out = capsys.readouterr().out
+    assert (tmp_path / "recs" / "short.mcap").exists() and (tmp_path / "view.rrd").exists()
+    assert "3D angles ×1," in out and "--save view.rrd: saved view.rrd" in out
+    assert main(["run", "--tau-end", "2000", "--name", "other", "--out", "recs", "--save", "view.rrd"]) != 0
+    err = capsys.readouterr().err
+    assert "never overwritten" in err and "Traceback" not in err
+    assert not (tmp_path / "recs" / "other.mcap").exists() and not list((tmp_path / "recs").glob("*.part"))
+
+
+def test_connect_to_nothing_is_one_clear_error(no_display, capsys):
+    from gyroviz.cli import main
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    assert main(["run", "--tau-end", "2000", "--out", "r", "--connect", str(port)]) != 0
+    assert "no viewer listens" in capsys.readouterr().err
+    assert not (no_display / "r").exists() or not any((no_display / "r").iterdir())
+
+
+def test_bad_exaggeration_is_refused(no_display, capsys):
+    from gyroviz.cli import main
+
+    assert main(["run", "--tau-end", "2000", "--out", "r", "--exaggerate", "-3"]) == 2
+    assert "exaggerate" in capsys.readouterr().err
+
+
+def test_view_refuses_what_it_cannot_open(no_display, capsys):
+    from gyroviz.cli import main
+
+    assert main(["view", "missing.rrd"]) != 0
+    assert "does not exist" in capsys.readouterr().err
+    (no_display / "a.mcap").write_bytes(b"")
+    assert main(["view", "a.mcap"]) != 0
+    assert "gyroviz replay" in capsys.readouterr().err
