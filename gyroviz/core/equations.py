@@ -63,7 +63,10 @@ def rhs_python(model: str, params) -> "callable":
     return f
 
 
-def energies(model: str, params, phi, dphi, theta, dtheta) -> dict[str, np.ndarray]:
+ENERGY_NAMES = ("kin_drive", "pot_drive", "kin_sense", "pot_sense", "total", "jacobi")
+
+
+def energies(model: str, params, phi, dphi, theta, dtheta, *, block: int = 1 << 16) -> dict[str, np.ndarray]:
     """Kinetic and potential energy of each mode, in units of I0 omega1^2, and the Jacobi integral.
 
     Drive: T1 = (1 + j4/2 s(theta)) phi'^2 / 2, V1 = phi^2/2 - alpha1 phi^4/4.
@@ -75,21 +78,34 @@ def energies(model: str, params, phi, dphi, theta, dtheta) -> dict[str, np.ndarr
     do no work). T_0 is the centrifugal part, -omega_z^2/2 cos^2 phi (j1 - j4/2 sin^2 theta) for
     `exact` and the omega_z^2 stiffness terms of §2d for `cubic` (constant parts dropped).
     """
-    p = params
-    mu = p.mu
     phi, dphi, theta, dtheta = (np.asarray(a, dtype=float) for a in (phi, dphi, theta, dtheta))
-    s = np.sin(theta) ** 2 if model == "exact" else theta**2
-    kin_drive = 0.5 * (1.0 + 0.5 * p.j4 * s) * dphi**2
-    pot_drive = 0.5 * phi**2 - 0.25 * p.alpha1 * phi**4
-    kin_sense = 0.5 * mu * dtheta**2
-    pot_sense = mu * (0.5 * p.w**2 * theta**2 - 0.25 * p.alpha2 * theta**4)
+    out = {name: np.empty(phi.shape) for name in ENERGY_NAMES}
+    # In blocks, so the temporaries stay in cache and in memory already mapped: fresh pages
+    # for full-length temporaries cost more than the arithmetic on a 10^6-sample run.
+    flat = [a.reshape(-1) for a in (phi, dphi, theta, dtheta)]
+    for start in range(0, max(flat[0].size, 1), block):
+        part = _energies(model, params, *(a[start:start + block] for a in flat))
+        for name in ENERGY_NAMES:
+            out[name].reshape(-1)[start:start + block] = part[name]
+    return out
+
+
+def _energies(model, p, phi, dphi, theta, dtheta):
+    mu = p.mu
+    # Powers by multiplication: numpy's x**4 calls pow(), ten times slower here.
+    phi2, theta2 = phi * phi, theta * theta
+    s = np.sin(theta) ** 2 if model == "exact" else theta2
+    kin_drive = 0.5 * (1.0 + 0.5 * p.j4 * s) * (dphi * dphi)
+    pot_drive = phi2 * (0.5 - 0.25 * p.alpha1 * phi2)
+    kin_sense = 0.5 * mu * (dtheta * dtheta)
+    pot_sense = mu * theta2 * (0.5 * p.w**2 - 0.25 * p.alpha2 * theta2)
     total = kin_drive + pot_drive + kin_sense + pot_sense
     wz2 = p.omega_z**2
     if model == "exact":
-        centrifugal = 0.5 * wz2 * np.cos(phi) ** 2 * (p.j1 - 0.5 * p.j4 * np.sin(theta) ** 2)
+        centrifugal = 0.5 * wz2 * np.cos(phi) ** 2 * (p.j1 - 0.5 * p.j4 * s)
         jacobi = total - centrifugal
     else:
-        jacobi = total + wz2 * (0.5 * p.j1 * phi**2 + 0.5 * mu * (1.0 - p.j3) * theta**2)
+        jacobi = total + wz2 * (0.5 * p.j1 * phi2 + 0.5 * mu * (1.0 - p.j3) * theta2)
     return {
         "kin_drive": kin_drive, "pot_drive": pot_drive,
         "kin_sense": kin_sense, "pot_sense": pot_sense,
