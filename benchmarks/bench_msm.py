@@ -57,7 +57,8 @@ def main() -> None:
     b = frequency_response(p, sigma)
     print(f"frequency response, {len(sigma)} sigma, {len(b)} states, {len(b.folds)} folds (paper-small-damping):")
     print(f"  polynomial route    median {t_poly * 1e3:7.1f} ms   (budget 500 ms: {'ok' if t_poly <= 0.5 else 'OVER'})")
-    print(f"  continuation route  median {t_cont * 1e3:7.1f} ms   (budget 500 ms: {'ok' if t_cont <= 0.5 else 'OVER'})")
+    print(f"  continuation route  median {t_cont * 1e3:7.1f} ms   (budget 500 ms: {'ok' if t_cont <= 0.5 else 'OVER'})"
+          f"   speed-up x{t_base / t_cont:.1f}")
     print(f"  baseline np.roots loop      {t_base * 1e3:7.1f} ms   (from {n_base} sigma, scaled)"
           f"   speed-up x{t_base / t_poly:.1f}")
 

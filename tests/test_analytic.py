@@ -59,9 +59,18 @@ def test_corrected_j4_third_harmonic_is_right():
     p = general()
     tau = np.arange(3e5, 3.02e5, 0.1)
     env = slow_flow(p, tau=tau)
-    good = np.abs(analytic_solution(env, harmonics="corrected").residuals().Delta1).max()
+    sol = analytic_solution(env, harmonics="corrected")
+    good = np.abs(sol.residuals().Delta1).max()
     bad = np.abs(analytic_solution(env, harmonics="paper").residuals().Delta1).max()
     assert good < 1e-2 * bad
+    # and +(1 - j3)/32 a1^2 a2 cos(3 tau + 2 psi1 + psi2) in theta_3 (as printed) cancels the
+    # third harmonic of (j3 - 1) theta phi'^2 in eq. (10): without it Delta2 is far larger
+    E3 = np.exp(3j * p.p * tau)
+    term = ((1 - p.j3) / 4 * env.A1**2 * env.A2 * E3)   # slow A: d/dtau is 3 i p to O(eps^2)
+    without = residuals(p, tau, (sol.phi, sol.dphi, sol.ddphi),
+                        (sol.theta - term.real, sol.dtheta - (3j * p.p * term).real,
+                         sol.ddtheta + 9 * p.p**2 * term.real))
+    assert np.abs(sol.residuals().Delta2).max() < 1e-2 * np.abs(without.Delta2).max()
 
 
 def test_error_against_numerical_solution_e20():

@@ -80,6 +80,9 @@ def test_folds_bracket_the_multivalued_range(small):
     assert counts.max() == 3
     assert np.all((sig[counts > 1] > lo) & (sig[counts > 1] < hi))
     assert np.all(counts[(sig < lo) | (sig > hi)] == 1)
+    # the range is a property of the response, not of the sigma asked for
+    one = frequency_response(small.params, [-1e-4], backbone=False)
+    assert len(one) == 3 and len(one.folds) == 0 and np.allclose(one.multivalued(), (lo, hi), rtol=1e-9)
     # at each fold two states are born or die: the count changes by 2 across it
     for s_f in small.folds[:, 0]:
         eps = 1e-6 * abs(s_f) + 1e-10

@@ -3,6 +3,8 @@
 import csv
 import json
 
+import numpy as np
+
 from gyroviz.cli import main
 
 
@@ -19,7 +21,7 @@ def test_response_json_shape(capsys):
 def test_response_single_sigma_and_csv(tmp_path, capsys):
     path = tmp_path / "r.csv"
     assert main(["response", "--sigma", "0", "--csv", str(path)]) == 0
-    assert "unique response" in capsys.readouterr().out
+    assert "the response is unique" in capsys.readouterr().out
     rows = list(csv.DictReader(path.open()))
     assert len(rows) == 1 and float(rows[0]["sigma"]) == 0.0 and rows[0]["stable"] == "1"
     assert not list(tmp_path.glob("*.part"))
@@ -39,3 +41,26 @@ def test_sweep_json(capsys):
     pts = out["points"]
     assert len(pts) == 10 and {p["direction"] for p in pts} == {"up", "down"}
     assert {"sigma", "a1", "a2", "psi1", "psi2", "settled"} <= set(pts[0])
+
+
+def test_negative_detunings_need_no_equals_sign(capsys):
+    # argparse < 3.14 takes "-1e-4" for an option unless told otherwise
+    assert main(["response", "--preset", "paper-small-damping", "--sigma-min", "-1.2e-4", "--sigma-max",
+                 "-1E-4", "--points", "3", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert np.allclose(sorted({p["sigma"] for p in out["points"]}), [-1.2e-4, -1.1e-4, -1e-4], rtol=1e-12)
+    assert main(["sweep", "--sigma", "-.5e-4", "--direction", "up", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["points"][0]["sigma"] == -5e-5
+
+
+def test_response_inside_the_multivalued_range_says_so(capsys):
+    # one sigma with three states has no fold of its own, yet the response is multi-valued
+    assert main(["response", "--preset", "paper-small-damping", "--sigma", "-1e-4"]) == 0
+    out = capsys.readouterr().out
+    assert "multi-valued for sigma in [" in out and "(up to 3 states here)" in out
+    # between the fold and the Hopf point no steady state is stable
+    assert main(["response", "--preset", "paper-small-damping", "--sigma", "-6e-5", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert len(out["points"]) == 1 and not out["points"][0]["stable"] and out["multivalued"][0] < -1.3e-4
+    assert main(["response", "--preset", "paper-small-damping", "--sigma", "-6e-5"]) == 0
+    assert "no stable steady state at 1 sigma" in capsys.readouterr().out

@@ -67,11 +67,10 @@ def test_jacobian_matches_finite_differences():
         e[j] = h
         fd = (mod.field_real(x + e, q) - mod.field_real(x - e, q)) / (2 * h)
         assert np.allclose(J[:, :, j], fd, rtol=1e-6, atol=1e-7 * np.abs(J).max())
+    # the vectorised rows are the single-state compiled ones, also for one q per state
     f = np.empty(4)
-    Jc = np.empty((4, 4))
-    mod.rhs_jac(x[0], q, f, Jc)
-    assert np.allclose(Jc, J[0], rtol=1e-14, atol=0)
-    assert np.allclose(f, mod.field_real(x[0], q), rtol=1e-14, atol=0)
+    mod.rhs(x[3], q, f)
+    assert np.array_equal(f, mod.field_real(x, np.tile(q, (5, 1)))[3])
 
 
 def test_linear_slow_flow_equals_matrix_exponential():

@@ -8,11 +8,16 @@ stderr and a non-zero exit, never a traceback.
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 from importlib import import_module
 from importlib.util import find_spec
 
 from gyroviz.errors import GyrovizError
+
+# argparse (before 3.14) takes "-1e-4" for an option, since its negative-number pattern has no
+# exponent; with this one every numeric option takes a value such as `--sigma-min -1e-4`.
+NEGATIVE_NUMBER = re.compile(r"^-(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?$")
 
 COMMANDS = ("simulate", "presets", "response", "sweep", "figures", "mesh", "device",
             "run", "view", "snapshot", "replay", "compare", "listing", "recover")
@@ -31,6 +36,8 @@ def build_parser() -> argparse.ArgumentParser:
         module = f"gyroviz.cli.{name}_cmd"
         if find_spec(module) is not None:
             import_module(module).register(sub)
+    for p in (parser, *sub.choices.values()):
+        p._negative_number_matcher = NEGATIVE_NUMBER
     return parser
 
 

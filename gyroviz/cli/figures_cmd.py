@@ -15,7 +15,8 @@ def register(sub) -> None:
     p.add_argument("--only", type=int, action="append", choices=(3, 4, 5), metavar="N",
                    help="only figure N (repeatable)")
     p.add_argument("--sweep-model", default="cubic", choices=("slowflow", "cubic", "exact"),
-                   help="model of the Fig. 5 sweep points (default: cubic, about a minute)")
+                   help="model of the Fig. 5 sweep points (default: cubic, the independent check of the "
+                        "slow-flow curves, about 2 minutes; slowflow: seconds)")
     p.add_argument("--sweep-points", type=int, default=25, metavar="N", help="sweep points per direction")
     p.add_argument("--format", dest="formats", action="append", choices=("png", "svg"),
                    help="output format (repeatable; default: png and svg)")

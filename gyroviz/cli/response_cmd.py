@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import os
+import re
 from pathlib import Path
 
 import numpy as np
@@ -13,9 +14,10 @@ from gyroviz.cli.common import add_param_args, params_from_args, print_json
 from gyroviz.errors import ParameterError
 
 SIGMA_MIN, SIGMA_MAX = -3e-4, 3e-4
-
-
+# argparse before Python 3.14 takes "-1e-4" for an unknown option, as its negative-number
+# pattern has no exponent; detunings are small, so scientific notation is the normal input
 def add_sigma_args(parser, points: int) -> None:
+    """--sigma | --sigma-min/--sigma-max/--points."""
     g = parser.add_argument_group("detuning sigma (drive frequency p = 1 + sigma)")
     g.add_argument("--sigma", type=float, metavar="S", help="one detuning instead of a range")
     g.add_argument("--sigma-min", type=float, default=SIGMA_MIN, metavar="A", help=f"default {SIGMA_MIN:g}")
@@ -94,10 +96,15 @@ def run(args) -> int:
     sig, counts = b.count()
     print(f"gyroviz response: preset {args.preset}, {len(sig)} sigma in [{sig[0]:.6g}, {sig[-1]:.6g}], "
           f"{len(b)} steady states ({b.method}), {int(b.stable.sum())} stable")
-    if mv:
-        print(f"  multi-valued for sigma in [{mv[0]:.6g}, {mv[1]:.6g}] (up to {counts.max()} states)")
+    if counts.max() > 1:
+        print(f"  multi-valued for sigma in [{mv[0]:.6g}, {mv[1]:.6g}] (up to {counts.max()} states here)")
     else:
-        print(f"  unique response: {counts.max()} state(s) at every sigma")
+        print("  one state at every sigma here" + (f" (multi-valued for sigma in [{mv[0]:.6g}, {mv[1]:.6g}])"
+                                                    if mv else ": the response is unique"))
+    none = np.setdiff1d(sig, b.sigma[b.stable])
+    if len(none):
+        print(f"  no stable steady state at {len(none)} sigma in [{none[0]:.6g}, {none[-1]:.6g}]: "
+              "the motion there stays modulated (see the Hopf points)")
     for f in b.folds:
         print(f"  fold (jump) at sigma = {f[0]:+.6e}: a1 = {f[1]:.6g}, a2 = {f[2]:.6g}")
     for h in b.hopf:

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import sys
-
 from gyroviz import __version__
 from gyroviz.cli.common import add_param_args, params_from_args, print_json
 from gyroviz.cli.response_cmd import add_sigma_args, sigma_from_args, write_csv
@@ -20,7 +18,7 @@ def register(sub) -> None:
     p.add_argument("--model", default="slowflow", choices=("slowflow", "cubic", "exact"),
                    help="slow flow (fast) or the full equations of motion (default: slowflow)")
     p.add_argument("--chunk-tau", type=float, default=None, metavar="T",
-                   help="settling check interval in tau (default 1/min(c1, c2))")
+                   help="settling check interval in tau (default 1/min(c1, c2); slow flow 4/min(c1, c2))")
     p.add_argument("--max-chunks", type=int, default=None, metavar="K",
                    help="chunks per step at most (default 20; slow flow 60)")
     p.add_argument("--tol", type=float, default=None,
@@ -37,17 +35,9 @@ def run(args) -> int:
     params = params_from_args(args)
     sigma = sigma_from_args(args)
     directions = ("up", "down") if args.direction == "both" else (args.direction,)
-    show = args.model != "slowflow" and sys.stderr.isatty()
-
-    def progress(i, s, a1, a2, n=len(sigma)):
-        print(f"\r  {i + 1}/{n} sigma = {s:+.4e}  a1 = {a1:.5g}  a2 = {a2:.5g}", end="", file=sys.stderr)
-
-    sweeps = []
-    for d in directions:
-        sweeps.append(sweep(params, sigma, d, args.model, chunk_tau=args.chunk_tau, max_chunks=args.max_chunks,
-                            tol=args.tol, rtol=args.rtol, callback=progress if show else None))
-        if show:
-            print(file=sys.stderr)
+    # a progress bar shows on a terminal once a sweep takes over a second (the full models)
+    sweeps = [sweep(params, sigma, d, args.model, chunk_tau=args.chunk_tau, max_chunks=args.max_chunks,
+                    tol=args.tol, rtol=args.rtol) for d in directions]
     records = [r for sw in sweeps for r in sw.records()]
     if args.csv:
         keys = ["direction", "sigma", "a1", "a2", "psi1", "psi2", "settled", "tau"]

@@ -265,7 +265,7 @@ def _locate_fold(P: Problem, z0, t0, z1):
         return zc, tc, ok
 
     a, b = 0.0, float(t0 @ (z1 - z0))
-    fa, fb = t0[4], None
+    fa = t0[4]
     zb, tb, _ = point(b)
     fb = tb[4]
     if fa * fb > 0:

@@ -83,97 +83,9 @@ def rhs(x, q, out):
     out[3] = d2.imag
 
 
-# ---- vectorised numpy versions (steady states, stability, residuals) --------------------
-
-def _unpack(q):
-    """Coefficients as columns, so that a (n, 12) array broadcasts against n states."""
-    q = np.asarray(q, dtype=float)
-    return [q[..., i] for i in range(NQ)]
-
-
-def field(A1, A2, q):
-    """(A1', A2') for complex arrays A1, A2 and coefficients q of shape (12,) or (n, 12)."""
-    s1, s2, g1, al2, h1, h2, c1, c2, k2, k3, kap, f0 = _unpack(q)
-    r1 = (A1 * A1.conj()).real
-    r2 = (A2 * A2.conj()).real
-    d1 = (-1j * (s1 + 1.5 * g1 * r1 + 0.5 * h1 * r2) * A1 + 0.25j * h2 * A2 * A2 * A1.conj()
-          - 0.5 * c1 * A1 - 0.5 * k2 * A2 - 0.25 * f0)
-    d2 = (-1j * (s2 + 1.5 * al2 * r2 + kap * r1) * A2 + 0.5j * kap * A1 * A1 * A2.conj()
-          - 0.5 * c2 * A2 - 0.5 * k3 * A1)
-    return d1, d2
-
-
-def wirtinger(A1, A2, q):
-    """The 2x2 complex blocks dF/dA and dF/dconj(A) of the field F = (A1', A2')."""
-    s1, s2, g1, al2, h1, h2, c1, c2, k2, k3, kap, f0 = _unpack(q)
-    r1 = (A1 * A1.conj()).real
-    r2 = (A2 * A2.conj()).real
-    shape = np.broadcast(A1, A2, s1).shape
-    dA = np.zeros(shape + (2, 2), dtype=complex)
-    dC = np.zeros(shape + (2, 2), dtype=complex)
-    dA[..., 0, 0] = -1j * (s1 + 3.0 * g1 * r1 + 0.5 * h1 * r2) - 0.5 * c1
-    dC[..., 0, 0] = -1.5j * g1 * A1 * A1 + 0.25j * h2 * A2 * A2
-    dA[..., 0, 1] = -0.5j * h1 * A2.conj() * A1 + 0.5j * h2 * A2 * A1.conj() - 0.5 * k2
-    dC[..., 0, 1] = -0.5j * h1 * A2 * A1
-    dA[..., 1, 1] = -1j * (s2 + 3.0 * al2 * r2 + kap * r1) - 0.5 * c2
-    dC[..., 1, 1] = -1.5j * al2 * A2 * A2 + 0.5j * kap * A1 * A1
-    dA[..., 1, 0] = -1j * kap * A1.conj() * A2 + 1j * kap * A1 * A2.conj() - 0.5 * k3
-    dC[..., 1, 0] = -1j * kap * A1 * A2
-    return dA, dC
-
-
-def jacobian(x, q):
-    """Real 4x4 Jacobian of the slow flow at states x of shape (..., 4)."""
-    x = np.asarray(x, dtype=float)
-    A1 = x[..., 0] + 1j * x[..., 1]
-    A2 = x[..., 2] + 1j * x[..., 3]
-    dA, dC = wirtinger(A1, A2, q)
-    dX = dA + dC          # d/d(Re A_j)
-    dY = 1j * (dA - dC)   # d/d(Im A_j)
-    J = np.empty(dA.shape[:-2] + (4, 4))
-    J[..., 0::2, 0::2] = dX.real
-    J[..., 1::2, 0::2] = dX.imag
-    J[..., 0::2, 1::2] = dY.real
-    J[..., 1::2, 1::2] = dY.imag
-    return J
-
-
-def field_real(x, q):
-    """The slow flow as a real array of shape (..., 4)."""
-    x = np.asarray(x, dtype=float)
-    d1, d2 = field(x[..., 0] + 1j * x[..., 1], x[..., 2] + 1j * x[..., 3], q)
-    return np.stack([d1.real, d1.imag, d2.real, d2.imag], axis=-1)
-
-
-def polar(x):
-    """(a1, a2, Psi1, Psi2) of states x (..., 4): A_k = (a_k/2) e^{-i Psi_k}."""
-    x = np.asarray(x, dtype=float)
-    A1 = x[..., 0] + 1j * x[..., 1]
-    A2 = x[..., 2] + 1j * x[..., 3]
-    return 2 * np.abs(A1), 2 * np.abs(A2), -np.angle(A1), -np.angle(A2)
-
-
-def from_polar(a1, a2, Psi1, Psi2):
-    """States x (..., 4) from amplitudes and phases."""
-    A1 = 0.5 * np.asarray(a1) * np.exp(-1j * np.asarray(Psi1))
-    A2 = 0.5 * np.asarray(a2) * np.exp(-1j * np.asarray(Psi2))
-    return np.stack([A1.real, A1.imag, A2.real, A2.imag], axis=-1)
-
-
-def amplitude_scale(params: Params) -> float:
-    """A typical steady amplitude |A| (not a): the smaller of the linear peak f0/(2 c) and the
-    amplitude at which the Duffing shift equals the forcing, (f0/alpha)^(1/3)."""
-    f0 = max(params.f0, 1e-300)
-    c = max(params.c1, params.c2, abs(params.omega_z), 1e-300)
-    alpha = max(abs(params.alpha1), abs(params.alpha2))
-    lin = 0.25 * f0 / c
-    nonlin = (f0 / alpha) ** (1.0 / 3.0) if alpha > 0 else math.inf
-    return min(lin, nonlin)
-
-
 @njit(cache=True)
 def rhs_jac(x, q, f, J):
-    """The slow flow f and its real Jacobian J at one state x (compiled, for continuation)."""
+    """The slow flow f and its real Jacobian J at one state x."""
     rhs(x, q, f)
     A1 = complex(x[0], x[1])
     A2 = complex(x[2], x[3])
@@ -196,3 +108,66 @@ def rhs_jac(x, q, f, J):
         J[2 * k + 1, 2 * j] = dX.imag
         J[2 * k, 2 * j + 1] = dY.real
         J[2 * k + 1, 2 * j + 1] = dY.imag
+
+
+# ---- many states at once (steady states, stability, residuals) ---------------------------
+
+def _rows(x, q):
+    """x (..., 4) and q (12,) or (..., 12) as contiguous rows (n, 4), (n, 12), and the shape."""
+    x = np.asarray(x, dtype=float)
+    q = np.asarray(q, dtype=float)
+    shape = np.broadcast_shapes(x.shape[:-1], q.shape[:-1])
+    xr = np.ascontiguousarray(np.broadcast_to(x, shape + (4,)).reshape(-1, 4))
+    qr = np.ascontiguousarray(np.broadcast_to(q, shape + (NQ,)).reshape(-1, NQ))
+    return xr, qr, shape
+
+
+@njit(cache=True)
+def _rhs_jac_rows(x, q, f, J):
+    for r in range(x.shape[0]):
+        rhs_jac(x[r], q[r], f[r], J[r])
+
+
+def _field_and_jacobian(x, q):
+    xr, qr, shape = _rows(x, q)
+    f = np.empty_like(xr)
+    J = np.empty((len(xr), 4, 4))
+    _rhs_jac_rows(xr, qr, f, J)
+    return f.reshape(shape + (4,)), J.reshape(shape + (4, 4))
+
+
+def field_real(x, q):
+    """The slow flow at states x (..., 4) = [Re A1, Im A1, Re A2, Im A2], coefficients q (12,)
+    or (..., 12)."""
+    return _field_and_jacobian(x, q)[0]
+
+
+def jacobian(x, q):
+    """Real 4x4 Jacobian of the slow flow at states x (..., 4)."""
+    return _field_and_jacobian(x, q)[1]
+
+
+def polar(x):
+    """(a1, a2, Psi1, Psi2) of states x (..., 4): A_k = (a_k/2) e^{-i Psi_k}."""
+    x = np.asarray(x, dtype=float)
+    A1 = x[..., 0] + 1j * x[..., 1]
+    A2 = x[..., 2] + 1j * x[..., 3]
+    return 2 * np.abs(A1), 2 * np.abs(A2), -np.angle(A1), -np.angle(A2)
+
+
+def from_polar(a1, a2, Psi1, Psi2):
+    """States x (..., 4) from amplitudes and phases."""
+    A1 = 0.5 * np.asarray(a1) * np.exp(-1j * np.asarray(Psi1))
+    A2 = 0.5 * np.asarray(a2) * np.exp(-1j * np.asarray(Psi2))
+    return np.stack([A1.real, A1.imag, A2.real, A2.imag], axis=-1)
+
+
+def amplitude_scale(params: Params) -> float:
+    """A typical steady amplitude |A| (not a), for scaling: the smaller of half the linear
+    resonant |A| = f0/(2 c) and (f0/alpha)^(1/3), where the Duffing shift matches the forcing."""
+    f0 = max(params.f0, 1e-300)
+    c = max(params.c1, params.c2, abs(params.omega_z), 1e-300)
+    alpha = max(abs(params.alpha1), abs(params.alpha2))
+    lin = 0.25 * f0 / c
+    nonlin = (f0 / alpha) ** (1.0 / 3.0) if alpha > 0 else math.inf
+    return min(lin, nonlin)

@@ -114,10 +114,13 @@ class Branches:
         return np.unique(self.sigma, return_counts=True)
 
     def multivalued(self) -> tuple[float, float] | None:
-        """The sigma interval spanned by the folds, or None if the response is unique."""
-        if len(self.folds) == 0:
-            return None
-        return float(self.folds[:, 0].min()), float(self.folds[:, 0].max())
+        """The sigma interval spanned by all the folds, or None if the response is unique.
+
+        The curves are traced over the whole resonance region, so this holds whatever sigma
+        were asked for, also when `folds` (those inside the asked range) is empty.
+        """
+        s = [c.sigma[i] for c in self.curves for i in c.fold]
+        return (float(min(s)), float(max(s))) if s else None
 
     def records(self) -> list[dict]:
         """One dict per steady state: sigma, a1, a2, psi1, psi2 (the phases Psi), stable."""
@@ -133,11 +136,12 @@ def stability(x: np.ndarray, q: np.ndarray) -> np.ndarray:
     return np.linalg.eigvals(mod.jacobian(x, q)).real.max(axis=-1)
 
 
-def _check_sigma(sigma) -> np.ndarray:
+def check_sigma(sigma, unique: bool = True) -> np.ndarray:
+    """The detunings sorted ascending (duplicates merged if `unique`); refuses non-finite or <= -1."""
     s = np.atleast_1d(np.asarray(sigma, dtype=float))
     if s.ndim != 1 or len(s) == 0 or not np.all(np.isfinite(s)) or np.any(s <= -1):
         raise ParameterError("sigma is not allowed: one or more finite detunings > -1 are required")
-    return np.unique(s)
+    return np.unique(s) if unique else np.sort(s)
 
 
 def _resonance_window(P: cont.Problem) -> tuple[float, float]:
@@ -287,7 +291,7 @@ def frequency_response(params: Params, sigma, *, method: str = "auto", equations
         raise ParameterError(f"method={method!r} is not allowed; allowed: {', '.join(METHODS)}")
     if not params.f0 > 0:
         raise ParameterError(f"f0={params.f0!r} is not allowed for a frequency response: the drive must be > 0")
-    sigmas = _check_sigma(sigma)
+    sigmas = check_sigma(sigma)
     P = cont.Problem.make(params, equations, refined)
     use_poly = polynomial.applicable(P.q0)
     if method == "polynomial" and not use_poly:

@@ -20,8 +20,9 @@ from typing import Callable
 import numpy as np
 
 from gyroviz.core import modulation as mod
-from gyroviz.core.equations import MODELS
 from gyroviz.core.params import Params
+from gyroviz.core.progress import Progress
+from gyroviz.core.response import check_sigma
 from gyroviz.core.simulate import simulate
 from gyroviz.core.slowflow import integrate_states, settle
 from gyroviz.core.steady import fit_harmonic
@@ -86,7 +87,7 @@ def _chunk_tau(params: Params, model: str) -> float:
 
 def sweep(params: Params, sigma, direction: str = "up", model: str = "slowflow", *,
           chunk_tau: float | None = None, max_chunks: int | None = None, tol: float | None = None, fit_periods: int = 200,
-          samples_per_period: int = 8, rtol: float = 1e-9, atol: float = 1e-14,
+          samples_per_period: int = 8, rtol: float = 1e-9, atol: float = 1e-14, progress: bool | None = None,
           callback: Callable[[int, float, float, float], None] | None = None) -> Sweep:
     """Sweep sigma quasi-statically over `sigma` in the given direction.
 
@@ -109,8 +110,10 @@ def sweep(params: Params, sigma, direction: str = "up", model: str = "slowflow",
         Full models: drive periods of the harmonic fit at the end of each chunk.
     samples_per_period, rtol, atol
         Full models: passed to `simulate`.
+    progress : bool or None
+        A progress bar on stderr (None: only on a terminal, once the sweep takes over 1 s).
     callback : callable, optional
-        ``callback(i, sigma, a1, a2)`` after each settled step (progress).
+        ``callback(i, sigma, a1, a2)`` after each step.
 
     Returns
     -------
@@ -120,9 +123,7 @@ def sweep(params: Params, sigma, direction: str = "up", model: str = "slowflow",
         raise ParameterError(f"direction={direction!r} is not allowed; allowed: {', '.join(DIRECTIONS)}")
     if model not in SWEEP_MODELS:
         raise ParameterError(f"model={model!r} is not allowed; allowed: {', '.join(SWEEP_MODELS)}")
-    s = np.atleast_1d(np.asarray(sigma, dtype=float))
-    if s.ndim != 1 or len(s) == 0 or not np.all(np.isfinite(s)) or np.any(s <= -1):
-        raise ParameterError("sigma is not allowed: one or more finite detunings > -1 are required")
+    s = check_sigma(sigma, unique=False)
     slow = model == "slowflow"
     # the slow flow costs milliseconds per chunk, so it can afford to settle much further
     tol = (1e-5 if slow else 1e-3) if tol is None else tol
@@ -131,7 +132,7 @@ def sweep(params: Params, sigma, direction: str = "up", model: str = "slowflow",
         raise ParameterError(f"tol={tol!r} is not allowed: 0 < tol < 1")
     if not (isinstance(max_chunks, int) and max_chunks >= 1):
         raise ParameterError(f"max_chunks={max_chunks!r} is not allowed: an integer >= 1")
-    s = np.sort(s) if direction == "up" else np.sort(s)[::-1]
+    s = s if direction == "up" else s[::-1]
     T = _chunk_tau(params, model) if chunk_tau is None else float(chunk_tau)
     if not T > 0:
         raise ParameterError(f"chunk_tau={chunk_tau!r} is not allowed: must be > 0")
@@ -139,12 +140,15 @@ def sweep(params: Params, sigma, direction: str = "up", model: str = "slowflow",
     step = _slow_step if model == "slowflow" else _full_step
     out = np.empty((len(s), 10))
     state = None
+    bar = Progress(f"sweep {direction} ({model})", len(s), enabled=progress)
     for i, sig in enumerate(s):
         state, row = step(params, sig, state, T, max_chunks, tol, model=model, fit_periods=fit_periods,
                           spp=samples_per_period, rtol=rtol, atol=atol)
         out[i] = row
+        bar.update(i + 1)
         if callback is not None:
             callback(i, float(sig), row[0], row[1])
+    bar.close()
     return Sweep(s, out[:, 0], out[:, 1], out[:, 2], out[:, 3], out[:, 4].astype(bool), out[:, 5],
                  out[:, 6:8], out[:, 8:10], direction, model, params, time.perf_counter() - t0)
 
@@ -193,8 +197,6 @@ def _slow_step(params, sig, state, T, max_chunks, tol, **_):
 
 
 def _full_step(params, sig, state, T, max_chunks, tol, *, model, fit_periods, spp, rtol, atol):
-    if model not in MODELS:
-        raise ParameterError(f"model={model!r} is not allowed; allowed: {', '.join(SWEEP_MODELS)}")
     p = 1.0 + sig
     period = 2 * math.pi / p
     n_periods = max(int(math.ceil(T / period)), 2 * fit_periods)
