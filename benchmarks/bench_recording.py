@@ -18,14 +18,17 @@ from pathlib import Path
 REPEAT = 5
 
 
-def _record(out: Path, params, tau_end: float, name: str):
+def _record(out: Path, params, tau_end: float, name: str, envelope=None):
+    """Record a run as `gyroviz run` does (the slow flow is computed beforehand and passed in)."""
     from gyroviz.core.simulate import simulate
     from gyroviz.recording import Recorder
 
-    spent = 0.0
     wall0 = time.perf_counter()
+    c0 = time.thread_time()
     with Recorder(out, name, params=params, preset="paper",
                   solver={"tau_end": tau_end, "samples_per_period": 32}) as rec:
+        spent = time.thread_time() - c0
+
         def callback(*a):
             nonlocal spent
             c0 = time.thread_time()
@@ -34,20 +37,24 @@ def _record(out: Path, params, tau_end: float, name: str):
 
         run = simulate(params, tau_end, callback=callback)
         c0, w0 = time.thread_time(), time.perf_counter()
-        rec.finish(run)
+        rec.finish(run, envelope)
         spent += time.thread_time() - c0
         finish_wall = time.perf_counter() - w0
     return time.perf_counter() - wall0, spent, finish_wall, rec.path, run
 
 
 def main() -> None:
+    import numpy as np
+
     from gyroviz.core.simulate import simulate
+    from gyroviz.core.slowflow import slow_flow
     from gyroviz.presets import get_preset
-    from gyroviz.recording import load
+    from gyroviz.recording import load, mcapfile
 
     preset = get_preset("paper")
     params, tau_end = preset.params, preset.tau_end
     simulate(params, 1000.0)  # compile
+    envelope = slow_flow(params, tau=np.arange(0.0, tau_end, params.drive_period))
     tmp = Path(tempfile.mkdtemp(prefix="gyroviz-bench-rec-", dir="."))
     try:
         base_wall, base_cpu, rec_wall, rec_cpu, fin_wall = [], [], [], [], []
@@ -57,7 +64,7 @@ def main() -> None:
             simulate(params, tau_end)
             base_wall.append(time.perf_counter() - w0)
             base_cpu.append(time.thread_time() - c0)
-            wall, cpu, fin, path, run = _record(tmp, params, tau_end, f"w{k}")
+            wall, cpu, fin, path, run = _record(tmp, params, tau_end, f"w{k}", envelope)
             rec_wall.append(wall)
             rec_cpu.append(cpu)
             fin_wall.append(fin)
@@ -67,7 +74,8 @@ def main() -> None:
         print(f"write: default run ({n:,} samples, {size / 1e6:.1f} MB), median of {REPEAT}")
         print(f"  simulate alone       {bw:.3f} s wall ({bc:.3f} s CPU)")
         print(f"  simulate + record    {rw:.3f} s wall -> +{(rw / bw - 1) * 100:.1f} % of the simulation")
-        print(f"  recorder CPU on the simulating thread (callback + finish): {st.median(rec_cpu):.3f} s "
+        print(f"  recorder CPU on the simulating thread (open + callbacks + finish; CRC-32 by "
+              f"{mcapfile.crc32.__module__}): {st.median(rec_cpu):.3f} s "
               f"= {st.median(rec_cpu) / bc * 100:.1f} % of the simulation CPU (target <= 10 %)")
         print(f"  finish (views, envelope, summary, fsync, rename): {st.median(fin_wall) * 1e3:.0f} ms wall")
 

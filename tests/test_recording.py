@@ -149,8 +149,8 @@ def test_flipped_bytes_give_a_clear_error(recorded, tmp_path, where):
     with open(path, "rb") as f:
         summary = make_reader(f).get_summary()
     if where == "chunk":
-        ci = summary.chunk_indexes[1]
-        pos = ci.chunk_start_offset + ci.chunk_length // 2  # inside the sample floats
+        pos = data.index(run.phi[20000:20001].tobytes()) + 3  # inside phi's floats in a chunk
+        assert any(ci.chunk_start_offset < pos < ci.chunk_start_offset + ci.chunk_length for ci in summary.chunk_indexes)
     elif where == "metadata":
         pos = data.index(b"3.98e-05") + 2  # c1 = 3.98e-05 -> 3.9?e-05
     else:
@@ -257,9 +257,8 @@ def test_sigkill_leaves_a_part_that_recover_turns_into_a_recording(tmp_path):
     got = load(out)
     assert not got.complete and got.state == "recovered"
     n = len(got.run)
-    # everything but at most the chunk being filled (a chunk closes past CHUNK_SIZE bytes)
-    per_chunk = -(-layout.CHUNK_SIZE // (layout.BLOCK * 48)) * layout.BLOCK
-    assert reported - per_chunk <= n <= reported
+    # everything but at most the chunk being filled (whole chunks of CHUNK_SAMPLES samples)
+    assert reported - layout.CHUNK_SAMPLES < n <= reported and n % layout.CHUNK_SAMPLES == 0
     ref = simulate(get_preset("paper").params, 4e5)  # independent full run
     for k in ("tau", "phi", "dphi", "theta", "dtheta"):
         np.testing.assert_array_equal(bits(getattr(got.run, k)), bits(getattr(ref, k)[:n]), err_msg=k)
@@ -278,6 +277,11 @@ def test_list_shows_complete_and_incomplete(tmp_path):
     data = (tmp_path / "done.mcap").read_bytes()
     (tmp_path / "cut.mcap.part").write_bytes(data[: len(data) // 2])
     (tmp_path / "junk.mcap").write_bytes(b"junk")
+    flipped = bytearray(data)
+    with open(tmp_path / "done.mcap", "rb") as f:
+        first = make_reader(f).get_summary().chunk_indexes[0]
+    flipped[first.chunk_start_offset + first.chunk_length // 2] ^= 0x01  # inside the first chunk: its CRC fails
+    (tmp_path / "flip.mcap").write_bytes(bytes(flipped))
     infos = {i.path.name.split(".mcap")[0]: i for i in list_recordings(tmp_path)}
     assert infos["done"].complete and infos["done"].samples == len(simulate(params, 2000.0))
     assert infos["small"].complete and infos["small"].preset == "paper-small-damping"
@@ -285,12 +289,13 @@ def test_list_shows_complete_and_incomplete(tmp_path):
     assert not infos["stopped"].complete and infos["stopped"].status == "interrupted"
     assert not infos["cut"].complete and infos["cut"].status == "killed"
     assert infos["junk"].status == "damaged"
+    assert infos["flip"].status == "damaged" and "CRC" in infos["flip"].message  # never listed as complete
     from gyroviz.cli import main
 
     out = subprocess.run([sys.executable, "-m", "gyroviz", "list", str(tmp_path)], capture_output=True, text=True)
     assert out.returncode == 0
-    rows = [line for line in out.stdout.splitlines() if line.startswith(("done ", "stopped "))]
-    assert len(rows) == 3  # done, and the cut copy of it (same metadata name), and stopped
+    rows = [line for line in out.stdout.splitlines() if line.startswith(("done.mcap ", "cut.mcap.part ", "stopped."))]
+    assert len(rows) == 3  # done, the cut copy of it, and stopped
     assert sum(r.rstrip().endswith("  complete") for r in rows) == 1
     assert any("INCOMPLETE (killed)" in r for r in rows) and any("INCOMPLETE (interrupted)" in r for r in rows)
     assert "junk.mcap: damaged" in out.stdout

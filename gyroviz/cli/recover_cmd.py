@@ -7,7 +7,10 @@ def register(sub) -> None:
     p = sub.add_parser("recover", help="rebuild a recording from the .mcap.part of a killed run",
                        description="Read an unfinished recording (NAME.mcap.part) up to its last complete "
                                    "chunk, CRCs checked, and write NAME.mcap from it, marked incomplete "
-                                   "(status 'recovered'). The .part is removed unless --keep.")
+                                   "(status 'recovered'). The .part is removed only once the new file, "
+                                   "read back with its CRCs checked, holds every sample, the metadata and "
+                                   "the configuration it held (all it loses is the unfinished last chunk); "
+                                   "otherwise, or with --keep, it is kept.")
     p.add_argument("file", metavar="FILE.mcap.part", help="the unfinished recording")
     p.add_argument("--out", default=None, metavar="FILE.mcap", help="where to write (default: NAME.mcap beside it)")
     p.add_argument("--keep", action="store_true", help="keep the .part file")
@@ -15,6 +18,8 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
+    from pathlib import Path
+
     from gyroviz.recording import load, recover
 
     out = recover(args.file, args.out, keep=args.keep)
@@ -22,6 +27,9 @@ def run(args) -> int:
     print(f"gyroviz recover: wrote {out} ({out.stat().st_size / 1e6:.1f} MB): {len(rec.run):,} samples, "
           f"tau 0..{rec.run.tau[-1] if len(rec.run) else 0:.6g}, marked incomplete "
           f"({rec.status.get('message', '')})")
-    if not args.keep:
-        print(f"  removed {args.file}")
+    if Path(args.file).exists():
+        why = "as asked (--keep)" if args.keep else "it holds more than could be rebuilt (samples after a gap)"
+        print(f"  kept {args.file}: {why}")
+    else:
+        print(f"  removed {args.file}: read back, {out.name} holds everything it held but the unfinished last chunk")
     return 0

@@ -6,7 +6,7 @@ Channels (all protobuf; schemas in `schema` and foxglove_schemas_protobuf):
 topic                schema                  content
 ===================  ======================  =============================================
 /gyroviz/samples     gyroviz.SampleBlock     every sample: tau, t, phi, dphi, theta, dtheta,
-                                             8192 samples per message
+                                             8192 samples a message, 4 messages a chunk
 /gyroviz/plot        gyroviz.Sample          decimated samples, one per message (Foxglove Plot)
 /gyroviz/envelope    gyroviz.EnvelopeBlock   slow-flow envelope tau, t, a1, a2, Psi1, Psi2
 /tf                  foxglove.FrameTransforms world->substrate->gimbal->plate, decimated
@@ -25,9 +25,9 @@ from dataclasses import dataclass
 from typing import Mapping
 
 import numpy as np
-from mcap.writer import Writer
 
 from gyroviz.recording import scene, schema
+from gyroviz.recording.mcapfile import McapWriter
 
 TOPIC_SAMPLES = "/gyroviz/samples"
 TOPIC_PLOT = "/gyroviz/plot"
@@ -39,7 +39,8 @@ META_STATUS = "gyroviz.status"
 CONFIG_ATTACHMENT = "config.json"
 SCHEMA_VERSION = "1"
 BLOCK = 8192           # samples per SampleBlock message (simulate hands over 8192 at a time)
-CHUNK_SIZE = 1 << 20   # bytes: a chunk is closed and written once it passes this
+CHUNK_BLOCKS = 4       # SampleBlocks per chunk (1.6 MB): a killed run loses at most one chunk
+CHUNK_SAMPLES = CHUNK_BLOCKS * BLOCK
 MAX_FRAMES = 1024      # decimated samples (plot channel and 3D frames) per run
 
 
@@ -68,46 +69,47 @@ class Channels:
     envelope_schema: int
 
 
-def register(w: Writer, exaggerate: float) -> Channels:
+def register(w: McapWriter, exaggerate: float) -> Channels:
     """Schemas and channels of a gyroviz recording (the envelope channel comes at the end)."""
     from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
     from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
     from mcap_protobuf.schema import build_file_descriptor_set
 
     def own(name):
-        return w.register_schema(f"gyroviz.{name}", "protobuf", schema.SCHEMA_DATA)
+        return w.add_schema(f"gyroviz.{name}", schema.SCHEMA_DATA)
 
     def foxglove(cls):
-        return w.register_schema(cls.DESCRIPTOR.full_name, "protobuf",
-                                 build_file_descriptor_set(cls).SerializeToString())
+        return w.add_schema(cls.DESCRIPTOR.full_name, build_file_descriptor_set(cls).SerializeToString())
 
     return Channels(
-        samples=w.register_channel(TOPIC_SAMPLES, "protobuf", own("SampleBlock"),
-                                   {"samples_per_message": str(BLOCK)}),
-        plot=w.register_channel(TOPIC_PLOT, "protobuf", own("Sample")),
-        tf=w.register_channel(TOPIC_TF, "protobuf", foxglove(FrameTransforms), {"exaggerate": repr(exaggerate)}),
-        scene=w.register_channel(TOPIC_SCENE, "protobuf", foxglove(SceneUpdate)),
+        samples=w.add_channel(TOPIC_SAMPLES, own("SampleBlock"), {"samples_per_message": str(BLOCK)}),
+        plot=w.add_channel(TOPIC_PLOT, own("Sample")),
+        tf=w.add_channel(TOPIC_TF, foxglove(FrameTransforms), {"exaggerate": repr(exaggerate)}),
+        scene=w.add_channel(TOPIC_SCENE, foxglove(SceneUpdate)),
         envelope_schema=own("EnvelopeBlock"),
     )
 
 
-def write_scene(w: Writer, ch: Channels, glbs: Mapping[str, bytes]) -> None:
-    w.add_message(ch.scene, 0, scene.scene_update(glbs), 0)
+def write_scene(w: McapWriter, ch: Channels, glbs: Mapping[str, bytes]) -> None:
+    w.add_chunk([(ch.scene, 0, 0, [scene.scene_update(glbs)])])
 
 
-def write_samples(w: Writer, ch: Channels, start: int, stop: int, tau: np.ndarray, y: np.ndarray,
+def write_samples(w: McapWriter, ch: Channels, start: int, stop: int, tau: np.ndarray, y: np.ndarray,
                   omega1: float) -> None:
-    """SampleBlock messages for samples [start, stop) of `tau` and `y` (rows phi, dphi, theta, dtheta)."""
-    for s in range(start, stop, BLOCK):
+    """Samples [start, stop) of `tau` and `y` (rows phi, dphi, theta, dtheta) as chunks of
+    `CHUNK_BLOCKS` SampleBlock messages; `start` is a multiple of `BLOCK`."""
+    def block(s):
         e = min(s + BLOCK, stop)
         tb = tau[s:e]
         t = tb / omega1  # the expression of Run.t, so the stored t is bit-equal to run.t
         stamp = ns(t[0])
-        w.add_message(ch.samples, stamp, schema.encode_block(s, (tb, t, y[0, s:e], y[1, s:e], y[2, s:e], y[3, s:e])),
-                      stamp, s // BLOCK)
+        return ch.samples, stamp, s // BLOCK, schema.block_pieces(s, (tb, t, y[0, s:e], y[1, s:e], y[2, s:e], y[3, s:e]))
+
+    for c in range(start, stop, CHUNK_SAMPLES):
+        w.add_chunk([block(s) for s in range(c, min(c + CHUNK_SAMPLES, stop), BLOCK)])
 
 
-def write_views(w: Writer, ch: Channels, tau: np.ndarray, y: np.ndarray, n: int, params,
+def write_views(w: McapWriter, ch: Channels, tau: np.ndarray, y: np.ndarray, n: int, params,
                 stride: int, exaggerate: float) -> None:
     """The decimated /gyroviz/plot samples and /tf frames of the first `n` samples."""
     idx = np.arange(0, n, stride)
@@ -117,27 +119,26 @@ def write_views(w: Writer, ch: Channels, tau: np.ndarray, y: np.ndarray, n: int,
     plot = schema.encode_samples(idx, (tau[idx], t, y[0, idx], y[1, idx], y[2, idx], y[3, idx]))
     tfs = scene.frame_transforms(t, params.omega_z * tau[idx], exaggerate * y[0, idx], exaggerate * y[2, idx])
     size = schema.SAMPLE_SIZE
+    messages = []
     for j, (i, tj) in enumerate(zip(idx.tolist(), t.tolist())):
         stamp = ns(tj)
-        w.add_message(ch.plot, stamp, plot[j * size:(j + 1) * size], stamp, i)
-        w.add_message(ch.tf, stamp, tfs[j], stamp, i)
+        messages += ((ch.plot, stamp, i, [plot[j * size:(j + 1) * size]]), (ch.tf, stamp, i, [tfs[j]]))
+    for c in range(0, len(messages), 2048):
+        w.add_chunk(messages[c:c + 2048])
 
 
-def write_envelope(w: Writer, ch: Channels, kind: str, env, omega1: float) -> None:
+def write_envelope(w: McapWriter, ch: Channels, kind: str, env, omega1: float) -> None:
     if env is None or len(env.tau) == 0:
         return
     meta = {"kind": kind}
     if hasattr(env, "equations"):
         meta.update(equations=str(env.equations), refined=str(bool(getattr(env, "refined", False))))
-    channel = w.register_channel(TOPIC_ENVELOPE, "protobuf", ch.envelope_schema, meta)
+    channel = w.add_channel(TOPIC_ENVELOPE, ch.envelope_schema, meta)
     tau = np.asarray(env.tau, float)
     t = tau / omega1
     cols = [np.asarray(getattr(env, k), float) for k in ("a1", "a2", "Psi1", "Psi2")]
-    for s in range(0, len(tau), BLOCK):
-        sl = slice(s, s + BLOCK)
-        stamp = ns(t[s])
-        w.add_message(channel, stamp, schema.encode_envelope((tau[sl], t[sl], *(c[sl] for c in cols))),
-                      stamp, s // BLOCK)
+    w.add_chunk([(channel, ns(t[s]), s // BLOCK, [schema.encode_envelope((tau[sl], t[sl], *(c[sl] for c in cols)))])
+                 for s in range(0, len(tau), BLOCK) for sl in [slice(s, s + BLOCK)]])
 
 
 def seal(meta: Mapping[str, str]) -> int:

@@ -8,10 +8,7 @@ import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from mcap.reader import make_reader
-
 from gyroviz.errors import RecordingError
-from gyroviz.recording import layout
 from gyroviz.recording.reader import read_info
 
 KEY_PARAMS = ("sigma", "f0", "c1", "c2", "omega_z")
@@ -65,8 +62,8 @@ class RecordingInfo:
 def list_recordings(folder: str | os.PathLike = "recordings") -> list[RecordingInfo]:
     """Every ``*.mcap`` and ``*.mcap.part`` in `folder`, oldest first.
 
-    Complete files are read through their summary and metadata index (fast); others are
-    scanned. A file that cannot be read is listed with status "damaged" and the reason.
+    Every file is read through, CRCs checked (a damaged file is never listed as complete);
+    one that cannot be read is listed with status "damaged" and the reason.
     """
     folder = Path(folder)
     if not folder.is_dir():
@@ -80,17 +77,14 @@ def list_recordings(folder: str | os.PathLike = "recordings") -> list[RecordingI
 def info(path: Path) -> RecordingInfo:
     """The `RecordingInfo` of one file."""
     try:
-        meta, status = _indexed(path) if path.name.endswith(".mcap") else (None, None)
-        samples = None
-        if meta is None:
-            content = read_info(path)
-            meta, status = content.metadata, content.status
-            samples = sum(len(b[1].get(2, ())) for b in content.blocks)
-            if not meta:
-                raise RecordingError(f"{path}: holds no gyroviz metadata")
-            if content.truncated_at is not None:
-                status = {"status": "killed", "message": f"truncated at byte {content.truncated_at}: "
-                                                         f"'gyroviz recover {path}'"}
+        content = read_info(path)
+        meta, status = content.metadata, content.status
+        samples = sum(len(b[1].get(2, ())) for b in content.blocks)
+        if not meta:
+            raise RecordingError(f"{path}: holds no gyroviz metadata")
+        if content.truncated_at is not None:
+            status = {"status": "killed", "message": f"truncated at byte {content.truncated_at}: "
+                                                     f"'gyroviz recover {path}'"}
     except RecordingError as exc:
         return RecordingInfo(path, path.name.split(".mcap")[0], status="damaged", message=str(exc))
     params = {}
@@ -99,8 +93,6 @@ def info(path: Path) -> RecordingInfo:
             params[k] = float(meta[f"params.{k}"])
         except (KeyError, ValueError):
             params[k] = math.nan
-    if samples is None:
-        samples = int(status.get("samples", 0)) if status.get("samples", "").isdigit() else 0
     try:
         tau_end = float(status.get("tau_last", "nan")) if samples else math.nan
         omega1 = float(meta.get("params.omega1", "nan"))
@@ -118,22 +110,3 @@ def info(path: Path) -> RecordingInfo:
     return RecordingInfo(path, meta.get("name", path.name.split(".mcap")[0]), meta.get("preset", ""),
                          meta.get("model", ""), created, params, samples, tau_end, tau_end / omega1,
                          state, "" if state == "complete" else status.get("message", ""))
-
-
-def _indexed(path: Path):
-    """(metadata, status) through the summary's metadata index; (None, None) if that fails."""
-    try:
-        with open(path, "rb") as f:
-            found = {}
-            for m in make_reader(f).iter_metadata():
-                if m.name in (layout.META_RUN, layout.META_STATUS):
-                    meta = dict(m.metadata)
-                    if meta.get("crc32") != str(layout.seal(meta)):
-                        return None, None
-                    meta.pop("crc32", None)
-                    found[m.name] = meta
-    except Exception:  # noqa: BLE001 - any trouble: fall back to the checked linear scan
-        return None, None
-    if layout.META_RUN not in found:
-        return None, None
-    return found[layout.META_RUN], found.get(layout.META_STATUS, {})

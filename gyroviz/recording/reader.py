@@ -14,7 +14,7 @@ import struct
 import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any
 
 import numpy as np
 from mcap.exceptions import EndOfFile, InvalidMagic, McapError, RecordLengthLimitExceeded
@@ -348,16 +348,10 @@ def _float(text, default):
 
 
 def read_info(path: str | os.PathLike) -> Content:
-    """The metadata, status and record counts of a recording without decoding its samples.
+    """The records of a recording (metadata, status, sample blocks) without building a Run.
 
     Truncated files are accepted (``truncated_at`` is set); damage raises `RecordingError`.
     """
     path = Path(path)
     with _open(path) as f:
         return scan(f, path, tolerate_truncation=True)
-
-
-def iter_records(path: str | os.PathLike) -> Iterator:
-    """Every record of a recording, in file order (CRC checks on)."""
-    with _open(Path(path)) as f:
-        yield from StreamReader(f, validate_crcs=True).records

@@ -4,7 +4,8 @@ The ``.part`` is read linearly, CRCs checked, up to the first incomplete record 
 killed mid-chunk leaves one). Every complete sample block from sample 0 on is copied
 byte for byte into a new ``NAME.mcap`` with the original metadata, configuration and
 meshes; the decimated views are rebuilt from the samples, and the closing status says
-``recovered``, so the recording loads as incomplete.
+``recovered``, so the recording loads as incomplete. The ``.part`` is removed only when
+the new file, read back, holds all of it that could be read (see `recover`).
 """
 
 from __future__ import annotations
@@ -13,10 +14,13 @@ import datetime as _dt
 import os
 from pathlib import Path
 
+import numpy as np
+
 from gyroviz.errors import RecordingError
 from gyroviz.recording import layout
-from gyroviz.recording.reader import _open, params_from_metadata, scan
-from gyroviz.recording.writer import PART, SUFFIX, create_exclusive, open_writer, publish
+from gyroviz.recording.mcapfile import create_exclusive
+from gyroviz.recording.reader import _open, load, params_from_metadata, scan
+from gyroviz.recording.writer import PART, SUFFIX, open_writer, publish
 
 
 def recovered_path(part: Path) -> Path:
@@ -37,7 +41,10 @@ def recover(path: str | os.PathLike, out: str | os.PathLike | None = None, *, ke
     out : path, optional
         The recording to write; default ``NAME.mcap`` next to it. Never overwritten.
     keep : bool
-        Keep the ``.part`` (default: removed once the recovered file is safely on disk).
+        Keep the ``.part``. By default it is removed only once the recovered file has been
+        read back, CRCs checked, and found to hold every sample block, the metadata and the
+        configuration of the ``.part`` bit for bit (all the ``.part`` loses is its last,
+        unfinished chunk, which cannot be checked). Otherwise it is kept.
 
     Returns
     -------
@@ -71,18 +78,19 @@ def recover(path: str | os.PathLike, out: str | os.PathLike | None = None, *, ke
         fd = create_exclusive(tmp)
     except OSError as exc:
         raise RecordingError(f"cannot create {str(tmp)!r}: {exc.strerror or exc}") from None
+    exaggerate = float(c.metadata.get("exaggerate", "1.0"))
+    w = None
     try:
-        file, w = open_writer(fd, tmp)
+        w = open_writer(fd)
         w.add_metadata(layout.META_RUN, layout.sealed(c.metadata))
         if c.config_bytes is not None:
-            w.add_attachment(0, 0, layout.CONFIG_ATTACHMENT, "application/json", c.config_bytes)
-        ch = layout.register(w, float(c.metadata.get("exaggerate", "1.0")))
+            w.add_attachment(layout.CONFIG_ATTACHMENT, "application/json", c.config_bytes)
+        ch = layout.register(w, exaggerate)
         if c.scene is not None:
-            w.add_message(ch.scene, c.scene.log_time, c.scene.data, c.scene.publish_time)
-        for start, _, message in c.blocks:
-            if start >= n:
-                break
-            w.add_message(ch.samples, message.log_time, message.data, message.publish_time, message.sequence)
+            w.add_chunk([(ch.scene, c.scene.log_time, 0, [c.scene.data])])
+        blocks = [(ch.samples, m.log_time, m.sequence, [m.data]) for start, _, m in c.blocks if start < n]
+        for i in range(0, len(blocks), layout.CHUNK_BLOCKS):
+            w.add_chunk(blocks[i:i + layout.CHUNK_BLOCKS])
         status = {"status": "recovered", "message": f"recovered from {path.name} ({how})",
                   "samples": str(n), "tau_last": repr(float(tau[n - 1])) if n else "nan",
                   "original_status": c.status.get("status", "killed"),
@@ -91,16 +99,26 @@ def recover(path: str | os.PathLike, out: str | os.PathLike | None = None, *, ke
             spp = int(c.metadata.get("solver.samples_per_period") or round(params.drive_period / (tau[1] - tau[0])))
             stride = layout.strobe_stride(n, spp)
             status["stride"] = str(stride)
-            layout.write_views(w, ch, tau, y, n, params, stride, float(c.metadata.get("exaggerate", "1.0")))
+            layout.write_views(w, ch, tau, y, n, params, stride, exaggerate)
         w.add_metadata(layout.META_STATUS, layout.sealed(status))
         w.finish()
-        file.flush()
-        os.fsync(file.fileno())
-        file.close()
+        w.close()
         publish(tmp, final)
     except BaseException:
+        if w is not None:
+            w.close()
         tmp.unlink(missing_ok=True)
         raise
-    if not keep:
+    if not keep and len(blocks) == len(c.blocks) and _holds(final, c, tau, y):
         path.unlink()
     return final
+
+
+def _holds(final: Path, c, tau, y) -> bool:
+    """Whether `final`, read back with every CRC checked, holds the samples, metadata and
+    configuration read from the .part, bit for bit: then the .part has nothing more to give."""
+    back = load(final)
+    return (np.array_equal(back.run.tau.view(np.uint64), tau.view(np.uint64))
+            and np.array_equal(np.stack([back.run.phi, back.run.dphi, back.run.theta, back.run.dtheta]).view(np.uint64),
+                               y.view(np.uint64))
+            and back.metadata == c.metadata and back.config == (c.config or {}))

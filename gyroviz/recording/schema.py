@@ -87,23 +87,24 @@ _BLOCK_TAGS = [_packed_tag(i + 2) for i in range(len(BLOCK_FIELDS))]
 _ENVELOPE_TAGS = [_packed_tag(i + 1) for i in range(len(ENVELOPE_FIELDS))]
 
 
-def encode_packed(tags: list[bytes], columns, head: bytes = b"") -> bytes:
-    """`head` followed by packed double fields: tag, byte length, raw float64 bytes."""
+def packed_pieces(tags: list[bytes], columns, head: bytes = b"") -> list:
+    """`head` followed by packed double fields (tag, byte length, raw float64 bytes), as a
+    list of buffers: the columns themselves, not copies, so the writer can send them as they are."""
     parts = [head]
     for tag, column in zip(tags, columns):
         data = memoryview(np.ascontiguousarray(column, dtype="<f8")).cast("B")
-        parts += (tag, varint(data.nbytes), data)
-    return b"".join(parts)
+        parts += (tag + varint(data.nbytes), data)
+    return parts
 
 
-def encode_block(start: int, columns) -> bytes:
-    """A SampleBlock: samples from index `start`, columns in `BLOCK_FIELDS` order."""
-    return encode_packed(_BLOCK_TAGS, columns, (b"\x08" + varint(start)) if start else b"")
+def block_pieces(start: int, columns) -> list:
+    """A SampleBlock as buffers: samples from index `start`, columns in `BLOCK_FIELDS` order."""
+    return packed_pieces(_BLOCK_TAGS, columns, (b"\x08" + varint(start)) if start else b"")
 
 
 def encode_envelope(columns) -> bytes:
     """An EnvelopeBlock, columns in `ENVELOPE_FIELDS` order."""
-    return encode_packed(_ENVELOPE_TAGS, columns)
+    return b"".join(packed_pieces(_ENVELOPE_TAGS, columns))
 
 
 # Sample: fixed64 index + 6 doubles, every field present -> a fixed 63-byte record.

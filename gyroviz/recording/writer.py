@@ -1,8 +1,8 @@
 """`Recorder`: writes a run to ``NAME.mcap`` while `simulate` produces it.
 
-The samples are encoded and written in the callback, chunk by chunk; a helper thread
-syncs the file to disk as it grows, so the final fsync is short. The decimated views (plot samples, 3D frames) and the envelope are written
-by `finish`, in one vectorised pass. See the package docstring for the contract and
+The samples are written in the callback, a chunk as soon as `layout.CHUNK_SAMPLES` of them
+have come, straight from simulate's arrays (`mcapfile.McapWriter`: no copies). The decimated
+views (plot samples, 3D frames) and the envelope are written by `finish`, in one vectorised pass. See the package docstring for the contract and
 docs/recording.md for the file layout.
 """
 
@@ -14,17 +14,15 @@ import json
 import math
 import os
 import re
-import threading
 import zlib
 from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
-from mcap.writer import CompressionType, Writer
-
 from gyroviz.core.params import PARAM_NAMES, Params
 from gyroviz.errors import RecordingError
 from gyroviz.recording import layout, scene
+from gyroviz.recording.mcapfile import McapWriter, create_exclusive
 
 SUFFIX, PART = ".mcap", ".mcap.part"
 _NAME_OK = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._+=-]*$")
@@ -36,20 +34,8 @@ def default_name(preset: str | None, when: _dt.datetime | None = None) -> str:
     return f"{preset or 'run'}-{when:%Y%m%d-%H%M%S}"
 
 
-def open_writer(fd: int, path: Path):
-    """(file, mcap Writer) on a new file descriptor, header written."""
-    file = _File(fd, path)
-    # Chunks are stored raw: float64 samples barely compress (lz4 saves ~5 %), and any
-    # compression costs more than the whole write budget.
-    writer = Writer(file, chunk_size=layout.CHUNK_SIZE, compression=CompressionType.NONE,
-                    enable_crcs=True, enable_data_crcs=False)
-    writer.start(profile="", library=f"gyroviz {_version()} / mcap-python")
-    return file, writer
-
-
-def create_exclusive(path: Path) -> int:
-    """A new file, failing with FileExistsError if `path` exists (no race with other writers)."""
-    return os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+def open_writer(fd: int) -> McapWriter:
+    return McapWriter(fd, library=f"gyroviz {_version()}")
 
 
 class Recorder:
@@ -117,9 +103,10 @@ class Recorder:
         self._auto_name = name is None
         self.name = self._unique(name or default_name(preset, self.created.replace(tzinfo=None)))
         self.status = ""
-        self._file = self._writer = self._channels = None
+        self._writer = self._channels = None
         self._tau = self._y = None
-        self._written = 0  # samples recorded, contiguous from 0
+        self._written = 0  # samples handed over, contiguous from 0
+        self._flushed = 0  # of which written to the file
 
     # Names --------------------------------------------------------------------------------
     @property
@@ -177,19 +164,21 @@ class Recorder:
         except OSError as exc:
             raise RecordingError(f"cannot create a recording in {str(self.out_dir)!r}: "
                                  f"{exc.strerror or exc}") from None
+        w = None
         try:
-            self._file, w = open_writer(fd, self.part_path)
+            w = open_writer(fd)
             config = json.dumps(self._configuration(), indent=2).encode()
             # The mcap reader skips attachment CRCs: keep one in the sealed metadata.
             w.add_metadata(layout.META_RUN, layout.sealed({**self._metadata(), "config_crc32": str(zlib.crc32(config))}))
-            w.add_attachment(layout.ns(self.created.timestamp()), 0, layout.CONFIG_ATTACHMENT, "application/json", config)
+            w.add_attachment(layout.CONFIG_ATTACHMENT, "application/json", config,
+                             create_time=layout.ns(self.created.timestamp()))
             self._channels = layout.register(w, self.exaggerate)
             layout.write_scene(w, self._channels, dict(self.meshes) if self.meshes is not None else scene.mesh_glbs()[0])
         except BaseException as exc:
             # nothing recorded yet: leave no file behind
             try:
-                if self._file is not None:
-                    self._file.close()
+                if w is not None:
+                    w.close()
                 else:
                     os.close(fd)
             except OSError:
@@ -212,11 +201,17 @@ class Recorder:
             raise RecordingError(f"recording {str(self.part_path)!r} is not open: use it inside 'with Recorder(...)'")
         if start != self._written or stop <= start:
             raise RecordingError(f"samples {start}..{stop} are not allowed: they must follow on from {self._written}")
-        try:
-            layout.write_samples(self._writer, self._channels, start, stop, tau, y, self.params.omega1)
-        except OSError as exc:
-            self._fail(exc)
         self._tau, self._y, self._written = tau, y, stop
+        full = stop - stop % layout.CHUNK_SAMPLES  # whole chunks only: a kill loses at most one
+        if full > self._flushed:
+            try:
+                self._flush(full)
+            except OSError as exc:
+                self._fail(exc)
+
+    def _flush(self, stop: int) -> None:
+        layout.write_samples(self._writer, self._channels, self._flushed, stop, self._tau, self._y, self.params.omega1)
+        self._flushed = stop
 
     # Closing --------------------------------------------------------------------------------
     def finish(self, run, envelope=None) -> Path:
@@ -248,7 +243,7 @@ class Recorder:
             self.abort("failed", f"envelope: {type(exc).__name__}: {exc}")
             raise
         self._close("complete", "", run.stats, (kind, envelope))
-        self._publish()
+        publish(self.part_path, self.path)
         return self.path
 
     def abort(self, status: str = "failed", message: str = "") -> None:
@@ -266,6 +261,8 @@ class Recorder:
             info.update({f"stats.{k}": repr(getattr(stats, k))
                          for k in ("steps", "rejected", "nfev", "elapsed_s", "rtol", "atol")})
         try:
+            if self._written > self._flushed:
+                self._flush(self._written)
             if self._written:
                 spp = int(self.solver.get("samples_per_period") or round(self.params.drive_period / (self._tau[1] - self._tau[0])))
                 stride = layout.strobe_stride(len(self._tau), spp, self.max_frames)
@@ -275,24 +272,18 @@ class Recorder:
                 layout.write_envelope(w, ch, *envelope, self.params.omega1)
             w.add_metadata(layout.META_STATUS, layout.sealed(info))
             w.finish()
-            self._file.flush()
-            os.fsync(self._file.fileno())
         except OSError as exc:
             self._fail(exc)
         finally:
-            self._file.close()
+            w.close()
 
     def _fail(self, exc: OSError):
         self.status = self.status or "failed"
         try:
-            self._file.close()
+            self._writer.close()
         except OSError:
             pass
         raise RecordingError(f"cannot write {str(self.part_path)!r}: {exc.strerror or exc}") from None
-
-    def _publish(self) -> None:
-        """NAME.mcap.part -> NAME.mcap, never replacing an existing file."""
-        publish(self.part_path, self.path)
 
     # Records -----------------------------------------------------------------------------------
     def _metadata(self) -> dict[str, str]:
@@ -329,64 +320,6 @@ def publish(part: Path, final: Path) -> None:
             raise RecordingError(f"recording {str(final)!r} already exists; the run is kept in {str(part)!r}") from None
         os.replace(part, final)
     _fsync_dir(final.parent)
-
-
-class _File:
-    """Unbuffered file for mcap.Writer: each record or chunk reaches the kernel when the
-    writer emits it, so a killed process loses only the chunk being filled.
-
-    A helper thread runs `os.fdatasync` every `SYNC_EVERY` bytes. It spends its time
-    waiting for the disk with the GIL released, so the final fsync finds little left.
-    """
-
-    SYNC_EVERY = 16 << 20
-
-    def __init__(self, fd: int, path: Path) -> None:
-        self._fd, self._pos, self._unsynced = fd, 0, 0
-        self._wake = threading.Event()
-        self._closing = False
-        self._thread = threading.Thread(target=self._sync, name=f"gyroviz-sync-{path.name}", daemon=True)
-        self._thread.start()
-
-    def _sync(self) -> None:
-        while True:
-            self._wake.wait()
-            self._wake.clear()
-            if self._closing:
-                return
-            try:
-                os.fdatasync(self._fd)
-            except OSError:
-                pass  # the final fsync reports it
-
-    def write(self, data) -> int:
-        view = memoryview(data)
-        while view:
-            view = view[os.write(self._fd, view):]
-        n = len(data)
-        self._pos += n
-        self._unsynced += n
-        if self._unsynced > self.SYNC_EVERY:
-            self._unsynced = 0
-            self._wake.set()
-        return n
-
-    def tell(self) -> int:
-        return self._pos
-
-    def flush(self) -> None:
-        pass
-
-    def fileno(self) -> int:
-        return self._fd
-
-    def close(self) -> None:
-        if self._thread is not None:
-            self._closing = True
-            self._wake.set()
-            self._thread.join()
-            self._thread = None
-            os.close(self._fd)
 
 
 def _envelope(run, envelope):
