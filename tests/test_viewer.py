@@ -229,3 +229,42 @@ def test_connect_to_nothing_fails_at_once():
     with pytest.raises(RecordingError, match="no viewer listens"):
         open_sink(argparse.Namespace(connect=str(port)), "c")
     assert time.monotonic() - t0 < 10
+
+
+def test_residuals_are_the_per_period_maximum_on_a_log_scale(logged):
+    """Each logged point is log10 max |Delta| over one whole drive period, from the substitution
+    of (30)-(31) into (9)-(10); it lies orders of magnitude below the forcing f0 it balances."""
+    from gyroviz.core.analytic import analytic_solution
+    from gyroviz.core.slowflow import slow_flow
+
+    run, _, data, _ = logged
+    spp = run.samples_per_period
+    env = slow_flow(run.params, tau=np.arange(0.0, 1500.0, run.params.drive_period))
+    d1, d2 = analytic_solution(env, tau=run.tau).residuals()
+    m = (len(run) - 1) // spp
+    for path, d in ((f"{E.RESIDUAL}/delta1", d1), (f"{E.RESIDUAL}/delta2", d2)):
+        batches = data["/" + path]["temporal"]
+        _, order, table = _column(batches, "sample")
+        idx = table.column("sample").to_numpy()[order]
+        expected = np.abs(d[: m * spp]).reshape(m, spp).max(axis=1)
+        assert np.array_equal(idx, np.arange(m)[expected > 0] * spp + spp // 2)
+        assert np.allclose(_values(batches), np.log10(expected[expected > 0]), atol=1e-9)
+    assert 10 ** _values(batches).max() < 1e-3 * run.params.f0
+
+
+def test_analytic_overlay_is_logged_at_full_resolution(tmp_path):
+    from gyroviz.core.slowflow import slow_flow
+
+    params = get_preset("paper").params
+    run = simulate(params, 600.0, samples_per_period=16)
+    env = slow_flow(params, tau=np.arange(0.0, 600.0, params.drive_period))
+    rec = rr.RecordingStream("gyroviz-test", recording_id="a")
+    rec.save(tmp_path / "a.rrd")
+    info = log_run(run, env, analytic=True, recording=rec)
+    rec.flush()
+    rec.disconnect()
+    data = _read(tmp_path / "a.rrd")
+    for path in E.ANALYTIC:
+        assert info.points[path] == len(run)
+    phi_a = _values(data["/" + E.PHI + "/analytic"]["temporal"])
+    assert np.max(np.abs(phi_a - run.phi)) < 0.05 * np.max(np.abs(run.phi))  # eq. (30) follows the motion

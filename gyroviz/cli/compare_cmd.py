@@ -135,26 +135,7 @@ def show(args, a, b, cmp, say=print) -> None:
         diff = rrb.Vertical(rrb.TimeSeriesView(name="Δφ = φB − φA (rad)", origin="/runs/diff/dphi"),
                             rrb.TimeSeriesView(name="Δθ = θB − θA (rad)", origin="/runs/diff/dtheta"),
                             name="differences B − A")
-        _text_view_per_run(base.root_container, ("/runs/A", "/runs/B"))
         sink.send_blueprint(rrb.Blueprint(rrb.Tabs(base.root_container, diff), base.time_panel,
                                           rrb.SelectionPanel(state="collapsed"), rrb.BlueprintPanel(state="collapsed")))
         say(f"  viewer: A under /runs/A (blue), B under /runs/B (red), differences under /runs/diff; "
             f"3D angles ×{infos['A'].exaggerate:g}")
-
-
-def _text_view_per_run(container, prefixes) -> None:
-    """Split the summary view into one tab per run: `build_blueprint` gives both runs' summary
-    documents to one TextDocumentView, which Rerun 0.41 refuses to show ("can only show one
-    text document at a time")."""
-    import rerun.blueprint as rrb
-
-    from gyroviz.viewer import entities as E
-
-    contents = list(container.contents)
-    for i, item in enumerate(contents):
-        if isinstance(item, rrb.TextDocumentView):
-            contents[i] = rrb.Tabs(*(rrb.TextDocumentView(name=f"summary {p.rsplit('/', 1)[-1]}", origin=E.join(p, E.SUMMARY))
-                                     for p in prefixes))
-        elif isinstance(item, rrb.Container):
-            _text_view_per_run(item, prefixes)
-    container.contents = contents

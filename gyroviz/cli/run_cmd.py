@@ -75,7 +75,8 @@ def run(args) -> int:
     k, kt = _exaggeration(args, params, tau_end, envelope)
     branches = _response(params, envelope, notes)
     blueprint = build_blueprint(exaggerate=k, exaggerate_turn=kt, response_plot=branches is not None,
-                                residuals=envelope is not None, drive_period_s=params.drive_period / params.omega1)
+                                residuals=envelope is not None, size=vlog.scene_size(),
+                                drive_period_s=params.drive_period / params.omega1)
 
     solver = {"tau_end": tau_end, "samples_per_period": args.samples_per_period, "rtol": args.rtol, "atol": args.atol}
     recorder = Recorder(args.out, args.name, params=params, preset=args.preset, model=args.model, solver=solver,
@@ -91,9 +92,7 @@ def run(args) -> int:
         info = log_run(result, envelope, branches, exaggerate=k, exaggerate_turn=kt, analytic=args.analytic,
                        recording=sink.rec, max_points=max_points, max_transforms=max_transforms,
                        name=f"{recorder.name} · {preset.name}", notes=[f"recording: {mcap}", *notes])
-        sink.send_blueprint(build_blueprint(exaggerate=k, exaggerate_turn=kt, response_plot=branches is not None,
-                                            residuals=envelope is not None, size=info.size,
-                                            drive_period_s=params.drive_period / params.omega1))
+        sink.send_blueprint(blueprint)  # active too, for a --connect viewer that has a layout already
     except BaseException:
         sink.abort()
         raise
@@ -116,14 +115,13 @@ def _slow_flow(params, tau_end: float):
 
 
 def _exaggeration(args, params, tau_end: float, envelope) -> tuple[float, float]:
-    from gyroviz.viewer.log import TARGET_ANGLE, TARGET_TURN, _factor, nice_factor
+    """The 3D factors, known before simulating: the automatic ones from the slow-flow peak."""
+    from gyroviz.viewer.log import auto_factors, parse_factor
 
     peak = max(float(np.max(envelope.a1)), float(np.max(envelope.a2))) if envelope is not None else 0.0
-    peak = max(peak, abs(params.phi0), abs(params.theta0))
-    k_auto = nice_factor(TARGET_ANGLE / peak) if peak > 0 else 1.0
-    turn = abs(params.omega_z) * tau_end
-    kt_auto = nice_factor(TARGET_TURN / turn) if turn > 0 else 1.0
-    return _factor(args.exaggerate, k_auto, "--exaggerate"), _factor(args.exaggerate_turn, kt_auto, "--exaggerate-turn")
+    k_auto, kt_auto = auto_factors(max(peak, abs(params.phi0), abs(params.theta0)), abs(params.omega_z) * tau_end)
+    return (parse_factor(args.exaggerate, k_auto, "--exaggerate"),
+            parse_factor(args.exaggerate_turn, kt_auto, "--exaggerate-turn"))
 
 
 def _response(params, envelope, notes: list):

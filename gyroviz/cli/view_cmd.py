@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import subprocess
-import urllib.parse
 from pathlib import Path
 
 from gyroviz.errors import ParameterError, RecordingError
@@ -18,11 +17,13 @@ def register(sub) -> None:
     p.add_argument("--bind", default="127.0.0.1", metavar="ADDR", help="address --serve listens on (default 127.0.0.1)")
     p.add_argument("--web-port", type=int, default=9090, metavar="PORT", help="HTTP port of the web viewer (9090)")
     p.add_argument("--grpc-port", type=int, default=9877, metavar="PORT", help="gRPC port of the data server (9877)")
+    p.add_argument("--serve-for", type=float, default=None, metavar="S",
+                   help="stop serving after S seconds (default: until Ctrl-C)")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
-    from gyroviz.viewer.sink import has_display, rerun_executable
+    from gyroviz.viewer.sink import has_display, rerun_executable, start_web_server, stop_process, wait_server
 
     path = Path(args.file)
     if path.suffix == ".mcap":
@@ -38,20 +39,16 @@ def run(args) -> int:
         print(f"gyroviz view: opened {path} in the Rerun viewer")
         return 0
     why = "--serve" if args.serve else "no display (DISPLAY and WAYLAND_DISPLAY are unset)"
-    host = "127.0.0.1" if args.bind in ("0.0.0.0", "::") else args.bind
-    url = f"rerun+http://{host}:{args.grpc_port}/proxy"
-    print(f"gyroviz view: {why}: web viewer at http://{host}:{args.web_port}/?url={urllib.parse.quote(url, safe='')}")
-    print("  (or take a picture: gyroviz snapshot FILE.rrd --out FILE.png); Ctrl-C stops")
-    from gyroviz.viewer.sink import stop_process
-
-    proc = subprocess.Popen([exe, str(path), "--serve-web", "--bind", args.bind, "--port", str(args.grpc_port),
-                             "--web-viewer-port", str(args.web_port)], stdin=subprocess.DEVNULL,
-                            start_new_session=True)
+    server, _, web = start_web_server(args.bind, args.grpc_port, args.web_port, file=path)
     try:
-        code = proc.wait()
-    except KeyboardInterrupt:
-        stop_process(proc)
-        return 0
+        until = "" if args.serve_for is None else f" for {args.serve_for:g} s"
+        print(f"gyroviz view: {why}: web viewer at {web}")
+        print(f"  serving {path}{until}; Ctrl-C stops (or take a picture: gyroviz snapshot {path} --out PICTURE.png)",
+              flush=True)
+        wait_server(server, args.serve_for, print)
+        code = server.poll()
+    finally:
+        stop_process(server)
     if code:
         raise RecordingError(f"the rerun web server exited with code {code}")
     return 0

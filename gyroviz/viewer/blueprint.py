@@ -1,5 +1,6 @@
-"""The default layout, built in code: the 3D device large, then the angles with their
-envelopes, the energies, the residuals and rates, the frequency response and the summary.
+"""The default layout, built in code, in three columns: the 3D device large; the angles with
+their envelopes, the energies and the residuals (with the energy parts and rates in tabs),
+stacked so their time axes line up; the frequency response and the summary.
 """
 
 from __future__ import annotations
@@ -41,38 +42,42 @@ def build_blueprint(*, prefixes: Sequence[str] = ("/",), exaggerate: float | Non
         title += f" · φ, θ ×{exaggerate:g}"
     if exaggerate_turn is not None:
         title += f" · Ω_z·t ×{exaggerate_turn:g}"
-    eye = rrb.EyeControls3D(position=[0.78 * size, -0.98 * size, 0.62 * size], look_target=[0.0, 0.0, -0.06 * size],
+    eye = rrb.EyeControls3D(position=[1.05 * size, -1.3 * size, 0.95 * size], look_target=[0.0, 0.0, -0.06 * size],
                             eye_up=[0.0, 0.0, 1.0])
     views3d = [rrb.Spatial3DView(origin=E.join(p, E.WORLD), name=title if len(prefixes) == 1 else f"{title} {p}",
                                  background=(22, 24, 30), eye_controls=eye,
                                  line_grid=rrb.LineGrid3D(visible=False))
                for p in prefixes]
-    three_d = views3d[0] if len(views3d) == 1 else rrb.Horizontal(*views3d)
+    three_d = views3d[0] if len(views3d) == 1 else rrb.Vertical(*views3d)
 
     def plot(name: str, path: str, legend=True):
         return rrb.TimeSeriesView(name=name, origin="/", contents=under(path),
                                   plot_legend=rrb.PlotLegend(corner="RightTop", visible=legend))
 
-    angles = rrb.Vertical(plot("φ drive angle (rad) · ±a₁ envelope", E.PHI),
-                          plot("θ sense angle (rad) · ±a₂ envelope", E.THETA))
+    angles = [plot("φ drive angle (rad) · ±a₁ envelope", E.PHI), plot("θ sense angle (rad) · ±a₂ envelope", E.THETA)]
     energy = plot("energy (I0 ω1²): drive ↔ sense exchange", E.ENERGY)
-    lower = [rrb.Tabs(*([plot("residuals Δ₁, Δ₂ of eqs. (30)-(31) in (9)-(10)", E.RESIDUAL)] if residuals else []),
-                      plot("kinetic T and potential V energy", E.ENERGY_PARTS),
-                      plot("rates dφ/dτ, dθ/dτ", E.RATES))]
-    x_range, y_range = response.bounds()
+    lower = rrb.Tabs(*([plot("residuals of (30)-(31) in (9)-(10): log₁₀ max|Δ| per period", E.RESIDUAL)]
+                       if residuals else []),
+                     plot("kinetic T and potential V energy", E.ENERGY_PARTS),
+                     plot("rates dφ/dτ, dθ/dτ", E.RATES))
     side = []
     if response_plot:
+        x_range, y_range = response.bounds()
         side.append(rrb.Spatial2DView(name="frequency response a(σ) · operating point", origin="/",
                                       contents=under(E.RESPONSE),
                                       visual_bounds=rrb.VisualBounds2D(x_range=x_range, y_range=y_range),
                                       background=(22, 24, 30)))
-    side.append(rrb.TextDocumentView(name="summary & parameters", origin="/",
-                                     contents=[E.join(p, E.SUMMARY) for p in prefixes]))
-    left = rrb.Vertical(three_d, rrb.Horizontal(*side, column_shares=[3, 2][: len(side)]), row_shares=[5, 4])
-    right = rrb.Vertical(angles, energy, *lower, row_shares=[2, 1, 1])
+    # one document per view: Rerun 0.41 shows only one text document in a TextDocumentView
+    texts = [rrb.TextDocumentView(name="summary & parameters" if len(prefixes) == 1 else f"summary {p.rsplit('/', 1)[-1]}",
+                                  origin=E.join(p, E.SUMMARY)) for p in prefixes]
+    side.append(texts[0] if len(texts) == 1 else rrb.Tabs(*texts))
+    # columns in the order of the issue: the 3D view large, the angles with their envelopes,
+    # energies, residuals (time axes stacked), then the response and the parameters
+    plots = rrb.Vertical(*angles, energy, lower, row_shares=[1, 1, 1, 1])
+    right = rrb.Vertical(*side, row_shares=[1, 1][: len(side)])
     speed = None if not drive_period_s else 0.5 * drive_period_s
     return rrb.Blueprint(
-        rrb.Horizontal(left, right, column_shares=[1, 1]),
+        rrb.Horizontal(three_d, plots, right, column_shares=[5, 4, 3]),
         rrb.TimePanel(timeline=E.TIMELINE_T, playback_speed=speed, play_state="paused", state=time_panel),
         rrb.SelectionPanel(state="collapsed"),
         rrb.BlueprintPanel(state="collapsed"),

@@ -14,7 +14,7 @@ Tree (right-handed world, z up)::
     plots/rates/{dphi, dtheta}
     plots/energy/{drive, sense}              mode energies T+V: the exchange
     plots/energy_parts/{kin_drive, pot_drive, kin_sense, pot_sense}
-    plots/residual/{delta1, delta2}
+    plots/residual/{delta1, delta2}          log10 of max |Delta| per drive period
     response/...                frequency-response branches (2D view), operating point
     summary                     markdown: parameters and run summary
 
@@ -55,8 +55,8 @@ SERIES = {
     f"{ENERGY_PARTS}/pot_drive": ("V₁ drive potential", "I0 ω1²"),
     f"{ENERGY_PARTS}/kin_sense": ("T₂ sense kinetic", "I0 ω1²"),
     f"{ENERGY_PARTS}/pot_sense": ("V₂ sense potential", "I0 ω1²"),
-    f"{RESIDUAL}/delta1": ("Δ₁", ""),
-    f"{RESIDUAL}/delta2": ("Δ₂", ""),
+    f"{RESIDUAL}/delta1": ("log₁₀ max|Δ₁| per period", ""),
+    f"{RESIDUAL}/delta2": ("log₁₀ max|Δ₂| per period", ""),
 }
 ENVELOPES = {f"{PHI}/envelope": ("+a₁", "−a₁"), f"{THETA}/envelope": ("+a₂", "−a₂")}
 ANALYTIC = {f"{PHI}/analytic": "φ eq. (30)", f"{THETA}/analytic": "θ eq. (31)"}

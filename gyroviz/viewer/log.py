@@ -25,7 +25,7 @@ MAX_TRANSFORMS = 1_000_000  # 3D poses per body, before striding
 TARGET_ANGLE = 0.35        # rad: the automatic exaggeration aims the peak angle at about 20 degrees
 MM = 1e3                   # scene units per metre: the 3D view is in millimetres
 TURN_STEP = 0.005          # rad: the substrate pose is logged about every TURN_STEP of its turn
-ENVELOPE_COLOR = (240, 240, 240)
+ENVELOPE_COLOR = (255, 255, 255)  # over the blue and orange bands, and thick: the paper's Fig. 3 line
 TARGET_TURN = math.pi / 2  # rad: ... and the substrate's total turn at a quarter turn or more
 
 
@@ -77,16 +77,26 @@ def nice_factor(raw: float) -> float:
     return max(m * mag for m in (1, 2, 5) if m * mag <= raw * (1 + 1e-12))
 
 
+def auto_factors(peak: float, turn: float) -> tuple[float, float]:
+    """Default factors for a peak |phi|, |theta| and a total substrate turn |Omega_z| tau (rad):
+    the peak angle near 0.35 rad, the turn at least pi/2 (1-2-5 values, never below 1)."""
+    return (nice_factor(TARGET_ANGLE / peak) if peak > 0 else 1.0,
+            nice_factor(TARGET_TURN / turn) if turn > 0 else 1.0)
+
+
 def auto_exaggeration(run) -> tuple[float, float]:
-    """Default factors: peak |phi|, |theta| near 0.35 rad; the substrate turning at least pi/2."""
+    """`auto_factors` of a run."""
     peak = float(max(np.max(np.abs(run.phi)), np.max(np.abs(run.theta))))
-    k = nice_factor(TARGET_ANGLE / peak) if peak > 0 else 1.0
-    turn = abs(run.params.omega_z) * float(run.tau[-1])
-    kt = nice_factor(TARGET_TURN / turn) if turn > 0 else 1.0
-    return k, kt
+    return auto_factors(peak, abs(run.params.omega_z) * float(run.tau[-1]))
 
 
-def _factor(value, default: float, what: str) -> float:
+def scene_size() -> float:
+    """Largest extent of the device in scene units (mm): where the blueprint puts the camera."""
+    return max((m.size for m in device_meshes()[0].values()), default=1e-3) * MM
+
+
+def parse_factor(value, default: float, what: str) -> float:
+    """An exaggeration option: 'auto' (or None) gives `default`, else a number > 0."""
     if value is None or value == "auto":
         return default
     try:
@@ -155,15 +165,15 @@ def log_run(run, envelope=None, branches=None, *, exaggerate="auto", exaggerate_
     if n < 2:
         raise ParameterError(f"run with {n} samples is not allowed: at least 2 are needed to draw it")
     k_auto, kt_auto = auto_exaggeration(run)
-    k = _factor(exaggerate, k_auto, "exaggerate")
-    kt = _factor(exaggerate_turn, kt_auto, "exaggerate_turn")
+    k = parse_factor(exaggerate, k_auto, "exaggerate")
+    kt = parse_factor(exaggerate_turn, kt_auto, "exaggerate_turn")
     t = run.tau / params.omega1
     points: dict[str, int] = {}
 
     meshes, mesh_source = device_meshes()
     colors = {"gimbal": (66, 135, 245), "plate": (245, 166, 35), **{b: m.color for b, m in meshes.items()}}
     cd, cs = colors["gimbal"], colors["plate"]
-    size = max((m.size for m in meshes.values()), default=1e-3) * MM
+    size = scene_size()
     if scene:
         _log_scene(rr, rec, P, meshes, size, k, kt)
 
@@ -197,32 +207,33 @@ def log_run(run, envelope=None, branches=None, *, exaggerate="auto", exaggerate_
         f"{E.ENERGY_PARTS}/kin_sense": (energy.kin_sense, _rgb(cs, 0.6), 1.0),
         f"{E.ENERGY_PARTS}/pot_sense": (energy.pot_sense, _rgb(cs, 1.4), 1.0),
     }
-    # The analytic solution (30)-(31) and its residuals in eqs. (9)-(10) cost several us a
-    # sample. Unless the overlay is asked for, the residuals are sampled stroboscopically, every
-    # m*spp + 1 samples (1/spp of a period further each time), and drawn as points: the band
-    # they fill is their envelope, and no false waveform is drawn between them.
-    grid = np.arange(n) if analytic else np.arange(0, n, _strobe(n, max(max_points // 8, 2), run.samples_per_period))
-    solution = _analytic(run, envelope, grid) if envelope is not None else None
-    coarse = {}
+    # The analytic solution (30)-(31) costs ~2 us a sample: at full resolution only when the
+    # overlay is asked for. Its residuals are shown as their per-drive-period max |Delta| on a
+    # log scale (as the paper's Fig. 4 reads: how many orders below the motion), from every
+    # k-th period evaluated whole.
+    solution = _analytic(run, envelope, np.arange(n)) if (analytic and envelope is not None) else None
     if solution is not None:
-        (phi_a, theta_a), (d1, d2) = solution
-        coarse[f"{E.RESIDUAL}/delta1"] = (d1, cd, 1.0)
-        coarse[f"{E.RESIDUAL}/delta2"] = (d2, cs, 1.0)
-        if analytic:
-            series[f"{E.PHI}/analytic"] = (phi_a, (255, 255, 255, 150), 0.8)
-            series[f"{E.THETA}/analytic"] = (theta_a, (255, 255, 255, 150), 0.8)
+        series[f"{E.PHI}/analytic"] = (solution.phi, (255, 255, 255, 150), 0.8)
+        series[f"{E.THETA}/analytic"] = (solution.theta, (255, 255, 255, 150), 0.8)
+    residual = _residual_envelope(run, envelope, solution, max(max_points // 8, 2)) if envelope is not None else None
     names = {**{p_: v[0] for p_, v in E.SERIES.items()}, **E.ANALYTIC}
-    for table, on in ((series, np.arange(n)), (coarse, grid)):
-        points_only = table is coarse and not analytic
-        for path, (x, color, width) in table.items():
-            c = _rgb(color, alpha=color[3] if len(color) > 3 else None)
-            style = (rr.SeriesPoints(colors=c, marker_sizes=width, names=names[path]) if points_only else
-                     rr.SeriesLines(colors=c, widths=width, names=names[path], aggregation_policy="MinMax"))
-            rr.log(P(path), style, static=True, recording=rec)
-            keep = minmax_indices(np.asarray(x), max_points)
-            rr.send_columns(P(path), indexes=_index(rr, t, on[keep]), columns=rr.Scalars.columns(scalars=x[keep]),
+    for path, (x, color, width) in series.items():
+        c = _rgb(color, alpha=color[3] if len(color) > 3 else None)
+        rr.log(P(path), rr.SeriesLines(colors=c, widths=width, names=names[path], aggregation_policy="MinMax"),
+               static=True, recording=rec)
+        keep = minmax_indices(np.asarray(x), max_points)
+        rr.send_columns(P(path), indexes=_index(rr, t, keep), columns=rr.Scalars.columns(scalars=x[keep]),
+                        recording=rec)
+        points[path] = len(keep)
+    if residual is not None:
+        at, logs = residual
+        for (path, color), y in zip(((f"{E.RESIDUAL}/delta1", cd), (f"{E.RESIDUAL}/delta2", cs)), logs):
+            ok = np.isfinite(y)  # from rest, Delta is exactly 0 at tau = 0
+            rr.log(P(path), rr.SeriesLines(colors=_rgb(color), widths=1.5, names=names[path]), static=True,
+                   recording=rec)
+            rr.send_columns(P(path), indexes=_index(rr, t, at[ok]), columns=rr.Scalars.columns(scalars=y[ok]),
                             recording=rec)
-            points[path] = len(keep)
+            points[path] = int(ok.sum())
 
     # envelopes +-a over phi and theta: the slow flow, else the run's per-period harmonic fit
     if envelope is not None:
@@ -235,7 +246,7 @@ def log_run(run, envelope=None, branches=None, *, exaggerate="auto", exaggerate_
     env_index = [rr.TimeColumn(E.TIMELINE_T, duration=env_tau / params.omega1),
                  rr.TimeColumn(E.TIMELINE_SAMPLE, sequence=np.round(env_tau / dtau).astype(np.int64))]
     for (path, labels), a in zip(E.ENVELOPES.items(), (env_a1, env_a2)):
-        rr.log(P(path), rr.SeriesLines(colors=[ENVELOPE_COLOR] * 2, widths=[2.0, 2.0],
+        rr.log(P(path), rr.SeriesLines(colors=[ENVELOPE_COLOR] * 2, widths=[3.5, 3.5],
                                        names=[f"{lab} ({env_label})" for lab in labels]), static=True, recording=rec)
         if len(a):
             rr.send_columns(P(path), indexes=env_index, columns=rr.Scalars.columns(scalars=np.column_stack([a, -a])),
@@ -263,12 +274,24 @@ def log_run(run, envelope=None, branches=None, *, exaggerate="auto", exaggerate_
     return dataclasses.replace(info, elapsed_s=time.perf_counter() - t_start)
 
 
-def _strobe(n: int, budget: int, spp: int) -> int:
-    """Stride m*spp + 1 (m >= 0) keeping at most about `budget` of `n` samples."""
-    need = stride(n, budget)
-    if need <= 1:
-        return 1
-    return spp * math.ceil((need - 1) / spp) + 1
+def _residual_envelope(run, envelope, solution, budget: int):
+    """(sample index at mid-period, (log10 max|Delta1|, log10 max|Delta2|)) over whole drive
+    periods: every period when `solution` is the full-resolution one, else every k-th period,
+    evaluated at all its samples, within about `budget` samples. None without a whole period."""
+    spp = run.samples_per_period
+    periods = (len(run) - 1) // spp
+    if periods < 1:
+        return None
+    k = 1 if solution is not None else stride(periods * spp, budget)
+    idx = (np.arange(0, periods, k) * spp)[:, None] + np.arange(spp)
+    sol = solution if solution is not None else _analytic(run, envelope, idx.ravel())
+    if sol is None:
+        return None
+    full = solution is not None
+    with np.errstate(divide="ignore"):
+        logs = tuple(np.log10(np.abs(d[idx] if full else d.reshape(idx.shape)).max(axis=1))
+                     for d in sol.residuals())
+    return idx[:, spp // 2], logs
 
 
 def _axis_quat(angle: np.ndarray, axis: int) -> np.ndarray:
@@ -296,7 +319,7 @@ def _log_scene(rr, rec, P, meshes, size: float, k: float, kt: float) -> None:
     for body, path in E.BODIES.items():
         length = {"substrate": 0.45, "gimbal": 0.38, "plate": 0.3}[body] * size
         rr.log(P(path), rr.TransformAxes3D(length, show_frame=False), static=True, recording=rec)
-    rr.log(P(E.LABEL), rr.Points3D([[-0.42 * size, -0.4 * size, -0.1 * size]], radii=0.0, show_labels=True,
+    rr.log(P(E.LABEL), rr.Points3D([[-0.2 * size, -0.45 * size, -0.1 * size]], radii=0.0, show_labels=True,
                                    labels=[f"φ, θ ×{k:g}   Ω_z·t ×{kt:g}   (1 = true scale)"],
                                    colors=(230, 230, 230)), static=True, recording=rec)
 
@@ -309,11 +332,9 @@ def _steady(run):
 
 
 def _analytic(run, envelope, grid: np.ndarray):
-    """((phi, theta) of eqs. (30)-(31) at run.tau[grid], (Delta1, Delta2)); None if unavailable."""
+    """`AnalyticSolution` of eqs. (30)-(31) at run.tau[grid]; None if the module is missing."""
     try:
         from gyroviz.core.analytic import analytic_solution
     except ImportError:
         return None
-    sol = analytic_solution(envelope, tau=run.tau[grid])
-    res = sol.residuals()
-    return (sol.phi, sol.theta), (res.Delta1, res.Delta2)
+    return analytic_solution(envelope, tau=run.tau[grid])

@@ -17,6 +17,7 @@ import math
 import numpy as np
 
 W, H = 1.6, 1.0
+LEGEND_X = 0.36  # legend labels centred here: above the low tails, clear of the peaks and of a narrow view's edge
 
 
 def nice_ticks(lo: float, hi: float, n: int = 5) -> np.ndarray:
@@ -112,10 +113,10 @@ def log_response(rr, rec, root: str, branches, *, sigma_run: float, colors: dict
         if dots:
             rr.log(f"{root}/{key}/unstable", rr.Points2D(np.concatenate(dots), colors=color,
                                                          radii=-1.3, draw_order=3), static=True, recording=rec)
-        rr.log(f"{root}/{key}/legend", rr.Points2D([[W - 0.28, 0.05 if key == "a1" else 0.13]], labels=[name],
+        rr.log(f"{root}/{key}/legend", rr.Points2D([[LEGEND_X, 0.05 if key == "a1" else 0.13]], labels=[name],
                                                    colors=color, radii=-4.0, show_labels=True),
                static=True, recording=rec)
-    rr.log(f"{root}/legend", rr.Points2D([[W - 0.28, 0.21], [W - 0.28, 0.29]],
+    rr.log(f"{root}/legend", rr.Points2D([[LEGEND_X, 0.21], [LEGEND_X, 0.29]],
                                          labels=["solid stable · dotted unstable", "○ fold · red Hopf · white: now"],
                                          colors=grey, radii=0.0, show_labels=True), static=True, recording=rec)
     bb = getattr(branches, "backbone", None)

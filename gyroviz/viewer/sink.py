@@ -210,11 +210,7 @@ class Sink:
         self.say(f"  serving{until} (gRPC {self.url}); Ctrl-C stops")
         sys.stdout.flush()
         try:
-            self._server.wait(timeout=self.serve_for)
-        except subprocess.TimeoutExpired:
-            pass
-        except KeyboardInterrupt:
-            self.say("  stopped serving")
+            wait_server(self._server, self.serve_for, self.say)
         finally:
             try:
                 self.rec.disconnect()  # before the server goes, so the SDK has nothing left to send
@@ -224,6 +220,52 @@ class Sink:
 
     def _stop_server(self) -> None:
         stop_process(self._server)
+
+
+def start_web_server(bind: str, grpc_port: int, web_port: int, file: str | Path | None = None):
+    """Start ``rerun --serve-web`` on `bind` (its own session, silent), serving `file` if given.
+
+    Returns (process, gRPC URL, web-viewer URL) once the gRPC port answers.
+    """
+    for port in (grpc_port, web_port):
+        if _port_busy(bind, port):
+            raise RecordingError(f"port {port} on {bind} is in use; choose another with --grpc-port / --web-port")
+    cmd = [rerun_executable(), *([str(file)] if file is not None else []), "--serve-web", "--bind", bind,
+           "--port", str(grpc_port), "--web-viewer-port", str(web_port)]
+    server = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                              start_new_session=True)
+    host = "127.0.0.1" if bind in ("0.0.0.0", "::") else bind
+    deadline = time.monotonic() + 15.0
+    while not _port_busy(host, grpc_port):
+        if server.poll() is not None or time.monotonic() > deadline:
+            stop_process(server)
+            raise RecordingError(f"the rerun web server did not start ({' '.join(cmd)})")
+        time.sleep(0.1)
+    url = f"rerun+http://{host}:{grpc_port}/proxy"
+    return server, url, f"http://{host}:{web_port}/?url={urllib.parse.quote(url, safe='')}"
+
+
+def wait_server(server: subprocess.Popen, seconds: float | None, say: Callable[[str], None]) -> None:
+    """Wait for Ctrl-C, SIGTERM or `seconds`; the caller stops the server (it runs in its own
+    session, so a plain kill of this process would leave it serving)."""
+    import signal
+
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+
+    try:
+        previous = signal.signal(signal.SIGTERM, interrupt)
+    except ValueError:  # not the main thread: SIGTERM keeps its handler
+        previous = False
+    try:
+        server.wait(timeout=seconds)
+    except subprocess.TimeoutExpired:
+        pass
+    except KeyboardInterrupt:
+        say("  stopped serving")
+    finally:
+        if previous is not False:
+            signal.signal(signal.SIGTERM, previous)
 
 
 def stop_process(proc: subprocess.Popen) -> None:
@@ -343,25 +385,9 @@ def _require_listening(url: str, timeout: float = 2.0) -> None:
 
 def _open_serve(rec, args, blueprint, say) -> Sink:
     bind = getattr(args, "bind", "127.0.0.1")
-    grpc_port = getattr(args, "grpc_port", DEFAULT_SERVE_PORT)
-    web_port = getattr(args, "web_port", DEFAULT_WEB_PORT)
-    for port in (grpc_port, web_port):
-        if _port_busy(bind, port):
-            raise RecordingError(f"port {port} on {bind} is in use; choose another with --grpc-port / --web-port")
-    cmd = [rerun_executable(), "--serve-web", "--bind", bind, "--port", str(grpc_port),
-           "--web-viewer-port", str(web_port)]
-    server = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                              start_new_session=True)
-    host = "127.0.0.1" if bind in ("0.0.0.0", "::") else bind
-    deadline = time.monotonic() + 15.0
-    while not _port_busy(host, grpc_port):
-        if server.poll() is not None or time.monotonic() > deadline:
-            server.kill()
-            raise RecordingError(f"the rerun web server did not start ({' '.join(cmd)})")
-        time.sleep(0.1)
-    url = f"rerun+http://{host}:{grpc_port}/proxy"
+    server, url, web = start_web_server(bind, getattr(args, "grpc_port", DEFAULT_SERVE_PORT),
+                                        getattr(args, "web_port", DEFAULT_WEB_PORT))
     rec.connect_grpc(url, default_blueprint=blueprint)
-    web = f"http://{host}:{web_port}/?url={urllib.parse.quote(url, safe='')}"
     return Sink(rec, "serve", url=url, reason=f"--serve on {bind}", serve_for=getattr(args, "serve_for", None),
                 say=say, _server=server, _web_url=web)
 
