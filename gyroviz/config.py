@@ -11,17 +11,22 @@ from gyroviz.errors import ParameterError
 from gyroviz.presets import get_preset
 
 
-def load_toml(path: str | Path) -> dict[str, float]:
-    """Flat `key = number` pairs of a parameter file (an optional [params] table is read too)."""
+def read_toml(path: str | Path, kind: str = "config file") -> dict:
+    """The tables of a TOML file, or one ParameterError line naming the file and the fault."""
     path = Path(path)
     try:
-        data = tomllib.loads(path.read_text())
+        return tomllib.loads(path.read_text())
     except FileNotFoundError:
-        raise ParameterError(f"config file {str(path)!r} does not exist") from None
+        raise ParameterError(f"{kind} {str(path)!r} does not exist") from None
     except (OSError, UnicodeDecodeError) as exc:
-        raise ParameterError(f"config file {str(path)!r} cannot be read: {exc}") from None
+        raise ParameterError(f"{kind} {str(path)!r} cannot be read: {exc}") from None
     except tomllib.TOMLDecodeError as exc:
-        raise ParameterError(f"config file {str(path)!r} is not valid TOML: {exc}") from None
+        raise ParameterError(f"{kind} {str(path)!r} is not valid TOML: {exc}") from None
+
+
+def load_toml(path: str | Path) -> dict[str, float]:
+    """Flat `key = number` pairs of a parameter file (an optional [params] table is read too)."""
+    data = read_toml(path)
     if isinstance(data.get("params"), dict):
         data = {**{k: v for k, v in data.items() if k != "params"}, **data["params"]}
     values = {}

@@ -14,11 +14,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import tomllib
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any, Mapping
 
+from gyroviz.config import read_toml
 from gyroviz.errors import ParameterError
 
 
@@ -261,16 +261,8 @@ def load_toml(path: str | Path) -> tuple[Geometry, Operation]:
     Keys left out keep their defaults; unknown keys, non-numbers, non-positive sizes and parts
     that do not fit are refused with a ParameterError naming the key, value and what is allowed.
     """
-    path = Path(path)
     where = repr(str(path))
-    try:
-        data = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise ParameterError(f"geometry file {where} does not exist") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ParameterError(f"geometry file {where} cannot be read: {exc}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ParameterError(f"geometry file {where} is not valid TOML: {exc}") from None
+    data = read_toml(path, "geometry file")
     for key in data:
         _refuse(key in _TABLES, f"unknown table or key {key!r} in {where}; allowed: [geometry], [operation]")
     try:
