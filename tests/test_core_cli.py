@@ -118,3 +118,19 @@ def test_cli_errors_are_one_line_without_traceback(args, rc, message):
     assert message in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1 and "Traceback" not in proc.stderr
     assert proc.stdout == ""
+
+
+def test_a_parameter_given_as_an_option_points_to_set():
+    proc = gyroviz("simulate", "--c1", "2e-5")
+    assert proc.returncode == 2 and "usage: gyroviz simulate" in proc.stderr
+    assert "parameters are set with --set c1=VALUE" in proc.stderr
+
+
+def test_a_run_shorter_than_one_period_has_no_steady_state_fit():
+    s = json.loads(gyroviz("simulate", "--tau-end", "1", "--json", check_rc=0).stdout)
+    assert s["a1"] is None and s["fit_periods"] == 0 and s["samples"] == 6
+
+
+def test_an_initial_angle_past_the_barrier_is_named():
+    proc = gyroviz("simulate", "--set", "phi0=2")
+    assert proc.returncode == 1 and "the initial angle phi0=2 is already past the barrier top" in proc.stderr

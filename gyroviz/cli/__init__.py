@@ -8,7 +8,9 @@ stderr and a non-zero exit, never a traceback.
 from __future__ import annotations
 
 import argparse
+import os
 import re
+import signal
 import sys
 from importlib import import_module
 from importlib.util import find_spec
@@ -38,15 +40,25 @@ def build_parser() -> argparse.ArgumentParser:
             import_module(module).register(sub)
     for p in (parser, *sub.choices.values()):
         p._negative_number_matcher = NEGATIVE_NUMBER
+    parser.commands = sub.choices  # name -> subcommand parser, for errors in its own usage
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args, extra = parser.parse_known_args(argv)
     if not getattr(args, "func", None):
         parser.print_help(sys.stderr)
         return 2
+    if extra:  # report it with the subcommand's usage, and point parameters to --set
+        from gyroviz.core.params import PARAM_NAMES
+
+        name = extra[0].lstrip("-").split("=")[0].replace("-", "_")
+        hint = f"; parameters are set with --set {name}=VALUE" if name in PARAM_NAMES else ""
+        parser.commands[args.command].error(
+            f"unrecognized arguments: {' '.join(extra)}{hint}")
+    # SIGTERM (kill, timeout) unwinds like Ctrl-C, so `finally` blocks stop child viewers
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
     try:
         return int(args.func(args) or 0)
     except GyrovizError as exc:
@@ -55,7 +67,8 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"gyroviz {args.command}: interrupted", file=sys.stderr)
         return 130
-    except BrokenPipeError:
+    except BrokenPipeError:  # e.g. `gyroviz list | head`: quiet, as the Python docs advise
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
 
 

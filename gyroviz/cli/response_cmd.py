@@ -14,8 +14,7 @@ from gyroviz.cli.common import add_param_args, params_from_args, print_json
 from gyroviz.errors import ParameterError
 
 SIGMA_MIN, SIGMA_MAX = -3e-4, 3e-4
-# argparse before Python 3.14 takes "-1e-4" for an unknown option, as its negative-number
-# pattern has no exponent; detunings are small, so scientific notation is the normal input
+
 def add_sigma_args(parser, points: int) -> None:
     """--sigma | --sigma-min/--sigma-max/--points."""
     g = parser.add_argument_group("detuning sigma (drive frequency p = 1 + sigma)")

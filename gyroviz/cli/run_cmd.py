@@ -67,6 +67,8 @@ def run(args) -> int:
     preset = get_preset(args.preset)
     max_points = _positive("max-points", args.max_points) or vlog.MAX_POINTS
     max_transforms = _positive("max-transforms", args.max_transforms) or vlog.MAX_TRANSFORMS
+    for option in ("exaggerate", "exaggerate_turn"):  # refuse a bad factor before any work
+        vlog.parse_factor(getattr(args, option), 1.0, option.replace("_", "-"))
     print(f"gyroviz run: preset {preset.name} ({preset.description})" if not (args.config or args.sets)
           else f"gyroviz run: preset {preset.name} with overrides")
 
@@ -149,9 +151,8 @@ def _report(result, envelope, mcap) -> None:
     print(f"  simulated {result.model} equations, tau 0..{result.tau[-1]:.6g} (t = {result.t[-1]:.4g} s at "
           f"omega1 = 2pi*{p.omega1 / (2 * math.pi):.6g} Hz): {len(result):,} samples, {s.steps:,} steps in "
           f"{s.elapsed_s:.1f} s")
-    periods = min(200, int(result.tau[-1] / p.drive_period))
-    if periods >= 1:
-        ss = result.steady_state(periods=periods)
+    ss = result.end_state()
+    if ss is not None:
         settle = max(ss.settle_tau_phi, ss.settle_tau_theta)
         when = ("free decay, f0 = 0" if not p.f0 > 0 else "not settled: run longer" if math.isnan(settle)
                 else f"settles at t = {settle / p.omega1:.3g} s")

@@ -22,12 +22,13 @@ def register(sub) -> None:
 
 
 def summary(run, periods: int = 200) -> dict:
-    ss = run.steady_state(periods=min(periods, int(run.tau[-1] / run.params.drive_period)))
+    ss = run.end_state(periods)  # None (JSON null) for a run shorter than one drive period
+    get = lambda name: getattr(ss, name) if ss is not None else None  # noqa: E731
     return {
-        "a1": ss.a1, "a2": ss.a2, "psi1": ss.Psi1, "psi2": ss.Psi2,
-        "settle_tau_phi": ss.settle_tau_phi, "settle_tau_theta": ss.settle_tau_theta,
-        "peak_a1": ss.peak_a1, "peak_a2": ss.peak_a2,
-        "fit_periods": ss.periods,
+        "a1": get("a1"), "a2": get("a2"), "psi1": get("Psi1"), "psi2": get("Psi2"),
+        "settle_tau_phi": get("settle_tau_phi"), "settle_tau_theta": get("settle_tau_theta"),
+        "peak_a1": get("peak_a1"), "peak_a2": get("peak_a2"),
+        "fit_periods": get("periods") or 0,
         "model": run.model, "tau_end": float(run.tau[-1]), "t_end_s": float(run.t[-1]),
         "samples": len(run), "samples_per_period": run.samples_per_period,
         "steps": run.stats.steps, "rejected": run.stats.rejected, "nfev": run.stats.nfev,
@@ -69,10 +70,13 @@ def run(args) -> int:
     fmt = lambda x: "not settled (run longer)" if x != x else f"{x:.6g}"  # noqa: E731
     print(f"gyroviz simulate: preset {args.preset}, model {s['model']}, tau 0..{s['tau_end']:.6g} "
           f"({s['t_end_s'] * 1e3:.4g} ms at omega1 = {params.omega1:.6g} rad/s), {s['samples']} samples")
-    print(f"  steady state (last {s['fit_periods']} drive periods, phi ~ a cos(p tau - psi)):")
-    print(f"    a1 = {s['a1']:.6g} rad   psi1 = {s['psi1']:+.6f} rad   settles at tau = {fmt(s['settle_tau_phi'])}")
-    print(f"    a2 = {s['a2']:.6g} rad   psi2 = {s['psi2']:+.6f} rad   settles at tau = {fmt(s['settle_tau_theta'])}")
-    print(f"  envelope peaks: a1 = {s['peak_a1']:.6g}, a2 = {s['peak_a2']:.6g}")
+    if s["a1"] is None:
+        print("  no steady-state fit: the run is shorter than one drive period")
+    else:
+        print(f"  steady state (last {s['fit_periods']} drive periods, phi ~ a cos(p tau - psi)):")
+        print(f"    a1 = {s['a1']:.6g} rad   psi1 = {s['psi1']:+.6f} rad   settles at tau = {fmt(s['settle_tau_phi'])}")
+        print(f"    a2 = {s['a2']:.6g} rad   psi2 = {s['psi2']:+.6f} rad   settles at tau = {fmt(s['settle_tau_theta'])}")
+        print(f"  envelope peaks: a1 = {s['peak_a1']:.6g}, a2 = {s['peak_a2']:.6g}")
     print(f"  solver: {s['steps']} steps ({s['rejected']} rejected), {s['nfev']} RHS evaluations, "
           f"{s['elapsed_s']:.3f} s (rtol {s['rtol']:g}, atol {s['atol']:g})")
     if recording is not None:

@@ -23,8 +23,11 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
+    from gyroviz.errors import ParameterError
     from gyroviz.viewer.snapshot import parse_size, snapshot
 
+    if not args.timeout > 0:
+        raise ParameterError(f"--timeout {args.timeout!r} is not allowed: a number of seconds > 0")
     size = parse_size(args.size)
     t0 = time.perf_counter()
     out = snapshot(args.file, args.out, time_s=args.time, timeline=args.timeline, size=size, view=args.view,

@@ -139,8 +139,11 @@ def stability(x: np.ndarray, q: np.ndarray) -> np.ndarray:
 def check_sigma(sigma, unique: bool = True) -> np.ndarray:
     """The detunings sorted ascending (duplicates merged if `unique`); refuses non-finite or <= -1."""
     s = np.atleast_1d(np.asarray(sigma, dtype=float))
-    if s.ndim != 1 or len(s) == 0 or not np.all(np.isfinite(s)) or np.any(s <= -1):
-        raise ParameterError("sigma is not allowed: one or more finite detunings > -1 are required")
+    if s.ndim != 1 or len(s) == 0:
+        raise ParameterError(f"sigma={sigma!r} is not allowed: one or more finite detunings > -1 are required")
+    bad = s[~(np.isfinite(s) & (s > -1))]
+    if len(bad):
+        raise ParameterError(f"sigma={float(bad[0])!r} is not allowed: a detuning must be finite and > -1 (p = 1 + sigma > 0)")
     return np.unique(s) if unique else np.sort(s)
 
 

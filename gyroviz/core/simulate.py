@@ -99,6 +99,12 @@ class Run:
         return steady_state(self.tau, self.phi, self.theta, self.params.p, self.samples_per_period,
                             periods, tolerance)
 
+    def end_state(self, periods: int = 200) -> SteadyState | None:
+        """`steady_state` over the last `periods` drive periods, or as many whole ones as the run
+        has; None for a run shorter than one drive period."""
+        available = int((self.tau[-1] - self.tau[0]) / self.params.drive_period * (1 + 1e-9))
+        return self.steady_state(min(periods, available)) if available >= 1 else None
+
 
 def _check_options(tau_end, model, samples_per_period, rtol, atol) -> None:
     if model not in MODELS:
@@ -196,9 +202,11 @@ def simulate(params: Params, tau_end: float, *, model: str = "cubic", samples_pe
     if status == dop853.ESCAPED:
         y = state[3:7]
         which, angle, top = ("phi", y[0], phi_b) if not (abs(y[2]) > limits[1]) else ("theta", y[2], theta_b)
+        start = getattr(params, f"{which}0")
+        advice = (f"the initial angle {which}0={start:g} is already past the barrier top"
+                  if abs(start) >= top else "lower the drive f0 or the nonlinearity")
         raise SimulationError(f"the motion escaped over the softening barrier at tau={state[0]:.6g}: "
-                              f"{which}={angle:.4g} rad (barrier top at |{which}|={top:.4g} rad); "
-                              "lower the drive f0 or the nonlinearity")
+                              f"{which}={angle:.4g} rad (barrier top at |{which}|={top:.4g} rad); {advice}")
     if status == dop853.STEP_TOO_SMALL:
         raise SimulationError(f"the step size collapsed at tau={state[0]:.6g} (phi={state[3]:.4g}, "
                               f"theta={state[5]:.4g}); the equations are too stiff or singular there")

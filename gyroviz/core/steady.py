@@ -107,6 +107,8 @@ def steady_state(tau, phi, theta, p: float, samples_per_period: int, periods: in
                  tolerance: float = 0.01) -> SteadyState:
     """First-harmonic steady state of sampled motion (see `SteadyState`)."""
     period = 2.0 * math.pi / p
+    if isinstance(periods, bool) or not isinstance(periods, (int, np.integer)) or periods < 1:
+        raise ParameterError(f"periods={periods!r} is not allowed: a whole number of drive periods >= 1")
     if tau[-1] - tau[0] < periods * period * (1 - 1e-9):
         raise ParameterError(
             f"periods={periods} is not allowed: the run spans only {(tau[-1] - tau[0]) / period:.1f} "

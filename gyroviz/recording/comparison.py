@@ -142,7 +142,7 @@ def compare(a, b) -> Comparison:
         on_coarse = [getattr(coarse, k)[sel] for k in ("phi", "theta", "dphi", "dtheta")]
         on_fine = _hermite(fine, tau)
         cols_a, cols_b = (on_coarse, on_fine) if which == "B" else (on_fine, on_coarse)
-    ssa, ssb = _steady(ra), _steady(rb)
+    ssa, ssb = ra.end_state(), rb.end_state()
 
     def d(key):
         if ssa is None or ssb is None:
@@ -164,8 +164,3 @@ def _hermite(run, tau: np.ndarray) -> list[np.ndarray]:
     return [phi, theta, np.interp(tau, run.tau, run.dphi), np.interp(tau, run.tau, run.dtheta)]
 
 
-def _steady(run):
-    periods = min(200, int((run.tau[-1] - run.tau[0]) / run.params.drive_period))
-    if periods < 1:
-        return None
-    return run.steady_state(periods=periods)

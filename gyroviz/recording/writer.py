@@ -141,7 +141,7 @@ class Recorder:
             if exc_type is None:
                 self.abort("unfinished", "the recording block ended without Recorder.finish()")
             elif issubclass(exc_type, KeyboardInterrupt):
-                self.abort("interrupted", "interrupted (Ctrl-C)")
+                self.abort("interrupted", "Ctrl-C")
             else:
                 self.abort("failed", f"{exc_type.__name__}: {exc}")
         return False

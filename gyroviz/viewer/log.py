@@ -254,7 +254,7 @@ def log_run(run, envelope=None, branches=None, *, exaggerate="auto", exaggerate_
         points[path] = len(a)
 
     # frequency response ------------------------------------------------------------------------
-    steady = _steady(run) if steady is None else steady
+    steady = run.end_state() if steady is None else steady
     if branches is not None:
         from gyroviz.viewer.response import log_response
 
@@ -324,11 +324,6 @@ def _log_scene(rr, rec, P, meshes, size: float, k: float, kt: float) -> None:
                                    colors=(230, 230, 230)), static=True, recording=rec)
 
 
-def _steady(run):
-    periods = min(200, int((run.tau[-1] - run.tau[0]) / run.params.drive_period))
-    if periods < 1:
-        return None
-    return run.steady_state(periods=periods)
 
 
 def _analytic(run, envelope, grid: np.ndarray):

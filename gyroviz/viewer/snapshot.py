@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import re
 import socket
 import subprocess
 import tempfile
@@ -94,6 +95,9 @@ def snapshot(rrd: str | Path, out: str | Path, *, time_s: float | None = None, t
     rrd, out = Path(rrd), Path(out)
     if not rrd.is_file():
         raise ParameterError(f"{str(rrd)!r} is not a file; give a saved .rrd recording")
+    with open(rrd, "rb") as f:
+        if f.read(3) != b"RRF":  # the viewer would only say so in its log, after the timeout
+            raise ParameterError(f"{str(rrd)!r} is not a Rerun .rrd file (no RRF header)")
     ok, where = vulkan_available()
     if not ok:
         raise SnapshotError(f"no Vulkan driver found ({where}); {VULKAN_HINT}")
@@ -101,7 +105,8 @@ def snapshot(rrd: str | Path, out: str | Path, *, time_s: float | None = None, t
     cmd = [rerun_executable(), "--headless", "--port", str(port), "--window-size", f"{size[0]}x{size[1]}",
            "--hide-welcome-screen", "--memory-limit", "75%"]
     log = tempfile.TemporaryFile()
-    proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=log, stderr=log, start_new_session=True)
+    env = {**os.environ, "NO_COLOR": "1", "RUST_LOG_STYLE": "never"}  # plain text for error lines
+    proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=log, stderr=log, start_new_session=True, env=env)
     deadline = time.monotonic() + timeout
     try:
         client = _connect(ViewerClient, port, proc, deadline, log)
@@ -122,7 +127,9 @@ def snapshot(rrd: str | Path, out: str | Path, *, time_s: float | None = None, t
 def _fail(proc, log, what: str) -> SnapshotError:
     log.seek(0)
     text = log.read().decode(errors="replace")
-    hint = f"; {VULKAN_HINT}" if ("adapter" in text.lower() or "vulkan" in text.lower()) else ""
+    # every start-up mentions Vulkan; only a missing adapter means the driver is the cause
+    no_adapter = re.search(r"no suitable (graphics )?adapter|failed to (create|find|request) .*adapter", text, re.I)
+    hint = f"; {VULKAN_HINT}" if no_adapter else ""
     last = [ln for ln in text.splitlines() if "ERROR" in ln or "panic" in ln.lower()]
     detail = f": {last[-1].strip()[-200:]}" if last else ""
     return SnapshotError(f"the headless viewer {what}{detail}{hint}")
