@@ -112,7 +112,8 @@ def analytic_solution(envelope: Envelope, tau=None, *, harmonics: str | None = N
         x = envelope.state
     else:
         tau = np.asarray(tau, dtype=float)
-        x = slow_flow(params, tau=tau, equations=envelope.equations, refined=envelope.refined).state
+        tol = {"rtol": envelope.stats.rtol, "atol": envelope.stats.atol} if envelope.stats else {}
+        x = slow_flow(params, tau=tau, equations=envelope.equations, refined=envelope.refined, **tol).state
     q = mod.coefficients(params, equations=envelope.equations, refined=envelope.refined)
     dx = mod.field_real(x, q)
     ddx = np.einsum("nij,nj->ni", mod.jacobian(x, q), dx)
