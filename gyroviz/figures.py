@@ -6,13 +6,13 @@ on first use, never by gyroviz.core.
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
 from gyroviz.errors import GyrovizError, ParameterError
+from gyroviz.files import replacing
 
 FORMATS = ("png", "svg")
 GREY, BLACK = "0.55", "black"
@@ -37,9 +37,8 @@ def _save(fig, out: Path, name: str, formats) -> list[Path]:
     paths = []
     for ext in formats:
         target = out / f"{name}.{ext}"
-        part = out / f".{name}.part.{ext}"
-        fig.savefig(part, format=ext, bbox_inches="tight")
-        os.replace(part, target)
+        with replacing(target) as part:
+            fig.savefig(part, format=ext, bbox_inches="tight")
         paths.append(target)
     return paths
 

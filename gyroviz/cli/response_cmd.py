@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import csv
-import os
 import re
 from pathlib import Path
 
@@ -12,6 +11,7 @@ import numpy as np
 from gyroviz import __version__
 from gyroviz.cli.common import add_param_args, params_from_args, print_json
 from gyroviz.errors import ParameterError
+from gyroviz.files import replacing
 
 SIGMA_MIN, SIGMA_MAX = -3e-4, 3e-4
 
@@ -40,15 +40,12 @@ def write_csv(path: str, header: list[str], rows) -> None:
     target = Path(path)
     if target.parent and not target.parent.exists():
         raise ParameterError(f"--csv {path!r} is not allowed: the directory {str(target.parent)!r} does not exist")
-    part = target.with_name(target.name + ".part")
     try:
-        with open(part, "w", newline="") as fh:
+        with replacing(target) as part, open(part, "w", newline="") as fh:
             w = csv.writer(fh)
             w.writerow(header)
             w.writerows(rows)
-        os.replace(part, target)
     except OSError as exc:
-        part.unlink(missing_ok=True)
         raise ParameterError(f"--csv {path!r} cannot be written: {exc.strerror or exc}") from None
 
 

@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
+from gyroviz.files import replacing
 from gyroviz.geometry.geometry import Geometry
 
 UM = 1e-6  # meshes are built in um and stored in metres (glTF's unit)
@@ -191,9 +192,8 @@ def export_glb(out_dir: str | Path, geometry: Geometry | None = None) -> dict[st
     paths = {}
     for body in BODIES:
         path = out / f"{body}.glb"
-        tmp = path.with_name(path.name + ".part")
-        tmp.write_bytes(glb_bytes(parts, body))
-        tmp.replace(path)
+        with replacing(path) as part:
+            part.write_bytes(glb_bytes(parts, body))
         paths[body] = path
     return paths
 

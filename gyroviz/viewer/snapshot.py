@@ -18,6 +18,7 @@ import time
 from pathlib import Path
 
 from gyroviz.errors import ParameterError, RecordingError
+from gyroviz.files import replacing
 
 
 class SnapshotError(RecordingError):
@@ -118,9 +119,8 @@ def snapshot(rrd: str | Path, out: str | Path, *, time_s: float | None = None, t
     finally:
         stop_process(proc)
     out.parent.mkdir(parents=True, exist_ok=True)
-    part = out.with_name(out.name + ".part")
-    part.write_bytes(png)
-    os.replace(part, out)
+    with replacing(out) as part:
+        part.write_bytes(png)
     return out
 
 
