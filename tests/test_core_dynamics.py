@@ -121,3 +121,63 @@ def test_samples_are_on_the_drive_period_grid():
     assert np.allclose(np.diff(run.tau), dtau, rtol=0, atol=1e-12)
     assert run.tau[-1] <= 100.0 < run.tau[-1] + dtau
     assert np.allclose(run.t, run.tau / p.omega1)
+
+
+def test_callback_runs_beside_the_integration_in_order_and_sees_the_final_samples():
+    """The callback runs on a helper thread, gets contiguous blocks in order, and every
+    block it is handed already holds the samples the returned Run has."""
+    import threading
+
+    params = Params(omega_z=0.0)
+    seen, threads, copies = [], set(), []
+
+    def cb(start, stop, tau, y):
+        seen.append((start, stop))
+        threads.add(threading.current_thread())
+        copies.append(y[:, start:stop].copy())
+
+    run = simulate(params, 2e4, callback=cb)
+    assert threading.main_thread() not in threads and len(threads) == 1
+    assert seen[0][0] == 0 and seen[-1][1] == len(run)
+    assert all(a[1] == b[0] for a, b in zip(seen, seen[1:])) and len(seen) > 2
+    np.testing.assert_array_equal(np.concatenate(copies, axis=1), np.stack([run.phi, run.dphi, run.theta, run.dtheta]))
+
+
+def test_a_callback_error_stops_the_callbacks_and_is_raised_by_simulate():
+    calls = []
+
+    class Stop(Exception):
+        pass
+
+    def cb(start, stop, tau, y):
+        calls.append(stop)
+        if len(calls) == 2:
+            raise Stop(f"at {stop}")
+
+    with pytest.raises(Stop, match=r"at \d+"):
+        simulate(Params(omega_z=0.0), 1e5, callback=cb)
+    assert len(calls) == 2  # none after the failing one
+
+
+def test_ctrl_c_during_a_run_waits_for_the_callback_under_way():
+    """A recorder closes its file once simulate has raised: by then no callback may still run,
+    even when Ctrl-C comes again while simulate waits for it."""
+    import signal
+    import threading
+    import time
+
+    main = threading.main_thread().ident
+    state = {"calls": 0, "running": False}
+
+    def cb(start, stop, tau, y):
+        state["calls"] += 1
+        state["running"] = True
+        if state["calls"] == 2:  # Ctrl-C twice while this call is still busy
+            for _ in range(2):
+                signal.pthread_kill(main, signal.SIGINT)
+                time.sleep(0.2)
+        state["running"] = False
+
+    with pytest.raises(KeyboardInterrupt):
+        simulate(Params(omega_z=0.0), 1e5, callback=cb)
+    assert state["calls"] >= 2 and not state["running"]

@@ -70,6 +70,38 @@ def test_round_trip_through_the_mcap_library(recorded):
     assert int(meta["gyroviz.status"]["samples"]) == len(run)
 
 
+def test_message_indexes_point_at_their_messages(recorded):
+    """Every chunk index's message-index offsets, and every message-index entry, resolve to the
+    record they name, parsed by the mcap library's own StreamReader."""
+    import io
+
+    from mcap.records import Message, MessageIndex
+    from mcap.stream_reader import StreamReader
+
+    def record_at(data, offset):
+        return next(StreamReader(io.BytesIO(data[offset:]), skip_magic=True, emit_chunks=True).records)
+
+    path, _ = recorded
+    data = path.read_bytes()
+    with open(path, "rb") as f:
+        summary = make_reader(f).get_summary()
+    entries = 0
+    for ci in summary.chunk_indexes:
+        chunk = record_at(data, ci.chunk_start_offset)
+        assert ci.message_index_offsets, "a chunk without message indexes"
+        for channel, offset in ci.message_index_offsets.items():
+            index = record_at(data, offset)
+            assert isinstance(index, MessageIndex) and index.channel_id == channel
+            for log_time, at in index.records:
+                message = record_at(chunk.data, at)
+                assert isinstance(message, Message) and message.channel_id == channel
+                assert message.log_time == log_time
+                entries += 1
+        assert ci.message_index_offsets and max(ci.message_index_offsets.values()) < ci.chunk_start_offset \
+            + ci.chunk_length + ci.message_index_length
+    assert entries == summary.statistics.message_count
+
+
 def test_load_gives_the_run_back_bit_exact(recorded):
     path, run = recorded
     rec = gyroviz.load(path)  # the public lazy name

@@ -79,7 +79,7 @@ def initial_step(model, q, t0, y0, f0, t_end, rtol, atol):
     return min(100.0 * h0, h1, t_end - t0)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def integrate(model, q, state, out, dtau, k_stop, rtol, atol, limits, stats):
     """Advance until the output columns `out[:, :k_stop]` are filled (or the run fails).
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
 import time
 from dataclasses import dataclass, field
@@ -11,6 +12,7 @@ from typing import Callable
 import numpy as np
 
 from gyroviz.core import dop853
+from gyroviz.core.beside import Beside
 from gyroviz.core.equations import MODELS, barriers, energies
 from gyroviz.core.kinematics import Orientations, orientations
 from gyroviz.core.params import Params
@@ -144,6 +146,10 @@ def simulate(params: Params, tau_end: float, *, model: str = "cubic", samples_pe
     callback : callable, optional
         ``callback(start, stop, tau, y)`` after each filled block of samples, with the new
         columns ``y[:, start:stop]`` (rows phi, dphi, theta, dtheta): for writing while running.
+        It runs on a helper thread while the next blocks are integrated (`Beside`): calls
+        come in order, one at a time, and all have returned when `simulate` returns; the
+        first exception one raises is raised by `simulate`. `tau` and `y` are never
+        overwritten, so the callback may keep references to them.
 
     Returns
     -------
@@ -181,19 +187,21 @@ def simulate(params: Params, tau_end: float, *, model: str = "cubic", samples_pe
     bar = Progress(f"simulate {model}", t_end, enabled=progress)
     k_done = 0
     elapsed = 0.0
+    call = Beside(callback) if callback is not None else None
     try:
-        while True:
-            k_stop = min(k_done + CHUNK, n)
-            t0 = time.perf_counter()
-            status = dop853.integrate(code, q, state, out, dtau, k_stop, float(rtol), float(atol), limits, stats)
-            elapsed += time.perf_counter() - t0
-            k_new = int(state[2])
-            if callback is not None and k_new > k_done:
-                callback(k_done, k_new, tau, out)
-            k_done = k_new
-            bar.update(state[0])
-            if status != dop853.RUNNING:
-                break
+        with call or contextlib.nullcontext():
+            while True:
+                k_stop = min(k_done + CHUNK, n)
+                t0 = time.perf_counter()
+                status = dop853.integrate(code, q, state, out, dtau, k_stop, float(rtol), float(atol), limits, stats)
+                elapsed += time.perf_counter() - t0
+                k_new = int(state[2])
+                if call is not None and k_new > k_done:
+                    call(k_done, k_new, tau, out)
+                k_done = k_new
+                bar.update(state[0])
+                if status != dop853.RUNNING:
+                    break
     finally:
         bar.close()
     if status == dop853.ESCAPED and not np.all(np.isfinite(state[3:7])):

@@ -109,19 +109,21 @@ def write_samples(w: McapWriter, ch: Channels, start: int, stop: int, tau: np.nd
         w.add_chunk([block(s) for s in range(c, min(c + CHUNK_SAMPLES, stop), BLOCK)])
 
 
-def write_views(w: McapWriter, ch: Channels, tau: np.ndarray, y: np.ndarray, n: int, params,
+def write_views(w: McapWriter, ch: Channels, tau: np.ndarray, y: np.ndarray, start: int, stop: int, params,
                 stride: int, exaggerate: float) -> None:
-    """The decimated /gyroviz/plot samples and /tf frames of the first `n` samples."""
-    idx = np.arange(0, n, stride)
+    """The decimated /gyroviz/plot samples and /tf frames among samples [start, stop): those
+    whose index is a multiple of `stride`, so that views written piece by piece as the
+    samples come are the views of the whole run."""
+    idx = np.arange(-(-start // stride) * stride, stop, stride)
     if not len(idx):
         return
     t = tau[idx] / params.omega1
     plot = schema.encode_samples(idx, (tau[idx], t, y[0, idx], y[1, idx], y[2, idx], y[3, idx]))
     tfs = scene.frame_transforms(t, params.omega_z * tau[idx], exaggerate * y[0, idx], exaggerate * y[2, idx])
     size = schema.SAMPLE_SIZE
+    stamps = np.round(t * 1e9).astype(np.int64).tolist()  # ns(), vectorised
     messages = []
-    for j, (i, tj) in enumerate(zip(idx.tolist(), t.tolist())):
-        stamp = ns(tj)
+    for j, (i, stamp) in enumerate(zip(idx.tolist(), stamps)):
         messages += ((ch.plot, stamp, i, [plot[j * size:(j + 1) * size]]), (ch.tf, stamp, i, [tfs[j]]))
     for c in range(0, len(messages), 2048):
         w.add_chunk(messages[c:c + 2048])

@@ -4,9 +4,11 @@ mcap's own `Writer` copies every message three times (into the chunk buffer, int
 chunk record, into the output buffer) before the kernel write; on the default run those
 copies were most of the recorder's cost. Here a chunk is a list of buffers — record
 headers and the numpy columns themselves — CRC-checked piece by piece and written by one
-`os.writev`. The small records (header, schemas, channels, metadata, attachments,
-indexes, statistics, footer) are serialised by `mcap.records`, so their layout is the
-library's. Readers see a standard MCAP file: chunked messages with message indexes, a
+`os.writev`; small pieces (message headers, decimated samples) are joined first, so that
+a chunk of a thousand small messages costs a few CRC calls, not thousands. The message
+indexes are packed here with numpy; the other small records (header, schemas, channels,
+metadata, attachments, chunk indexes, statistics, footer) are serialised by
+`mcap.records`, so their layout is the library's. Readers see a standard MCAP file: chunked messages with message indexes, a
 summary with schemas, channels, statistics and chunk / attachment / metadata indexes,
 summary offsets and a footer CRC.
 """
@@ -19,21 +21,26 @@ import threading
 from collections import defaultdict
 from typing import Iterable, Sequence
 
+import numpy as np
+
 try:  # ISA-L's CRC-32 (the same polynomial) runs at ~17 GB/s, zlib's at ~2: 40 ms of the default run
     from isal.isal_zlib import crc32
 except ImportError:  # pragma: no cover
     from zlib import crc32
 from mcap.data_stream import RecordBuilder
 from mcap.opcode import Opcode
-from mcap.records import (Attachment, AttachmentIndex, Channel, ChunkIndex, DataEnd, Footer, Header, MessageIndex,
-                          Metadata, MetadataIndex, Schema, Statistics, SummaryOffset)
+from mcap.records import (Attachment, AttachmentIndex, Channel, ChunkIndex, DataEnd, Footer, Header, Metadata,
+                          MetadataIndex, Schema, Statistics, SummaryOffset)
 
 MAGIC = b"\x89MCAP0\r\n"
 # opcode, record length, message start / end time, uncompressed size, CRC, compression "" (u32 length), records length
 _CHUNK_HEAD = struct.Struct("<BQQQQIIQ")
 # opcode, record length, channel id, sequence, log time, publish time
 _MESSAGE_HEAD = struct.Struct("<BQHIQQ")
+# opcode, record length, channel id, length of the (log time, offset) pairs
+_INDEX_HEAD = struct.Struct("<BQHI")
 _IOV_MAX = 1024
+_SMALL = 4096  # bytes: pieces below this are copied together rather than written in place
 
 # A message to put in a chunk: (channel id, log time ns, sequence, buffers of its data).
 Message = tuple[int, int, int, Sequence]
@@ -142,32 +149,42 @@ class McapWriter:
         no copy, the chunk CRC computed over them in place.
         """
         buffers: list = [b""]
-        crc = size = 0
+        small: list = []  # consecutive small pieces, joined into one buffer: one CRC call, one iovec
+        size = 0
         index: dict[int, list[tuple[int, int]]] = defaultdict(list)
         times = []
         for channel, log_time, sequence, pieces in messages:
-            pieces = [memoryview(p).cast("B") for p in pieces]
-            n = sum(p.nbytes for p in pieces)
-            head = _MESSAGE_HEAD.pack(Opcode.MESSAGE, 22 + n, channel, sequence, log_time, log_time)
+            pieces = [p if isinstance(p, bytes) else memoryview(p).cast("B") for p in pieces]
+            n = sum(map(len, pieces))
+            small.append(_MESSAGE_HEAD.pack(Opcode.MESSAGE, 22 + n, channel, sequence, log_time, log_time))
             index[channel].append((log_time, size))
-            for p in (head, *pieces):
-                crc = crc32(p, crc)
-            buffers += (head, *pieces)
-            size += len(head) + n
+            for p in pieces:
+                if len(p) < _SMALL:
+                    small.append(p)
+                else:
+                    buffers += (b"".join(small), p)
+                    small = []
+            size += _MESSAGE_HEAD.size + n
             times.append(log_time)
             self._counts[channel] += 1
         if not times:
             return
+        buffers.append(b"".join(small))
+        crc = 0
+        for p in buffers:
+            crc = crc32(p, crc)
         start, end = min(times), max(times)
         self._span = [min(self._span[0], start), max(self._span[1], end)] if self._span else [start, end]
         buffers[0] = _CHUNK_HEAD.pack(Opcode.CHUNK, 40 + size, start, end, size, crc, 0, size)
         chunk_start, chunk_length = self.pos, _CHUNK_HEAD.size + size
-        b = RecordBuilder()  # the message indexes follow the chunk, in the same system call
-        offsets = {}
+        indexes, offsets = [], {}  # the message indexes follow the chunk, in the same system call
+        at = chunk_start + chunk_length
         for channel, records in index.items():
-            offsets[channel] = chunk_start + chunk_length + b.count
-            MessageIndex(channel_id=channel, records=records).write(b)
-        indexes = b.end()
+            body = np.asarray(records, dtype="<u8").tobytes()  # (log time, offset) pairs
+            offsets[channel] = at
+            indexes += (_INDEX_HEAD.pack(Opcode.MESSAGE_INDEX, 6 + len(body), channel, len(body)), body)
+            at += _INDEX_HEAD.size + len(body)
+        indexes = b"".join(indexes)
         self._write([*buffers, indexes])
         self._chunks.append(ChunkIndex(message_start_time=start, message_end_time=end, chunk_start_offset=chunk_start,
                                        chunk_length=chunk_length, message_index_offsets=offsets,

@@ -99,7 +99,7 @@ def recover(path: str | os.PathLike, out: str | os.PathLike | None = None, *, ke
             spp = int(c.metadata.get("solver.samples_per_period") or round(params.drive_period / (tau[1] - tau[0])))
             stride = layout.strobe_stride(n, spp)
             status["stride"] = str(stride)
-            layout.write_views(w, ch, tau, y, n, params, stride, exaggerate)
+            layout.write_views(w, ch, tau, y, 0, n, params, stride, exaggerate)
         w.add_metadata(layout.META_STATUS, layout.sealed(status))
         w.finish()
         w.close()

@@ -1,9 +1,11 @@
 """`Recorder`: writes a run to ``NAME.mcap`` while `simulate` produces it.
 
 The samples are written in the callback, a chunk as soon as `layout.CHUNK_SAMPLES` of them
-have come, straight from simulate's arrays (`mcapfile.McapWriter`: no copies). The decimated
-views (plot samples, 3D frames) and the envelope are written by `finish`, in one vectorised pass. See the package docstring for the contract and
-docs/recording.md for the file layout.
+have come, straight from simulate's arrays (`mcapfile.McapWriter`: no copies), together with
+the decimated views (plot samples, 3D frames) among them. `simulate` runs the callback on a
+helper thread, so all this overlaps the integration; `finish` adds the envelope and the
+closing records. See the package docstring for the contract and docs/recording.md for the
+file layout.
 """
 
 from __future__ import annotations
@@ -105,6 +107,7 @@ class Recorder:
         self.status = ""
         self._writer = self._channels = None
         self._tau = self._y = None
+        self._stride = None  # of the decimated views, set by the first samples
         self._written = 0  # samples handed over, contiguous from 0
         self._flushed = 0  # of which written to the file
 
@@ -194,13 +197,17 @@ class Recorder:
     def on_samples(self, start: int, stop: int, tau: np.ndarray, y: np.ndarray) -> None:
         """`simulate` callback: record samples ``[start, stop)``; rows of `y`: phi, dphi, theta, dtheta.
 
-        `tau` and `y` are kept by reference for the decimated views written by `finish`:
-        pass arrays that are not overwritten afterwards (simulate's never are).
+        `tau` and `y` are the run's whole arrays, as simulate passes them: the first call's
+        ``len(tau)`` sets the stride of the decimated views, which are written with the
+        samples. They are kept by reference until the samples are written: pass arrays that
+        are not overwritten afterwards (simulate's never are).
         """
         if self._writer is None or self.status:
             raise RecordingError(f"recording {str(self.part_path)!r} is not open: use it inside 'with Recorder(...)'")
         if start != self._written or stop <= start:
             raise RecordingError(f"samples {start}..{stop} are not allowed: they must follow on from {self._written}")
+        if self._stride is None:
+            self._stride = self._views_stride(tau)
         self._tau, self._y, self._written = tau, y, stop
         full = stop - stop % layout.CHUNK_SAMPLES  # whole chunks only: a kill loses at most one
         if full > self._flushed:
@@ -210,12 +217,21 @@ class Recorder:
                 self._fail(exc)
 
     def _flush(self, stop: int) -> None:
-        layout.write_samples(self._writer, self._channels, self._flushed, stop, self._tau, self._y, self.params.omega1)
+        w, ch, start = self._writer, self._channels, self._flushed
+        layout.write_samples(w, ch, start, stop, self._tau, self._y, self.params.omega1)
+        layout.write_views(w, ch, self._tau, self._y, start, stop, self.params, self._stride, self.exaggerate)
         self._flushed = stop
+
+    def _views_stride(self, tau: np.ndarray) -> int:
+        """The decimation of /gyroviz/plot and /tf, from the length of the run's time grid."""
+        if len(tau) <= self.max_frames:
+            return 1
+        spp = self.solver.get("samples_per_period") or round(self.params.drive_period / (tau[1] - tau[0]))
+        return layout.strobe_stride(len(tau), int(spp), self.max_frames)
 
     # Closing --------------------------------------------------------------------------------
     def finish(self, run, envelope=None) -> Path:
-        """Write the views, the envelope and the closing status; move the file to ``NAME.mcap``.
+        """Write the last samples, the envelope and the closing status; move the file to ``NAME.mcap``.
 
         Parameters
         ----------
@@ -264,10 +280,7 @@ class Recorder:
             if self._written > self._flushed:
                 self._flush(self._written)
             if self._written:
-                spp = int(self.solver.get("samples_per_period") or round(self.params.drive_period / (self._tau[1] - self._tau[0])))
-                stride = layout.strobe_stride(len(self._tau), spp, self.max_frames)
-                info["stride"] = str(stride)
-                layout.write_views(w, ch, self._tau, self._y, self._written, self.params, stride, self.exaggerate)
+                info["stride"] = str(self._stride)
             if envelope is not None:
                 layout.write_envelope(w, ch, *envelope, self.params.omega1)
             w.add_metadata(layout.META_STATUS, layout.sealed(info))

@@ -1,0 +1,74 @@
+"""`Beside`: run a callback on a helper thread, beside the integration that feeds it.
+
+The compiled integrator releases the GIL, so while it fills block k+1 the helper can spend
+block k (write it to a file, say) on the other core. Calls keep their order and never
+overlap; the first exception a call raises is re-raised in the integrating thread.
+"""
+
+from __future__ import annotations
+
+import queue
+import threading
+from typing import Callable
+
+_STOP = object()
+
+
+class Beside:
+    """``with Beside(fn) as call: call(*args)`` runs ``fn(*args)`` on a helper thread.
+
+    At most `depth` calls wait; a further call blocks until one starts, so the helper never
+    falls far behind. Leaving the block waits for every submitted call, also when it is left
+    by an exception or Ctrl-C; an exception that a call raised is raised there (or at the
+    next `__call__`), and later calls are skipped.
+    """
+
+    def __init__(self, fn: Callable[..., None], depth: int = 2) -> None:
+        self._fn = fn
+        self._queue: queue.Queue = queue.Queue(maxsize=depth)
+        self._error: BaseException | None = None
+        self._done = threading.Event()
+        self._thread = threading.Thread(target=self._serve, name="gyroviz-callback", daemon=True)
+
+    def __enter__(self) -> "Beside":
+        self._thread.start()
+        return self
+
+    def __call__(self, *args) -> None:
+        self.check()
+        self._queue.put(args)
+
+    def check(self) -> None:
+        """Raise the exception a call raised, if any."""
+        if self._error is not None:
+            raise self._error
+
+    def __exit__(self, exc_type, exc, tb) -> bool:
+        # The calls under way may be writing a file that the caller closes next: wait for
+        # them even through Ctrl-C (or SIGTERM's SystemExit), then raise that.
+        interrupt, stopped = None, False
+        while True:
+            try:
+                if not stopped:
+                    self._queue.put(_STOP)
+                    stopped = True
+                self._done.wait()  # not Thread.join: an interrupted join can mark a live thread stopped (3.11)
+                break
+            except (KeyboardInterrupt, SystemExit) as signalled:
+                interrupt = signalled
+        if interrupt is not None:
+            raise interrupt
+        if exc_type is None:
+            self.check()
+        return False
+
+    def _serve(self) -> None:
+        try:
+            while (args := self._queue.get()) is not _STOP:
+                if self._error is None:
+                    try:
+                        self._fn(*args)
+                    except BaseException as exc:  # handed to the integrating thread
+                        self._error = exc
+        finally:
+            self._done.set()
