@@ -181,3 +181,14 @@ def test_ctrl_c_during_a_run_waits_for_the_callback_under_way():
     with pytest.raises(KeyboardInterrupt):
         simulate(Params(omega_z=0.0), 1e5, callback=cb)
     assert state["calls"] >= 2 and not state["running"]
+
+
+def test_the_dop853_tableau_is_scipys_value_for_value():
+    from scipy.integrate._ivp import dop853_coefficients as theirs
+
+    from gyroviz.core import dop853_coefficients as ours
+
+    for name in ("A", "B", "C", "E3", "E5", "D"):
+        np.testing.assert_array_equal(getattr(ours, name), getattr(theirs, name), err_msg=name)
+    assert (ours.N_STAGES, ours.N_STAGES_EXTENDED, ours.INTERPOLATOR_POWER) == \
+        (theirs.N_STAGES, theirs.N_STAGES_EXTENDED, theirs.INTERPOLATOR_POWER)

@@ -34,6 +34,17 @@ def test_response_errors_are_one_line(capsys):
     assert main(["response", "--sigma", "0", "--csv", "/nonexistent/dir/x.csv"]) == 2
     assert "does not exist" in capsys.readouterr().err
 
+    # one detuning or a range, not both; a range has two points at least
+    for argv, says in ((["--sigma", "0", "--points", "5"], "--sigma with --points"),
+                       (["--sigma", "1e-5", "--sigma-min", "-1e-4"], "--sigma with --sigma-min"),
+                       (["--points", "1"], "at least 2"), (["--sigma-max", "inf"], "--sigma-max inf"),
+                       (["--sigma-min", "2e-4", "--sigma-max", "1e-4"], "below the maximum")):
+        assert main(["response", *argv]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and says in err[0] and "not allowed" in err[0], argv
+    assert main(["sweep", "--sigma", "0", "--points", "3"]) == 2
+    assert "not both" in capsys.readouterr().err
+
 
 def test_sweep_json(capsys):
     assert main(["sweep", "--preset", "paper-large-damping", "--points", "5", "--json"]) == 0

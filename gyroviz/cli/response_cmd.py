@@ -15,24 +15,37 @@ from gyroviz.files import replacing
 
 SIGMA_MIN, SIGMA_MAX = -3e-4, 3e-4
 
+
 def add_sigma_args(parser, points: int) -> None:
     """--sigma | --sigma-min/--sigma-max/--points."""
     g = parser.add_argument_group("detuning sigma (drive frequency p = 1 + sigma)")
     g.add_argument("--sigma", type=float, metavar="S", help="one detuning instead of a range")
-    g.add_argument("--sigma-min", type=float, default=SIGMA_MIN, metavar="A", help=f"default {SIGMA_MIN:g}")
-    g.add_argument("--sigma-max", type=float, default=SIGMA_MAX, metavar="B", help=f"default {SIGMA_MAX:g}")
-    g.add_argument("--points", type=int, default=points, metavar="N", help=f"sigma points (default {points})")
+    g.add_argument("--sigma-min", type=float, metavar="A", help=f"start of the range (default {SIGMA_MIN:g})")
+    g.add_argument("--sigma-max", type=float, metavar="B", help=f"end of the range (default {SIGMA_MAX:g})")
+    g.add_argument("--points", type=int, metavar="N", help=f"sigma points in the range, >= 2 (default {points})")
+    parser.set_defaults(default_points=points)
 
 
 def sigma_from_args(args) -> np.ndarray:
+    """The detunings: ``[--sigma]``, or ``--points`` evenly spaced in [--sigma-min, --sigma-max]."""
+    given = [f"--{k.replace('_', '-')}" for k in ("sigma_min", "sigma_max", "points") if getattr(args, k) is not None]
+    for name, v in (("--sigma", args.sigma), ("--sigma-min", args.sigma_min), ("--sigma-max", args.sigma_max)):
+        if v is not None and not np.isfinite(v):
+            raise ParameterError(f"{name} {v} is not allowed: a finite number")
     if args.sigma is not None:
+        if given:
+            raise ParameterError(f"--sigma with {'/'.join(given)} is not allowed: give one detuning (--sigma) "
+                                 "or a range (--sigma-min/--sigma-max/--points), not both")
         return np.array([args.sigma])
-    if args.points < 1:
-        raise ParameterError(f"--points {args.points} is not allowed: at least 1")
-    if not args.sigma_min < args.sigma_max and args.points > 1:
-        raise ParameterError(f"--sigma-min {args.sigma_min:g} --sigma-max {args.sigma_max:g} is not allowed: "
+    lo = SIGMA_MIN if args.sigma_min is None else args.sigma_min
+    hi = SIGMA_MAX if args.sigma_max is None else args.sigma_max
+    n = args.default_points if args.points is None else args.points
+    if n < 2:
+        raise ParameterError(f"--points {n} is not allowed: at least 2 for a range (--sigma S for one detuning)")
+    if not lo < hi:
+        raise ParameterError(f"--sigma-min {lo:g} --sigma-max {hi:g} is not allowed: "
                              "the minimum must be below the maximum")
-    return np.linspace(args.sigma_min, args.sigma_max, args.points)
+    return np.linspace(lo, hi, n)
 
 
 def write_csv(path: str, header: list[str], rows) -> None:

@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 from numba import njit
-from scipy.integrate._ivp import dop853_coefficients as _dc
+from gyroviz.core import dop853_coefficients as _dc
 
 from gyroviz.core.equations import rhs
 
