@@ -202,6 +202,29 @@ def test_flipped_bytes_give_a_clear_error(recorded, tmp_path, where):
         assert len(phi) == len(run) and not np.array_equal(phi, run.phi)
 
 
+def test_recover_saves_the_samples_before_a_damaged_chunk_and_keeps_the_file(recorded, tmp_path):
+    path, run = recorded
+    data = bytearray(path.read_bytes())
+    pos = data.index(run.phi[70000:70001].tobytes()) + 3  # in the third chunk of samples
+    data[pos] ^= 0x10
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(bytes(data))
+    with pytest.raises(RecordingError, match="gyroviz recover"):
+        load(bad)
+    out = recover(bad)
+    assert out == tmp_path / "bad-recovered.mcap" and bad.exists()  # the damaged file is kept
+    got = load(out)
+    assert not got.complete and got.state == "recovered" and "damaged near byte" in got.status["message"]
+    # every sample before the damaged chunk (the one holding sample 70000), none from it on
+    before = 70000 // layout.CHUNK_SAMPLES * layout.CHUNK_SAMPLES
+    assert before > 0 and len(got.run) == before
+    for k in ("tau", "phi", "dphi", "theta", "dtheta"):
+        np.testing.assert_array_equal(bits(getattr(got.run, k)), bits(getattr(run, k)[:before]), err_msg=k)
+    assert got.params == run.params
+    with pytest.raises(RecordingError, match="nothing to recover"):
+        recover(out)
+
+
 def test_truncated_empty_and_foreign_files_give_one_clear_error(recorded, tmp_path):
     path, _ = recorded
     data = path.read_bytes()

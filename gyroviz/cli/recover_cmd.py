@@ -1,4 +1,5 @@
-"""`gyroviz recover FILE.mcap.part`: a valid recording from what a killed or failed run left."""
+"""`gyroviz recover FILE.mcap.part`: a valid recording from what a killed or failed run left,
+or from a damaged recording's samples before the damage."""
 
 from __future__ import annotations
 
@@ -10,8 +11,10 @@ def register(sub) -> None:
                                    "(status 'recovered'). The .part is removed only once the new file, "
                                    "read back with its CRCs checked, holds every sample, the metadata and "
                                    "the configuration it held (all it loses is the unfinished last chunk); "
-                                   "otherwise, or with --keep, it is kept.")
-    p.add_argument("file", metavar="FILE.mcap.part", help="the unfinished recording")
+                                   "otherwise, or with --keep, it is kept. A damaged recording (a chunk "
+                                   "whose CRC fails) gives NAME-recovered.mcap with the samples before the "
+                                   "damage, and is kept.")
+    p.add_argument("file", metavar="FILE.mcap.part", help="the unfinished (or damaged) recording")
     p.add_argument("--out", default=None, metavar="FILE.mcap", help="where to write (default: NAME.mcap beside it)")
     p.add_argument("--keep", action="store_true", help="keep the .part file")
     p.set_defaults(func=run)
@@ -28,7 +31,10 @@ def run(args) -> int:
           f"tau 0..{rec.run.tau[-1] if len(rec.run) else 0:.6g}, marked incomplete "
           f"({rec.status.get('message', '')})")
     if Path(args.file).exists():
-        why = "as asked (--keep)" if args.keep else "it holds more than could be rebuilt (samples after a gap)"
+        why = ("as asked (--keep)" if args.keep else
+                  "it is damaged, and records past the damage may still be good" if "damaged" in rec.status.get("message", "")
+               else
+               "it holds more than could be rebuilt (samples after a gap)")
         print(f"  kept {args.file}: {why}")
     else:
         print(f"  removed {args.file}: read back, {out.name} holds everything it held but the unfinished last chunk")

@@ -123,7 +123,8 @@ class Content:
     envelope_channel: Channel | None = None
     scene: Message | None = None
     footer: Footer | None = None
-    truncated_at: int | None = None                   # byte offset, with tolerate_truncation
+    truncated_at: int | None = None                   # byte offset, with tolerate_truncation or salvage
+    damage: str = ""                                  # what broke the read off, with salvage
     problem: str = ""
 
     def recording(self, path: Path) -> Recording:
@@ -177,11 +178,13 @@ class Content:
         return HarmonicEnvelope(cols["tau"], cols["a1"], cols["a2"], cols["Psi1"], cols["Psi2"])
 
 
-def scan(f, path: Path, *, tolerate_truncation: bool = False) -> Content:
+def scan(f, path: Path, *, tolerate_truncation: bool = False, salvage: bool = False) -> Content:
     """Read every record of an open MCAP file with CRC checks; see `Content`.
 
     With `tolerate_truncation` a file that ends early (a killed writer) gives the records
     before the incomplete one, and `Content.truncated_at`; damage elsewhere still raises.
+    With `salvage`, damage anywhere gives the records before it, `Content.truncated_at`
+    and the damage in `Content.damage`.
     """
     size = os.fstat(f.fileno()).st_size
     if size == 0:
@@ -211,7 +214,12 @@ def scan(f, path: Path, *, tolerate_truncation: bool = False) -> Content:
                      else f"it ends inside a record after byte {last_good} of {size}")
             raise RecordingError(f"{path}: is truncated: {where} (a writer that was killed?); "
                                  f"'gyroviz recover {path}' rebuilds what it holds") from None
-        raise RecordingError(f"{path}: is damaged near byte {f.tell()} of {size}: {_describe(exc)}") from None
+        damage = f"damaged near byte {f.tell()} of {size}: {_describe(exc)}"
+        if salvage:
+            content.truncated_at, content.damage = last_good, damage
+            return content
+        raise RecordingError(f"{path}: is {damage}; 'gyroviz recover {path}' saves the samples before "
+                             "the damage") from None
     if content.footer is None:  # pragma: no cover - the reader stops only at a footer
         raise RecordingError(f"{path}: is truncated: no footer")
     _check_summary_crc(f, content.footer, size, path)

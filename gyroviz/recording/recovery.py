@@ -1,11 +1,13 @@
-"""`recover`: a valid recording from the ``NAME.mcap.part`` a killed or failed run left.
+"""`recover`: a valid recording from the ``NAME.mcap.part`` a killed or failed run left, or
+from the part of a damaged recording before its damage.
 
-The ``.part`` is read linearly, CRCs checked, up to the first incomplete record (a writer
-killed mid-chunk leaves one). Every complete sample block from sample 0 on is copied
+The file is read linearly, CRCs checked, up to the first incomplete record (a writer
+killed mid-chunk leaves one) or the first damaged one. Every complete sample block from sample 0 on is copied
 byte for byte into a new ``NAME.mcap`` with the original metadata, configuration and
 meshes; the decimated views are rebuilt from the samples, and the closing status says
 ``recovered``, so the recording loads as incomplete. The ``.part`` is removed only when
-the new file, read back, holds all of it that could be read (see `recover`).
+the new file, read back, holds all of it that could be read (see `recover`); a damaged
+file is always kept, since records past the damage may still be good.
 """
 
 from __future__ import annotations
@@ -37,14 +39,17 @@ def recover(path: str | os.PathLike, out: str | os.PathLike | None = None, *, ke
     Parameters
     ----------
     path : path
-        The ``NAME.mcap.part`` of a killed, failed or interrupted run.
+        The ``NAME.mcap.part`` of a killed, failed or interrupted run, or a damaged
+        recording (a chunk whose CRC fails, say): its samples before the damage are saved.
     out : path, optional
-        The recording to write; default ``NAME.mcap`` next to it. Never overwritten.
+        The recording to write; default ``NAME.mcap`` next to it (``NAME-recovered.mcap``
+        for a file not named ``.mcap.part``). Never overwritten.
     keep : bool
         Keep the ``.part``. By default it is removed only once the recovered file has been
         read back, CRCs checked, and found to hold every sample block, the metadata and the
         configuration of the ``.part`` bit for bit (all the ``.part`` loses is its last,
-        unfinished chunk, which cannot be checked). Otherwise it is kept.
+        unfinished chunk, which cannot be checked). Otherwise, and always for a damaged
+        file, it is kept.
 
     Returns
     -------
@@ -54,16 +59,16 @@ def recover(path: str | os.PathLike, out: str | os.PathLike | None = None, *, ke
     Raises
     ------
     RecordingError
-        The file is not a gyroviz recording, is damaged before its end, is already
-        complete, or the output exists.
+        The file is not a gyroviz recording, holds no metadata before its damage, is a
+        complete recording without damage, or the output exists.
     """
     path = Path(path)
     final = Path(out) if out is not None else recovered_path(path)
     with _open(path) as f:
-        c = scan(f, path, tolerate_truncation=True)
+        c = scan(f, path, tolerate_truncation=True, salvage=True)
     if not c.metadata:
         raise RecordingError(f"{path}: holds no gyroviz metadata (it broke off before it); nothing to recover")
-    if c.status.get("status") in ("complete", "recovered"):
+    if c.status.get("status") in ("complete", "recovered") and not c.damage:
         raise RecordingError(f"{path}: is a {c.status['status']} recording; there is nothing to recover")
     if final.exists():
         raise RecordingError(f"recording {str(final)!r} already exists; recordings are never overwritten "
@@ -71,7 +76,7 @@ def recover(path: str | os.PathLike, out: str | os.PathLike | None = None, *, ke
     params = params_from_metadata(c.metadata, path)
     tau, y = c.samples(path, strict=False)  # the blocks contiguous from sample 0
     n = len(tau)
-    how = (f"truncated at byte {c.truncated_at}" if c.truncated_at is not None
+    how = ((c.damage or f"truncated at byte {c.truncated_at}") if c.truncated_at is not None
            else f"closed with status {c.status.get('status', '?')!r}: {c.status.get('message', '')}")
     tmp = final.with_name(final.name + ".recovering")
     try:
@@ -93,7 +98,7 @@ def recover(path: str | os.PathLike, out: str | os.PathLike | None = None, *, ke
             w.add_chunk(blocks[i:i + layout.CHUNK_BLOCKS])
         status = {"status": "recovered", "message": f"recovered from {path.name} ({how})",
                   "samples": str(n), "tau_last": repr(float(tau[n - 1])) if n else "nan",
-                  "original_status": c.status.get("status", "killed"),
+                  "original_status": c.status.get("status", "damaged" if c.damage else "killed"),
                   "finished": _dt.datetime.now().astimezone().isoformat()}
         if n:
             spp = int(c.metadata.get("solver.samples_per_period") or round(params.drive_period / (tau[1] - tau[0])))
@@ -109,7 +114,8 @@ def recover(path: str | os.PathLike, out: str | os.PathLike | None = None, *, ke
             w.close()
         tmp.unlink(missing_ok=True)
         raise
-    if not keep and len(blocks) == len(c.blocks) and _holds(final, c, tau, y):
+    # A damaged file may hold good data past the damage: only a cut-off .part goes.
+    if not keep and not c.damage and len(blocks) == len(c.blocks) and _holds(final, c, tau, y):
         path.unlink()
     return final
 
