@@ -10,6 +10,7 @@ its cost in wall time is less than its work; both are printed, and the machine's
 
 from __future__ import annotations
 
+import os
 import shutil
 import statistics as st
 import sys
@@ -17,7 +18,8 @@ import tempfile
 import time
 from pathlib import Path
 
-REPEAT = int(__import__("os").environ.get("REPEAT", 10))
+REPEAT = int(os.environ.get("REPEAT", 10))  # pairs; the loads are timed LOAD_REPEAT times
+LOAD_REPEAT = 5
 
 
 def _busy() -> float:
@@ -28,7 +30,7 @@ def _busy() -> float:
             v = [int(x) for x in f.readline().split()[1:8]]
     except OSError:
         return float("nan")
-    return (v[0] + v[1] + v[2] + v[5] + v[6]) / 100.0  # USER_HZ
+    return (v[0] + v[1] + v[2] + v[5] + v[6]) / os.sysconf("SC_CLK_TCK")
 
 
 def _record(out: Path, params, tau_end: float, name: str, envelope=None):
@@ -120,7 +122,7 @@ def main() -> None:
         tau_m = (10**6 - 1) * params.drive_period / 32
         _, _, path, run = _record(tmp, params, tau_m, "load")
         loads, bare, lib = [], [], []
-        for _ in range(REPEAT):
+        for _ in range(LOAD_REPEAT):
             w0 = time.perf_counter()
             with open(path, "rb") as f:
                 f.read()
@@ -136,7 +138,7 @@ def main() -> None:
             lib.append(time.perf_counter() - w0)
         assert len(rec.run) == len(run)
         lm, bm = st.median(loads), st.median(bare)
-        print(f"load: {len(run):,} samples ({path.stat().st_size / 1e6:.1f} MB), median of {REPEAT}")
+        print(f"load: {len(run):,} samples ({path.stat().st_size / 1e6:.1f} MB), median of {LOAD_REPEAT}")
         print(f"  gyroviz.load (CRC checks, bit-exact Run)  {lm:.3f} s (target <= 0.5 s) = {lm / bm:.1f} x a bare read")
         print(f"  bare read of the file                     {bm:.3f} s")
         print(f"  mcap make_reader iter_messages, CRCs on   {st.median(lib):.3f} s (undecoded)")

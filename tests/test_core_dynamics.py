@@ -192,3 +192,26 @@ def test_the_dop853_tableau_is_scipys_value_for_value():
         np.testing.assert_array_equal(getattr(ours, name), getattr(theirs, name), err_msg=name)
     assert (ours.N_STAGES, ours.N_STAGES_EXTENDED, ours.INTERPOLATOR_POWER) == \
         (theirs.N_STAGES, theirs.N_STAGES_EXTENDED, theirs.INTERPOLATOR_POWER)
+
+
+def test_a_third_ctrl_c_gives_up_waiting_for_a_hanging_callback():
+    import signal
+    import threading
+    import time
+
+    main = threading.main_thread().ident
+    release = threading.Event()
+    state = {"calls": 0}
+
+    def cb(start, stop, tau, y):
+        state["calls"] += 1
+        if state["calls"] == 2:
+            for _ in range(3):
+                signal.pthread_kill(main, signal.SIGINT)
+                time.sleep(0.2)
+            release.wait(10)  # hangs until the test lets it go
+
+    with pytest.raises(KeyboardInterrupt) as err:
+        simulate(Params(omega_z=0.0), 1e5, callback=cb)
+    assert not release.is_set() and any("gave up waiting" in n for n in getattr(err.value, "__notes__", []))
+    release.set()

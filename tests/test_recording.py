@@ -279,6 +279,72 @@ def test_an_exception_in_the_block_leaves_a_closed_part(tmp_path):
     assert got.envelope is None
 
 
+def test_a_failure_in_the_views_leaves_every_sample_handed_over_once(tmp_path, monkeypatch):
+    """The samples of a chunk are written before its views: if the views fail, closing the
+    recording must not write those samples a second time."""
+    from gyroviz.recording import scene
+
+    real, calls = scene.frame_transforms, []
+
+    def failing(*a):
+        calls.append(1)
+        if len(calls) == 2:
+            raise MemoryError("no memory for the views")
+        return real(*a)
+
+    monkeypatch.setattr(scene, "frame_transforms", failing)
+    params = get_preset("paper").params
+    handed = []
+    with pytest.raises(MemoryError):
+        with Recorder(tmp_path, "views", params=params, preset="paper", solver={"samples_per_period": 32}) as rec:
+            def cb(start, stop, tau, y):
+                handed.append(stop)
+                rec.on_samples(start, stop, tau, y)
+
+            simulate(params, TAU_END, callback=cb)
+    got = load(rec.part_path)
+    assert got.state == "failed" and "MemoryError" in got.status["message"]
+    # load refuses repeated blocks; every sample handed over is there, the failing call's too
+    n = len(got.run)
+    assert n == handed[-1] >= 2 * layout.CHUNK_SAMPLES  # the second chunk's views failed
+    np.testing.assert_array_equal(bits(got.run.phi), bits(simulate(params, TAU_END).phi[:n]))
+
+
+def test_closing_waits_for_samples_being_written_on_another_thread(tmp_path, monkeypatch):
+    import threading
+    import time
+
+    real = layout.write_samples
+
+    def slow(*a):
+        time.sleep(0.3)
+        real(*a)
+
+    monkeypatch.setattr(layout, "write_samples", slow)
+    params = get_preset("paper").params
+    run = simulate(params, TAU_END)
+    y = np.stack([run.phi, run.dphi, run.theta, run.dtheta])
+    with Recorder(tmp_path, "race", params=params, solver={"samples_per_period": 32}) as rec:
+        writer = threading.Thread(target=rec.on_samples, args=(0, layout.CHUNK_SAMPLES, run.tau, y))
+        writer.start()
+        time.sleep(0.05)  # on_samples is inside the slow write
+        rec.abort("interrupted", "Ctrl-C while writing")
+        writer.join()
+    got = load(rec.part_path)
+    assert got.state == "interrupted" and len(got.run) == layout.CHUNK_SAMPLES
+    np.testing.assert_array_equal(bits(got.run.theta), bits(run.theta[:layout.CHUNK_SAMPLES]))
+
+
+def test_on_samples_refuses_a_time_grid_that_changes_length(tmp_path):
+    params = get_preset("paper").params
+    with Recorder(tmp_path, "grid", params=params) as rec:
+        tau, y = np.arange(10.0), np.zeros((4, 10))
+        rec.on_samples(0, 5, tau, y)
+        with pytest.raises(RecordingError, match="tau of 8 samples is not allowed: the first call's had 10"):
+            rec.on_samples(5, 8, tau[:8], y[:, :8])
+        rec.abort("failed", "test")
+
+
 KILLED = textwrap.dedent("""
     import sys
     from gyroviz.core.simulate import simulate

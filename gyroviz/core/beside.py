@@ -12,6 +12,7 @@ import threading
 from typing import Callable
 
 _STOP = object()
+GIVE_UP = 2  # signals while waiting for the calls under way after which __exit__ stops waiting
 
 
 class Beside:
@@ -19,8 +20,10 @@ class Beside:
 
     At most `depth` calls wait; a further call blocks until one starts, so the helper never
     falls far behind. Leaving the block waits for every submitted call, also when it is left
-    by an exception or Ctrl-C; an exception that a call raised is raised there (or at the
-    next `__call__`), and later calls are skipped.
+    by an exception or Ctrl-C (a second Ctrl-C while it waits gives up, for a call that
+    hangs); an exception that a call raised is raised there (or at the next `__call__`),
+    and later calls are skipped. Callers that share state with the calls should still
+    lock it: a signal at the wrong moment can leave the block before the wait begins.
     """
 
     def __init__(self, fn: Callable[..., None], depth: int = 2) -> None:
@@ -45,8 +48,9 @@ class Beside:
 
     def __exit__(self, exc_type, exc, tb) -> bool:
         # The calls under way may be writing a file that the caller closes next: wait for
-        # them even through Ctrl-C (or SIGTERM's SystemExit), then raise that.
-        interrupt, stopped = None, False
+        # them through one more Ctrl-C (or SIGTERM's SystemExit), then raise that; a second
+        # one while waiting gives up, for a call that hangs.
+        interrupts, stopped = [], False
         while True:
             try:
                 if not stopped:
@@ -55,11 +59,16 @@ class Beside:
                 self._done.wait()  # not Thread.join: an interrupted join can mark a live thread stopped (3.11)
                 break
             except (KeyboardInterrupt, SystemExit) as signalled:
-                interrupt = signalled
-        if interrupt is not None:
-            raise interrupt
+                interrupts.append(signalled)
+                if len(interrupts) == GIVE_UP:
+                    signalled.add_note("gave up waiting for the callback under way")
+                    raise
+        if interrupts:
+            raise interrupts[0]
         if exc_type is None:
             self.check()
+        elif self._error is not None and exc is not None:  # raised by the body; keep the callback's too
+            exc.add_note(f"the callback had failed before: {type(self._error).__name__}: {self._error}")
         return False
 
     def _serve(self) -> None:

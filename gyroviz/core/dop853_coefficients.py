@@ -4,7 +4,8 @@ Copied from scipy 1.17 (``scipy/integrate/_ivp/dop853_coefficients.py``, BSD-3-C
 Copyright (c) 2001-2002 Enthought, Inc. and 2003- SciPy Developers), itself from Hairer's
 dop853.f, so that `gyroviz.core.dop853` need not import scipy.integrate (a third of a second
 at every start of the command line). tests/test_core_dynamics.py checks it against scipy's
-table, value for value.
+table, value for value. numba's cache of `gyroviz.core.dop853` watches only that file: after
+an edit here, touch dop853.py (or clear its __pycache__) so that it is compiled again.
 """
 
 import numpy as np

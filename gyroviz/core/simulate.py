@@ -147,9 +147,11 @@ def simulate(params: Params, tau_end: float, *, model: str = "cubic", samples_pe
         ``callback(start, stop, tau, y)`` after each filled block of samples, with the new
         columns ``y[:, start:stop]`` (rows phi, dphi, theta, dtheta): for writing while running.
         It runs on a helper thread while the next blocks are integrated (`Beside`): calls
-        come in order, one at a time, and all have returned when `simulate` returns; the
-        first exception one raises is raised by `simulate`. `tau` and `y` are never
-        overwritten, so the callback may keep references to them.
+        come in order, one at a time, at most three blocks behind, and all have returned
+        when `simulate` returns or raises; the first exception one raises is raised by
+        `simulate`. Being off the main thread, it cannot install signal handlers, and
+        thread-local state (``np.errstate``, say) set around `simulate` does not reach it.
+        `tau` and `y` are never overwritten, so the callback may keep references to them.
 
     Returns
     -------

@@ -23,9 +23,12 @@ Recording API (the contract `gyroviz run` and `gyroviz simulate --record` use)
   settings, gyroviz version), the ``config.json`` attachment and the mesh scene.
 - ``rec.on_samples(start, stop, tau, y)`` is the `simulate` callback: it writes the new columns
   ``y[:, start:stop]`` (rows phi, dphi, theta, dtheta) as they come; a chunk goes to disk as
-  soon as it fills. It keeps references to `tau` and `y` for the decimated views that
-  `finish` writes, so they must not be overwritten (simulate's output never is).
-- ``rec.finish(run, envelope=None)`` writes the decimated plot and /tf channels, the envelope
+  soon as it fills, with the decimated plot and /tf messages among those samples. `tau`
+  and `y` are the run's whole arrays (the same length at every call: it sets the views'
+  stride), kept by reference until written, so they must not be overwritten (simulate's
+  output never is). It may be called from another thread (simulate's helper thread);
+  closing waits for a call under way.
+- ``rec.finish(run, envelope=None)`` writes the last samples and views, the envelope
   channel (``envelope=None``: the slow flow is computed, or the per-period harmonic envelope
   of the run if no slow flow is available), the closing Metadata record ``gyroviz.status``
   with ``status=complete`` and the solver statistics, the summary; fsyncs, and moves

@@ -16,6 +16,7 @@ import json
 import math
 import os
 import re
+import threading
 import zlib
 from pathlib import Path
 from typing import Any, Mapping
@@ -107,9 +108,11 @@ class Recorder:
         self.status = ""
         self._writer = self._channels = None
         self._tau = self._y = None
-        self._stride = None  # of the decimated views, set by the first samples
+        self._lock = threading.Lock()  # on_samples may come from simulate's helper thread
+        self._stride = self._n = None  # of the decimated views, and the run's length: from the first samples
         self._written = 0  # samples handed over, contiguous from 0
         self._flushed = 0  # of which written to the file
+        self._viewed = 0  # of which the decimated views are written
 
     # Names --------------------------------------------------------------------------------
     @property
@@ -197,30 +200,39 @@ class Recorder:
     def on_samples(self, start: int, stop: int, tau: np.ndarray, y: np.ndarray) -> None:
         """`simulate` callback: record samples ``[start, stop)``; rows of `y`: phi, dphi, theta, dtheta.
 
-        `tau` and `y` are the run's whole arrays, as simulate passes them: the first call's
-        ``len(tau)`` sets the stride of the decimated views, which are written with the
-        samples. They are kept by reference until the samples are written: pass arrays that
-        are not overwritten afterwards (simulate's never are).
+        `tau` and `y` are the run's whole arrays, the same length at every call, as simulate
+        passes them: their length sets the stride of the decimated views, which are written
+        with the samples. They are kept by reference until the samples are written: pass
+        arrays that are not overwritten afterwards (simulate's never are). Safe to call from
+        another thread than the one that closes the recording (simulate calls it from its
+        helper thread): closing waits for a call under way.
         """
-        if self._writer is None or self.status:
-            raise RecordingError(f"recording {str(self.part_path)!r} is not open: use it inside 'with Recorder(...)'")
-        if start != self._written or stop <= start:
-            raise RecordingError(f"samples {start}..{stop} are not allowed: they must follow on from {self._written}")
-        if self._stride is None:
-            self._stride = self._views_stride(tau)
-        self._tau, self._y, self._written = tau, y, stop
-        full = stop - stop % layout.CHUNK_SAMPLES  # whole chunks only: a kill loses at most one
-        if full > self._flushed:
-            try:
-                self._flush(full)
-            except OSError as exc:
-                self._fail(exc)
+        with self._lock:
+            if self._writer is None or self.status:
+                raise RecordingError(f"recording {str(self.part_path)!r} is not open: "
+                                     "use it inside 'with Recorder(...)'")
+            if start != self._written or stop <= start:
+                raise RecordingError(f"samples {start}..{stop} are not allowed: they must follow on from {self._written}")
+            if self._stride is None:
+                self._n, self._stride = len(tau), self._views_stride(tau)
+            elif len(tau) != self._n:
+                raise RecordingError(f"tau of {len(tau)} samples is not allowed: the first call's had {self._n}; "
+                                     "pass the run's whole time grid at every call, as simulate does")
+            self._tau, self._y, self._written = tau, y, stop
+            full = stop - stop % layout.CHUNK_SAMPLES  # whole chunks only: a kill loses at most one
+            if full > self._flushed:
+                try:
+                    self._flush(full)
+                except OSError as exc:
+                    self._fail(exc)
 
     def _flush(self, stop: int) -> None:
-        w, ch, start = self._writer, self._channels, self._flushed
-        layout.write_samples(w, ch, start, stop, self._tau, self._y, self.params.omega1)
-        layout.write_views(w, ch, self._tau, self._y, start, stop, self.params, self._stride, self.exaggerate)
-        self._flushed = stop
+        w, ch = self._writer, self._channels
+        if stop > self._flushed:
+            layout.write_samples(w, ch, self._flushed, stop, self._tau, self._y, self.params.omega1)
+            self._flushed = stop  # before the views: if they fail, closing must not write these again
+        layout.write_views(w, ch, self._tau, self._y, self._viewed, stop, self.params, self._stride, self.exaggerate)
+        self._viewed = stop
 
     def _views_stride(self, tau: np.ndarray) -> int:
         """The decimation of /gyroviz/plot and /tf, from the length of the run's time grid."""
@@ -268,6 +280,11 @@ class Recorder:
             self._close(status, message, None, None)
 
     def _close(self, status: str, message: str, stats, envelope) -> None:
+        with self._lock:  # after a call of on_samples under way on another thread
+            if not self.status:
+                self._close_locked(status, message, stats, envelope)
+
+    def _close_locked(self, status: str, message: str, stats, envelope) -> None:
         self.status = status
         w, ch = self._writer, self._channels
         info = {"status": status, "message": message, "samples": str(self._written),
@@ -277,7 +294,7 @@ class Recorder:
             info.update({f"stats.{k}": repr(getattr(stats, k))
                          for k in ("steps", "rejected", "nfev", "elapsed_s", "rtol", "atol")})
         try:
-            if self._written > self._flushed:
+            if self._written > self._viewed:
                 self._flush(self._written)
             if self._written:
                 info["stride"] = str(self._stride)
