@@ -108,7 +108,8 @@ def main() -> None:
         busy = st.median([r - b for r, b in zip(rec_busy, base_busy)])
         print(f"write: default run ({n:,} samples, {size / 1e6:.1f} MB), median of {REPEAT} ABBA pairs")
         print(f"  simulate alone       {bw:.3f} s wall")
-        print(f"  simulate + record    {st.median(rec_wall):.3f} s wall")
+        print(f"  simulate + record    {st.median(rec_wall):.3f} s wall (ratio of the medians "
+              f"{(st.median(rec_wall) / bw - 1) * 100:+.1f} %)")
         print(f"  writing costs        {extra * 1e3:+.0f} ms wall = {extra / bw * 100:+.1f} % of the simulation "
               f"(target <= 10 %)")
         print(f"    pairs: {' '.join(f'{(r / b - 1) * 100:+.0f}%' for r, b in zip(rec_wall, base_wall))}")
