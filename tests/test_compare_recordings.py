@@ -86,3 +86,27 @@ def test_compare_cli_json(files):
     same = subprocess.run([sys.executable, "-m", "gyroviz", "compare", str(files["paper"]), str(files["paper"]),
                            "--no-view"], capture_output=True, text=True)
     assert same.returncode == 0 and "identical" in same.stdout and "max |Δphi|   = 0 rad" in same.stdout
+
+
+def test_compare_view_names_every_series_of_both_runs(files, tmp_path):
+    """Each series of both runs, the energy parts included, is named with its run's label."""
+    from rerun.chunk import RrdReader
+
+    rrd = tmp_path / "cmp.rrd"
+    out = subprocess.run([sys.executable, "-m", "gyroviz", "compare", str(files["paper"]), str(files["small"]),
+                          "--save", str(rrd)], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    names = {}
+    for chunk in RrdReader(rrd).store().stream().to_chunks():
+        rb = chunk.to_record_batch()
+        col = next((c for c in rb.schema.names if c.endswith("SeriesLines:names")), None)
+        if chunk.is_static and col is not None:
+            names.setdefault(str(chunk.entity_path), set()).add(rb.column(col).to_pylist()[0][0])
+    # one style per series (a second static write would lose to the first in the viewer if
+    # its chunk arrived earlier), named with the run's label
+    from gyroviz.viewer import entities as E
+
+    for label in ("A", "B"):
+        for path in E.SERIES:
+            if "residual" not in path:
+                assert names[f"/runs/{label}/{path}"] == {f"{E.SERIES[path][0]} {label}"}, path

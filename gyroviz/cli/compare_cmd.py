@@ -109,15 +109,16 @@ def show(args, a, b, cmp, say=print) -> None:
         rec = sink.rec
         infos = {}
         for label, r in (("A", a), ("B", b)):
-            prefix = f"/runs/{label}"
-            infos[label] = log_run(r.run, slow_envelope(r), exaggerate=k, recording=rec, prefix=prefix,
-                                   name=f"{label}: {r.name}", notes=[f"{label} = {r.path}", r.state])
             c = COLORS[label]
             light = tuple(min(255, int(v * 0.6 + 100)) for v in c)
-            for path, color in ((f"{E.PHI}/phi", c), (f"{E.THETA}/theta", c), (f"{E.RATES}/dphi", c),
-                                (f"{E.RATES}/dtheta", light), (f"{E.ENERGY}/drive", c), (f"{E.ENERGY}/sense", light)):
-                rr.log(E.join(prefix, path), rr.SeriesLines(colors=color, names=f"{E.SERIES[path][0]} {label}"),
-                       static=True, recording=rec)
+            dark, pale = tuple(int(v * 0.6) for v in c), tuple(min(255, int(v * 0.3 + 170)) for v in c)
+            shades = {f"{E.PHI}/phi": c, f"{E.THETA}/theta": c, f"{E.RATES}/dphi": c, f"{E.RATES}/dtheta": light,
+                      f"{E.ENERGY}/drive": c, f"{E.ENERGY}/sense": light, f"{E.ENERGY_PARTS}/kin_drive": c,
+                      f"{E.ENERGY_PARTS}/pot_drive": dark, f"{E.ENERGY_PARTS}/kin_sense": light,
+                      f"{E.ENERGY_PARTS}/pot_sense": pale}
+            styles = {path: (color, f"{E.SERIES[path][0]} {label}") for path, color in shades.items()}
+            infos[label] = log_run(r.run, slow_envelope(r), exaggerate=k, recording=rec, prefix=f"/runs/{label}",
+                                   name=f"{label}: {r.name}", notes=[f"{label} = {r.path}", r.state], styles=styles)
         t = cmp.tau / a.params.omega1
         sample = np.round((cmp.tau - cmp.tau[0]) / (cmp.tau[1] - cmp.tau[0])).astype(np.int64)
         for key, x, label in (("dphi", cmp.delta_phi, "Δφ = φB − φA"), ("dtheta", cmp.delta_theta, "Δθ = θB − θA")):

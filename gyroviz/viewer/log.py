@@ -116,7 +116,7 @@ def _rgb(c, scale: float = 1.0, alpha: int | None = None):
 def log_run(run, envelope=None, branches=None, *, exaggerate="auto", exaggerate_turn="auto", analytic: bool = False,
             recording=None, prefix: str = "/", max_points: int = MAX_POINTS,
             max_transforms: int = MAX_TRANSFORMS, name: str | None = None, notes=(), scene: bool = True,
-            steady=None) -> LogInfo:
+            steady=None, styles=None) -> LogInfo:
     """Log a run into a Rerun recording: 3D motion, time series, envelopes, response, summary.
 
     Parameters
@@ -150,6 +150,9 @@ def log_run(run, envelope=None, branches=None, *, exaggerate="auto", exaggerate_
         Log the static scene (meshes, axes, labels); off for a second run in the same space.
     steady : SteadyState, optional
         ``run.steady_state(...)`` if already computed (it is shown in the summary).
+    styles : mapping of str to (rgb, str), optional
+        Series path (a key of `gyroviz.viewer.entities.SERIES`) -> colour and legend name,
+        replacing the defaults: `compare` tells its two runs apart so.
 
     Returns
     -------
@@ -217,9 +220,11 @@ def log_run(run, envelope=None, branches=None, *, exaggerate="auto", exaggerate_
         series[f"{E.THETA}/analytic"] = (solution.theta, (255, 255, 255, 150), 0.8)
     residual = _residual_envelope(run, envelope, solution, max(max_points // 8, 2)) if envelope is not None else None
     names = {**{p_: v[0] for p_, v in E.SERIES.items()}, **E.ANALYTIC}
+    styles = dict(styles or {})
     for path, (x, color, width) in series.items():
+        color, label = styles.get(path, (color, names[path]))
         c = _rgb(color, alpha=color[3] if len(color) > 3 else None)
-        rr.log(P(path), rr.SeriesLines(colors=c, widths=width, names=names[path], aggregation_policy="MinMax"),
+        rr.log(P(path), rr.SeriesLines(colors=c, widths=width, names=label, aggregation_policy="MinMax"),
                static=True, recording=rec)
         keep = minmax_indices(np.asarray(x), max_points)
         rr.send_columns(P(path), indexes=_index(rr, t, keep), columns=rr.Scalars.columns(scalars=x[keep]),
