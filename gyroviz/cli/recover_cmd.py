@@ -31,10 +31,12 @@ def run(args) -> int:
           f"tau 0..{rec.run.tau[-1] if len(rec.run) else 0:.6g}, marked incomplete "
           f"({rec.status.get('message', '')})")
     if Path(args.file).exists():
-        why = ("as asked (--keep)" if args.keep else
-                  "it is damaged, and records past the damage may still be good" if "damaged" in rec.status.get("message", "")
-               else
-               "it holds more than could be rebuilt (samples after a gap)")
+        if args.keep:
+            why = "as asked (--keep)"
+        elif "damaged" in rec.status.get("message", ""):
+            why = "it is damaged, and records past the damage may still be good"
+        else:
+            why = "it holds more than could be rebuilt (samples after a gap)"
         print(f"  kept {args.file}: {why}")
     else:
         print(f"  removed {args.file}: read back, {out.name} holds everything it held but the unfinished last chunk")

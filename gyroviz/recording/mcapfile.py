@@ -8,9 +8,9 @@ headers and the numpy columns themselves — CRC-checked piece by piece and writ
 a chunk of a thousand small messages costs a few CRC calls, not thousands. The message
 indexes are packed here with numpy; the other small records (header, schemas, channels,
 metadata, attachments, chunk indexes, statistics, footer) are serialised by
-`mcap.records`, so their layout is the library's. Readers see a standard MCAP file: chunked messages with message indexes, a
-summary with schemas, channels, statistics and chunk / attachment / metadata indexes,
-summary offsets and a footer CRC.
+`mcap.records`, so their layout is the library's. Readers see a standard MCAP file:
+chunked messages with message indexes, a summary with schemas, channels, statistics and
+chunk / attachment / metadata indexes, summary offsets and a footer CRC.
 """
 
 from __future__ import annotations

@@ -2,12 +2,12 @@
 from the part of a damaged recording before its damage.
 
 The file is read linearly, CRCs checked, up to the first incomplete record (a writer
-killed mid-chunk leaves one) or the first damaged one. Every complete sample block from sample 0 on is copied
-byte for byte into a new ``NAME.mcap`` with the original metadata, configuration and
-meshes; the decimated views are rebuilt from the samples, and the closing status says
-``recovered``, so the recording loads as incomplete. The ``.part`` is removed only when
-the new file, read back, holds all of it that could be read (see `recover`); a damaged
-file is always kept, since records past the damage may still be good.
+killed mid-chunk leaves one) or the first damaged one. Every complete sample block from
+sample 0 on is copied byte for byte into a new ``NAME.mcap`` with the original metadata,
+configuration and meshes; the decimated views are rebuilt from the samples, and the
+closing status says ``recovered``, so the recording loads as incomplete. The ``.part`` is
+removed only when the new file, read back, holds all of it that could be read (see
+`recover`); a damaged file is always kept, since records past the damage may still be good.
 """
 
 from __future__ import annotations
