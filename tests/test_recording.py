@@ -447,3 +447,26 @@ def test_replay_draws_the_recording_through_the_viewer(recorded, tmp_path):
     assert f"{len(run):,} samples" in out.stdout and "complete" in out.stdout
     entities = {str(c.entity_path) for c in RrdReader(rrd).store().stream().to_chunks()}
     assert "/world/substrate/gimbal/plate" in entities and "/plots/phi/phi" in entities
+
+
+@pytest.mark.parametrize("sig, code, says", [(signal.SIGINT, 130, "Ctrl-C"), (signal.SIGTERM, 143, "SIGTERM")])
+def test_a_run_stopped_by_a_signal_is_closed_as_interrupted(tmp_path, sig, code, says):
+    """Ctrl-C and SIGTERM (kill, timeout) unwind the command: the .part is a valid recording,
+    marked interrupted, holding every sample that was handed over."""
+    import time
+
+    proc = subprocess.Popen([sys.executable, "-m", "gyroviz", "simulate", "--record", "--name", "stopped",
+                             "--out", str(tmp_path), "--tau-end", "4e6"],
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    part = tmp_path / "stopped.mcap.part"
+    deadline = time.monotonic() + 60
+    while not (part.exists() and part.stat().st_size > 5e6) and time.monotonic() < deadline:
+        time.sleep(0.05)  # until some chunks are written
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == code, err
+    assert "interrupted" in err or "terminated" in err
+    got = load(part)
+    assert got.state == "interrupted" and says in got.status["message"]
+    assert len(got.run) == int(got.status["samples"]) > 0

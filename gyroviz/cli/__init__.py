@@ -67,6 +67,10 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"gyroviz {args.command}: interrupted", file=sys.stderr)
         return 130
+    except SystemExit as exc:
+        if exc.code == 143:
+            print(f"gyroviz {args.command}: terminated (SIGTERM)", file=sys.stderr)
+        raise
     except BrokenPipeError:  # e.g. `gyroviz list | head`: quiet, as the Python docs advise
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0

@@ -37,7 +37,7 @@ Recording API (the contract `gyroviz run` and `gyroviz simulate --record` use)
   viewer's factor); the samples are always exact.
 - If the block exits with an exception (a `SimulationError`, Ctrl-C...), or without
   ``finish``, the samples written so far are closed as a valid MCAP file with the status
-  ``failed`` (with the error message), ``interrupted`` or ``unfinished``; it stays
+  ``failed`` (with the error message), ``interrupted`` (Ctrl-C, SIGTERM) or ``unfinished``; it stays
   ``NAME.mcap.part`` and is never renamed to ``NAME.mcap``. The exception propagates.
   ``gyroviz list`` shows it as incomplete, ``gyroviz recover`` turns it into a recording.
 - A process killed outright (SIGKILL, power cut) leaves a truncated ``NAME.mcap.part``;

@@ -148,6 +148,8 @@ class Recorder:
                 self.abort("unfinished", "the recording block ended without Recorder.finish()")
             elif issubclass(exc_type, KeyboardInterrupt):
                 self.abort("interrupted", "Ctrl-C")
+            elif issubclass(exc_type, SystemExit):  # the command line's SIGTERM, or sys.exit() in a callback
+                self.abort("interrupted", f"exit {exc.code}" + (" (SIGTERM)" if exc.code == 143 else ""))
             else:
                 self.abort("failed", f"{exc_type.__name__}: {exc}")
         return False
