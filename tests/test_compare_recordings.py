@@ -110,3 +110,5 @@ def test_compare_view_names_every_series_of_both_runs(files, tmp_path):
         for path in E.SERIES:
             if "residual" not in path:
                 assert names[f"/runs/{label}/{path}"] == {f"{E.SERIES[path][0]} {label}"}, path
+        for path in E.ENVELOPES:
+            assert names[f"/runs/{label}/{path}"] == {f"{E.ENVELOPES[path][0]} (slow flow {label})"}, path

@@ -225,6 +225,51 @@ def test_recover_saves_the_samples_before_a_damaged_chunk_and_keeps_the_file(rec
         recover(out)
 
 
+def _chunk_holding(path: Path, data: bytes, needle: bytes):
+    with open(path, "rb") as f:
+        chunks = make_reader(f).get_summary().chunk_indexes
+    pos = data.index(needle)
+    return next(ci for ci in chunks if ci.chunk_start_offset <= pos < ci.chunk_start_offset + ci.chunk_length)
+
+
+@pytest.mark.parametrize("damage, says, kept_samples", [
+    ("length", "RecordLengthLimitExceeded", "before"),  # a whole file with a bad length: damage, not a cut
+    ("opcode", "could be read, the summary counts", "before"),  # the mcap reader skips such a record
+    ("summary", "summary section fails its CRC", "all"),
+    ("first", "holds no complete sample block", None),
+])
+def test_damage_anywhere_is_reported_and_recover_never_loses_the_file(recorded, tmp_path, damage, says, kept_samples):
+    path, run = recorded
+    data = bytearray(path.read_bytes())
+    hit = _chunk_holding(path, bytes(data), run.phi[70000:70001].tobytes())  # the third chunk of samples
+    if damage == "length":
+        data[hit.chunk_start_offset + 1:hit.chunk_start_offset + 9] = (10**12).to_bytes(8, "little")
+    elif damage == "opcode":
+        data[hit.chunk_start_offset] = 0x7F
+    elif damage == "summary":
+        data[len(data) - 200] ^= 0x10
+    else:
+        first = _chunk_holding(path, bytes(data), run.phi[100:101].tobytes())
+        data[first.chunk_start_offset + first.chunk_length // 2] ^= 0x01
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(bytes(data))
+    with pytest.raises(RecordingError, match="damaged") as err:
+        load(bad)
+    assert "truncated" not in str(err.value)
+    info = next(i for i in list_recordings(tmp_path) if i.path == bad)
+    assert not info.complete and info.status == "damaged"
+    if kept_samples is None:
+        with pytest.raises(RecordingError, match=says):
+            recover(bad)
+        assert not (tmp_path / "bad-recovered.mcap").exists()
+    else:
+        got = load(recover(bad))
+        assert says in got.status["message"] and bad.exists()  # a damaged file is never removed
+        n = len(run) if kept_samples == "all" else 70000 // layout.CHUNK_SAMPLES * layout.CHUNK_SAMPLES
+        assert len(got.run) == n
+        np.testing.assert_array_equal(bits(got.run.dtheta), bits(run.dtheta[:n]))
+
+
 def test_truncated_empty_and_foreign_files_give_one_clear_error(recorded, tmp_path):
     path, _ = recorded
     data = path.read_bytes()
@@ -314,9 +359,10 @@ def test_closing_waits_for_samples_being_written_on_another_thread(tmp_path, mon
     import threading
     import time
 
-    real = layout.write_samples
+    real, writing = layout.write_samples, threading.Event()
 
     def slow(*a):
+        writing.set()
         time.sleep(0.3)
         real(*a)
 
@@ -327,7 +373,7 @@ def test_closing_waits_for_samples_being_written_on_another_thread(tmp_path, mon
     with Recorder(tmp_path, "race", params=params, solver={"samples_per_period": 32}) as rec:
         writer = threading.Thread(target=rec.on_samples, args=(0, layout.CHUNK_SAMPLES, run.tau, y))
         writer.start()
-        time.sleep(0.05)  # on_samples is inside the slow write
+        assert writing.wait(10)  # on_samples is inside the slow write
         rec.abort("interrupted", "Ctrl-C while writing")
         writer.join()
     got = load(rec.part_path)

@@ -167,6 +167,8 @@ def test_exaggeration_factor():
     run = simulate(get_preset("paper").params, 800.0)
     with pytest.raises(ParameterError):
         log_run(run, exaggerate=0, recording=rr.RecordingStream("x"))
+    with pytest.raises(ParameterError, match="styles for plots/phi/ph are not allowed"):
+        log_run(run, recording=rr.RecordingStream("x"), styles={"plots/phi/ph": ((1, 2, 3), "typo")})
 
 
 def test_beat_period_matches_the_normal_modes():

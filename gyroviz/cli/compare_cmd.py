@@ -117,7 +117,10 @@ def show(args, a, b, cmp, say=print) -> None:
                       f"{E.ENERGY_PARTS}/pot_drive": dark, f"{E.ENERGY_PARTS}/kin_sense": light,
                       f"{E.ENERGY_PARTS}/pot_sense": pale}
             styles = {path: (color, f"{E.SERIES[path][0]} {label}") for path, color in shades.items()}
-            infos[label] = log_run(r.run, slow_envelope(r), exaggerate=k, recording=rec, prefix=f"/runs/{label}",
+            env = slow_envelope(r)
+            styles.update({path: (pale, f"{'slow flow' if env is not None else 'harmonic fit'} {label}")
+                           for path in E.ENVELOPES})
+            infos[label] = log_run(r.run, env, exaggerate=k, recording=rec, prefix=f"/runs/{label}",
                                    name=f"{label}: {r.name}", notes=[f"{label} = {r.path}", r.state], styles=styles)
         t = cmp.tau / a.params.omega1
         sample = np.round((cmp.tau - cmp.tau[0]) / (cmp.tau[1] - cmp.tau[0])).astype(np.int64)

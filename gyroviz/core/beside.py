@@ -67,7 +67,7 @@ class Beside:
             raise interrupts[0]
         if exc_type is None:
             self.check()
-        elif self._error is not None and exc is not None:  # raised by the body; keep the callback's too
+        elif self._error is not None and exc is not None and exc is not self._error:  # keep the callback's too
             exc.add_note(f"the callback had failed before: {type(self._error).__name__}: {self._error}")
         return False
 

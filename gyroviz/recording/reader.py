@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 from mcap.exceptions import EndOfFile, InvalidMagic, McapError, RecordLengthLimitExceeded
-from mcap.records import Attachment, Channel, Footer, Message, Metadata, Schema
+from mcap.records import Attachment, Channel, Footer, Message, Metadata, Schema, Statistics
 from mcap.stream_reader import CRCValidationError, StreamReader
 
 from gyroviz.core.params import PARAM_NAMES, Params
@@ -125,6 +125,8 @@ class Content:
     footer: Footer | None = None
     truncated_at: int | None = None                   # byte offset, with tolerate_truncation or salvage
     damage: str = ""                                  # what broke the read off, with salvage
+    counts: dict = field(default_factory=dict)        # channel id -> messages read
+    statistics: Statistics | None = None              # the summary's
     problem: str = ""
 
     def recording(self, path: Path) -> Recording:
@@ -183,18 +185,34 @@ def scan(f, path: Path, *, tolerate_truncation: bool = False, salvage: bool = Fa
 
     With `tolerate_truncation` a file that ends early (a killed writer) gives the records
     before the incomplete one, and `Content.truncated_at`; damage elsewhere still raises.
-    With `salvage`, damage anywhere gives the records before it, `Content.truncated_at`
-    and the damage in `Content.damage`.
+    With `salvage`, damage anywhere gives the records before it (all of them if only the
+    summary is damaged), `Content.truncated_at` and the damage in `Content.damage`.
+
+    A file that ends with the MCAP magic was written to its end: a record it cannot read
+    is damage, never truncation. After the footer, the messages read are checked against
+    the summary's counts, since the mcap reader skips a record whose opcode is damaged.
     """
     size = os.fstat(f.fileno()).st_size
     if size == 0:
         raise RecordingError(f"{path}: is empty (0 bytes), not an MCAP recording")
     head = f.read(8)
+    f.seek(max(0, size - len(MAGIC)))
+    whole = size >= 2 * len(MAGIC) and f.read(len(MAGIC)) == MAGIC
     f.seek(0)
     if head != MAGIC[:len(head)] or len(head) < 8:
         raise RecordingError(f"{path}: is not an MCAP file (it does not start with the MCAP magic bytes)")
     content = Content()
     last_good = 8
+
+    def damaged(what: str) -> Content:
+        if not salvage:
+            raise RecordingError(f"{path}: is {what}; 'gyroviz recover {path}' saves the samples before "
+                                 "the damage") from None
+        content.damage = what
+        if content.truncated_at is None:
+            content.truncated_at = last_good
+        return content
+
     try:
         for record in StreamReader(f, validate_crcs=True, record_size_limit=size).records:
             _take(content, record, path)
@@ -202,11 +220,13 @@ def scan(f, path: Path, *, tolerate_truncation: bool = False, salvage: bool = Fa
                 last_good = f.tell()
     except (EndOfFile, CRCValidationError, InvalidMagic, McapError, struct.error, ValueError,
             UnicodeDecodeError, RuntimeError, KeyError, IndexError, MemoryError) as exc:
-        if isinstance(exc, RecordingError):
+        if isinstance(exc, RecordingError):  # found by _take: a bad metadata CRC, bad protobuf...
+            if salvage and str(exc).startswith(f"{path}: is damaged: "):
+                return damaged("damaged: " + str(exc).removeprefix(f"{path}: is damaged: "))
             raise
         # a record longer than what is left of the file: cut off (RecordLengthLimitExceeded)
         at_end = f.tell() >= size or isinstance(exc, (EndOfFile, RecordLengthLimitExceeded))
-        if at_end and content.footer is None:
+        if at_end and content.footer is None and not whole:
             if tolerate_truncation:
                 content.truncated_at = last_good
                 return content
@@ -214,18 +234,30 @@ def scan(f, path: Path, *, tolerate_truncation: bool = False, salvage: bool = Fa
                      else f"it ends inside a record after byte {last_good} of {size}")
             raise RecordingError(f"{path}: is truncated: {where} (a writer that was killed?); "
                                  f"'gyroviz recover {path}' rebuilds what it holds") from None
-        damage = f"damaged near byte {f.tell()} of {size}: {_describe(exc)}"
-        if salvage:
-            content.truncated_at, content.damage = last_good, damage
-            return content
-        raise RecordingError(f"{path}: is {damage}; 'gyroviz recover {path}' saves the samples before "
-                             "the damage") from None
+        return damaged(f"damaged near byte {f.tell()} of {size}: {_describe(exc)}")
     if content.footer is None:  # pragma: no cover - the reader stops only at a footer
         raise RecordingError(f"{path}: is truncated: no footer")
-    _check_summary_crc(f, content.footer, size, path)
+    try:
+        _check_summary_crc(f, content.footer, size, path)
+        _check_counts(content, path)
+    except RecordingError as exc:
+        last_good = size
+        return damaged(str(exc).removeprefix(f"{path}: is "))
     if not content.metadata:
         raise RecordingError(f"{path}: is an MCAP file but not a gyroviz recording (no '{layout.META_RUN}' metadata)")
     return content
+
+
+def _check_counts(c: Content, path: Path) -> None:
+    """The messages read, per channel, against the summary's Statistics."""
+    if c.statistics is None:
+        return
+    for channel, want in c.statistics.channel_message_counts.items():
+        got = c.counts.get(channel, 0)
+        if got != want:
+            topic = c.channels[channel].topic if channel in c.channels else f"channel {channel}"
+            raise RecordingError(f"{path}: is damaged: {got} messages on {topic} could be read, the summary "
+                                 f"counts {want} (a record skipped?)")
 
 
 def _take(c: Content, record, path: Path) -> None:
@@ -239,6 +271,7 @@ def _take(c: Content, record, path: Path) -> None:
         channel = c.channels.get(record.channel_id)
         if channel is None:
             raise RecordingError(f"{path}: is damaged: a message on unknown channel {record.channel_id}")
+        c.counts[record.channel_id] = c.counts.get(record.channel_id, 0) + 1
         if channel.topic == layout.TOPIC_SAMPLES:
             scalars, arrays = _decode(record.data, path, channel.topic)
             c.blocks.append((scalars.get(1, 0), arrays, record))
@@ -267,6 +300,8 @@ def _take(c: Content, record, path: Path) -> None:
             c.config = json.loads(record.data)
         except ValueError:
             raise RecordingError(f"{path}: is damaged: {layout.CONFIG_ATTACHMENT} is not valid JSON") from None
+    elif isinstance(record, Statistics):
+        c.statistics = record
     elif isinstance(record, Footer):
         c.footer = record
 

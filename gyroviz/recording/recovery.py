@@ -68,14 +68,20 @@ def recover(path: str | os.PathLike, out: str | os.PathLike | None = None, *, ke
         c = scan(f, path, tolerate_truncation=True, salvage=True)
     if not c.metadata:
         raise RecordingError(f"{path}: holds no gyroviz metadata (it broke off before it); nothing to recover")
+    tau, y = c.samples(path, strict=False)  # the blocks contiguous from sample 0
+    n = len(tau)
+    gap = sum(1 for start, _, _ in c.blocks if start < n) < len(c.blocks)
+    if gap and not c.damage:
+        c.damage = f"damaged: sample blocks from {n} on are missing or out of order"
     if c.status.get("status") in ("complete", "recovered") and not c.damage:
         raise RecordingError(f"{path}: is a {c.status['status']} recording; there is nothing to recover")
+    if n == 0:
+        raise RecordingError(f"{path}: holds no complete sample block" + (f" before the damage ({c.damage})"
+                             if c.damage else "") + "; nothing to recover")
     if final.exists():
         raise RecordingError(f"recording {str(final)!r} already exists; recordings are never overwritten "
                              "(give another output with --out)")
     params = params_from_metadata(c.metadata, path)
-    tau, y = c.samples(path, strict=False)  # the blocks contiguous from sample 0
-    n = len(tau)
     how = ((c.damage or f"truncated at byte {c.truncated_at}") if c.truncated_at is not None
            else f"closed with status {c.status.get('status', '?')!r}: {c.status.get('message', '')}")
     tmp = final.with_name(final.name + ".recovering")
@@ -115,7 +121,7 @@ def recover(path: str | os.PathLike, out: str | os.PathLike | None = None, *, ke
         tmp.unlink(missing_ok=True)
         raise
     # A damaged file may hold good data past the damage: only a cut-off .part goes.
-    if not keep and not c.damage and len(blocks) == len(c.blocks) and _holds(final, c, tau, y):
+    if not keep and path.name.endswith(PART) and not c.damage and _holds(final, c, tau, y):
         path.unlink()
     return final
 

@@ -28,6 +28,7 @@ from gyroviz.recording import layout, scene
 from gyroviz.recording.mcapfile import McapWriter, create_exclusive
 
 SUFFIX, PART = ".mcap", ".mcap.part"
+CLOSE_WAIT = 10.0  # seconds closing waits for samples being written on another thread
 _NAME_OK = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._+=-]*$")
 
 
@@ -148,8 +149,8 @@ class Recorder:
                 self.abort("unfinished", "the recording block ended without Recorder.finish()")
             elif issubclass(exc_type, KeyboardInterrupt):
                 self.abort("interrupted", "Ctrl-C")
-            elif issubclass(exc_type, SystemExit):  # the command line's SIGTERM, or sys.exit() in a callback
-                self.abort("interrupted", f"exit {exc.code}" + (" (SIGTERM)" if exc.code == 143 else ""))
+            elif issubclass(exc_type, SystemExit) and exc.code == 143:  # the command line's SIGTERM
+                self.abort("interrupted", "SIGTERM")
             else:
                 self.abort("failed", f"{exc_type.__name__}: {exc}")
         return False
@@ -282,9 +283,16 @@ class Recorder:
             self._close(status, message, None, None)
 
     def _close(self, status: str, message: str, stats, envelope) -> None:
-        with self._lock:  # after a call of on_samples under way on another thread
+        # After a call of on_samples under way on another thread; one that hangs (a stuck
+        # disk) gets CLOSE_WAIT seconds, then the file is left as it is, for `recover`.
+        if not self._lock.acquire(timeout=CLOSE_WAIT):
+            self.status = self.status or status
+            return
+        try:
             if not self.status:
                 self._close_locked(status, message, stats, envelope)
+        finally:
+            self._lock.release()
 
     def _close_locked(self, status: str, message: str, stats, envelope) -> None:
         self.status = status

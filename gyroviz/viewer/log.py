@@ -151,8 +151,9 @@ def log_run(run, envelope=None, branches=None, *, exaggerate="auto", exaggerate_
     steady : SteadyState, optional
         ``run.steady_state(...)`` if already computed (it is shown in the summary).
     styles : mapping of str to (rgb, str), optional
-        Series path (a key of `gyroviz.viewer.entities.SERIES`) -> colour and legend name,
-        replacing the defaults: `compare` tells its two runs apart so.
+        Series path -> colour and legend name, replacing the defaults: `compare` tells its
+        two runs apart so. Paths are the keys of `gyroviz.viewer.entities.SERIES` and
+        `ENVELOPES`; for an envelope the name goes in brackets after "+a1", "-a1".
 
     Returns
     -------
@@ -221,6 +222,10 @@ def log_run(run, envelope=None, branches=None, *, exaggerate="auto", exaggerate_
     residual = _residual_envelope(run, envelope, solution, max(max_points // 8, 2)) if envelope is not None else None
     names = {**{p_: v[0] for p_, v in E.SERIES.items()}, **E.ANALYTIC}
     styles = dict(styles or {})
+    unknown = sorted(set(styles) - set(E.SERIES) - set(E.ENVELOPES) - set(E.ANALYTIC))
+    if unknown:
+        raise ParameterError(f"styles for {', '.join(unknown)} are not allowed: the series are "
+                             f"{', '.join([*E.SERIES, *E.ENVELOPES, *E.ANALYTIC])}")
     for path, (x, color, width) in series.items():
         color, label = styles.get(path, (color, names[path]))
         c = _rgb(color, alpha=color[3] if len(color) > 3 else None)
@@ -251,8 +256,9 @@ def log_run(run, envelope=None, branches=None, *, exaggerate="auto", exaggerate_
     env_index = [rr.TimeColumn(E.TIMELINE_T, duration=env_tau / params.omega1),
                  rr.TimeColumn(E.TIMELINE_SAMPLE, sequence=np.round(env_tau / dtau).astype(np.int64))]
     for (path, labels), a in zip(E.ENVELOPES.items(), (env_a1, env_a2)):
-        rr.log(P(path), rr.SeriesLines(colors=[ENVELOPE_COLOR] * 2, widths=[3.5, 3.5],
-                                       names=[f"{lab} ({env_label})" for lab in labels]), static=True, recording=rec)
+        color, label = styles.get(path, (ENVELOPE_COLOR, env_label))
+        rr.log(P(path), rr.SeriesLines(colors=[_rgb(color)] * 2, widths=[3.5, 3.5],
+                                       names=[f"{lab} ({label})" for lab in labels]), static=True, recording=rec)
         if len(a):
             rr.send_columns(P(path), indexes=env_index, columns=rr.Scalars.columns(scalars=np.column_stack([a, -a])),
                             recording=rec)
