@@ -381,6 +381,34 @@ def test_closing_waits_for_samples_being_written_on_another_thread(tmp_path, mon
     np.testing.assert_array_equal(bits(got.run.theta), bits(run.theta[:layout.CHUNK_SAMPLES]))
 
 
+def test_a_write_that_hangs_is_not_waited_for_forever_and_nothing_is_published(tmp_path, monkeypatch):
+    import threading
+
+    from gyroviz.recording import writer
+
+    real, writing, release = layout.write_samples, threading.Event(), threading.Event()
+
+    def hung(*a):
+        writing.set()
+        release.wait(30)  # a stuck disk
+        real(*a)
+
+    monkeypatch.setattr(layout, "write_samples", hung)
+    monkeypatch.setattr(writer, "CLOSE_WAIT", 0.2)
+    params = get_preset("paper").params
+    run = simulate(params, TAU_END)
+    y = np.stack([run.phi, run.dphi, run.theta, run.dtheta])
+    rec = Recorder(tmp_path, "hung", params=params, solver={"samples_per_period": 32}).open()
+    t = threading.Thread(target=rec.on_samples, args=(0, len(run), run.tau, y))
+    t.start()
+    assert writing.wait(10)
+    with pytest.raises(RecordingError, match="still being written after 0.2 s"):
+        rec.finish(run)
+    assert rec.part_path.exists() and not rec.path.exists() and rec.status == "failed"
+    release.set()
+    t.join()
+
+
 def test_on_samples_refuses_a_time_grid_that_changes_length(tmp_path):
     params = get_preset("paper").params
     with Recorder(tmp_path, "grid", params=params) as rec:

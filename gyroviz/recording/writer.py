@@ -273,7 +273,9 @@ class Recorder:
         except Exception as exc:
             self.abort("failed", f"envelope: {type(exc).__name__}: {exc}")
             raise
-        self._close("complete", "", run.stats, (kind, envelope))
+        if not self._close("complete", "", run.stats, (kind, envelope)):
+            raise RecordingError(f"recording {str(self.part_path)!r}: samples were still being written after "
+                                 f"{CLOSE_WAIT:g} s; the file is left as it is ('gyroviz recover' rebuilds it)")
         publish(self.part_path, self.path)
         return self.path
 
@@ -282,17 +284,19 @@ class Recorder:
         if self._writer is not None and not self.status:
             self._close(status, message, None, None)
 
-    def _close(self, status: str, message: str, stats, envelope) -> None:
+    def _close(self, status: str, message: str, stats, envelope) -> bool:
+        """Close the file with `status`; False if a write under way held it too long."""
         # After a call of on_samples under way on another thread; one that hangs (a stuck
         # disk) gets CLOSE_WAIT seconds, then the file is left as it is, for `recover`.
         if not self._lock.acquire(timeout=CLOSE_WAIT):
-            self.status = self.status or status
-            return
+            self.status = self.status or "failed"
+            return False
         try:
             if not self.status:
                 self._close_locked(status, message, stats, envelope)
         finally:
             self._lock.release()
+        return True
 
     def _close_locked(self, status: str, message: str, stats, envelope) -> None:
         self.status = status
