@@ -60,6 +60,15 @@ def strobe_stride(n: int, samples_per_period: int, max_frames: int = MAX_FRAMES)
     return m * samples_per_period + 1
 
 
+def views_stride(tau: np.ndarray, samples_per_period, drive_period: float, max_frames: int = MAX_FRAMES) -> int:
+    """`strobe_stride` of a run on the time grid `tau`; `samples_per_period` (None: from the
+    grid spacing) matters only for runs longer than `max_frames`."""
+    if len(tau) <= max_frames:
+        return 1
+    spp = samples_per_period or round(drive_period / (tau[1] - tau[0]))
+    return strobe_stride(len(tau), int(spp), max_frames)
+
+
 @dataclass(frozen=True)
 class Channels:
     samples: int

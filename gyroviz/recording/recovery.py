@@ -103,14 +103,12 @@ def recover(path: str | os.PathLike, out: str | os.PathLike | None = None, *, ke
         for i in range(0, len(blocks), layout.CHUNK_BLOCKS):
             w.add_chunk(blocks[i:i + layout.CHUNK_BLOCKS])
         status = {"status": "recovered", "message": f"recovered from {path.name} ({how})",
-                  "samples": str(n), "tau_last": repr(float(tau[n - 1])) if n else "nan",
+                  "samples": str(n), "tau_last": repr(float(tau[n - 1])),
                   "original_status": c.status.get("status", "damaged" if c.damage else "killed"),
                   "finished": _dt.datetime.now().astimezone().isoformat()}
-        if n:
-            spp = int(c.metadata.get("solver.samples_per_period") or round(params.drive_period / (tau[1] - tau[0])))
-            stride = layout.strobe_stride(n, spp)
-            status["stride"] = str(stride)
-            layout.write_views(w, ch, tau, y, 0, n, params, stride, exaggerate)
+        stride = layout.views_stride(tau, c.metadata.get("solver.samples_per_period"), params.drive_period)
+        status["stride"] = str(stride)
+        layout.write_views(w, ch, tau, y, 0, n, params, stride, exaggerate)
         w.add_metadata(layout.META_STATUS, layout.sealed(status))
         w.finish()
         w.close()

@@ -217,7 +217,9 @@ class Recorder:
             if start != self._written or stop <= start:
                 raise RecordingError(f"samples {start}..{stop} are not allowed: they must follow on from {self._written}")
             if self._stride is None:
-                self._n, self._stride = len(tau), self._views_stride(tau)
+                self._n = len(tau)
+                self._stride = layout.views_stride(tau, self.solver.get("samples_per_period"),
+                                                   self.params.drive_period, self.max_frames)
             elif len(tau) != self._n:
                 raise RecordingError(f"tau of {len(tau)} samples is not allowed: the first call's had {self._n}; "
                                      "pass the run's whole time grid at every call, as simulate does")
@@ -236,13 +238,6 @@ class Recorder:
             self._flushed = stop  # before the views: if they fail, closing must not write these again
         layout.write_views(w, ch, self._tau, self._y, self._viewed, stop, self.params, self._stride, self.exaggerate)
         self._viewed = stop
-
-    def _views_stride(self, tau: np.ndarray) -> int:
-        """The decimation of /gyroviz/plot and /tf, from the length of the run's time grid."""
-        if len(tau) <= self.max_frames:
-            return 1
-        spp = self.solver.get("samples_per_period") or round(self.params.drive_period / (tau[1] - tau[0]))
-        return layout.strobe_stride(len(tau), int(spp), self.max_frames)
 
     # Closing --------------------------------------------------------------------------------
     def finish(self, run, envelope=None) -> Path:
