@@ -9,6 +9,7 @@ import trimesh
 
 import gyroviz.geometry as G
 from gyroviz.cli import main
+from gyroviz.assets import GlbError, glb_files, read_glb
 from gyroviz.geometry.materials import DENSITY
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -79,12 +80,53 @@ def test_glb_round_trip_keeps_the_geometry_and_colours(exported):
             assert tuple(mesh.visual.material.baseColorFactor) == G.COLORS[name]
 
 
-def test_committed_assets_are_what_gyroviz_mesh_writes(exported):
+def test_shipped_meshes_are_what_gyroviz_mesh_writes(exported):
+    shipped = glb_files()
+    assert tuple(shipped) == BODIES
     for body in BODIES:
-        committed = ROOT / "assets" / f"{body}.glb"
-        assert committed.exists(), f"{committed} missing: run `gyroviz mesh` in the repository root"
-        assert committed.read_bytes() == (exported / f"{body}.glb").read_bytes(), \
-            f"{committed} is stale: run `gyroviz mesh` in the repository root and commit assets/"
+        assert shipped[body] == (exported / f"{body}.glb").read_bytes(), \
+            f"gyroviz/assets/{body}.glb is stale: run `gyroviz mesh --out gyroviz/assets` and commit it"
+
+
+def test_numpy_glb_reader_agrees_with_trimesh(exported):
+    """The package's own reader against trimesh's loader, on every part of every body."""
+    for body in BODIES:
+        ref = G.load_glb(exported / f"{body}.glb")
+        parts = read_glb((exported / f"{body}.glb").read_bytes())
+        assert sorted(p.name for p in parts) == sorted(ref)
+        for part in parts:
+            np.testing.assert_array_equal(part.vertices, ref[part.name].vertices)
+            np.testing.assert_array_equal(part.faces, ref[part.name].faces)
+            assert part.color == pytest.approx(np.array(G.COLORS[part.name]) / 255)
+
+
+def test_glb_reader_applies_node_transforms_and_refuses_other_files():
+    mesh = trimesh.creation.box(extents=(1.0, 2.0, 3.0))
+    scene = trimesh.Scene()
+    turn = trimesh.transformations.rotation_matrix(0.7, [0.3, -0.5, 0.8])
+    turn[:3, 3] = (0.1, -0.2, 0.3)
+    scene.add_geometry(mesh, node_name="box", geom_name="box", transform=turn)
+    (part,) = read_glb(scene.export(file_type="glb"))
+    np.testing.assert_allclose(part.vertices, trimesh.transform_points(mesh.vertices, turn), atol=1e-6)
+    with pytest.raises(GlbError, match="not a binary glTF 2.0 file"):
+        read_glb(b"PK\x03\x04" + bytes(40))
+    with pytest.raises(GlbError, match="too short"):
+        read_glb(b"glTF")
+
+
+def test_viewer_and_recorder_share_the_shipped_meshes(tmp_path):
+    from gyroviz.recording.scene import mesh_glbs
+    from gyroviz.viewer.scene import device_meshes
+
+    glbs, source = mesh_glbs()
+    meshes, viewer_source = device_meshes()
+    assert source == viewer_source == "gyroviz.assets"
+    for body in BODIES:
+        (tmp_path / f"{body}.glb").write_bytes(glbs[body])
+        ref = G.load_glb(tmp_path / f"{body}.glb")        # trimesh reads what the recorder writes
+        names = [n for n in G.BODIES[body] if n in ref]        # the file's node order
+        tris = np.concatenate([ref[n].vertices[ref[n].faces].reshape(-1, 3) for n in names])
+        np.testing.assert_allclose(meshes[body].positions, tris, atol=1e-12)
 
 
 def test_device_json_agrees_with_trimesh_mass_properties_of_the_glb_files(exported, capsys):

@@ -9,9 +9,10 @@ def register(sub) -> None:
     p = sub.add_parser("mesh", help="write the device meshes (GLB) of a geometry",
                        description="Build the watertight bodies of the device (substrate, anchors, gimbal, "
                                    "plate) and write one GLB per body, in metres, each in the frame it "
-                                   "turns in. See docs/geometry.md.")
+                                   "turns in. See docs/geometry.md. The meshes gyroviz shows and records ship in "
+                                   "the package (gyroviz/assets); `--out gyroviz/assets` rebuilds them.")
     p.add_argument("--geometry", metavar="FILE", help="TOML geometry file (default: the built-in device)")
-    p.add_argument("--out", metavar="DIR", default="assets", help="output directory (default: assets)")
+    p.add_argument("--out", metavar="DIR", default="assets", help="output directory (default: assets, a folder for your exports)")
     p.set_defaults(func=run)
 
 

@@ -1,7 +1,13 @@
 """First-harmonic analysis of sampled motion: envelopes, steady amplitudes, settling.
 
-Convention (paper eq. 25, physics.md §3): phi ~ a1 cos(p tau - Psi1), theta ~ a2 cos(p tau - Psi2),
+Convention (eq. (25) in docs/equations.md): phi ~ a1 cos(p tau - Psi1), theta ~ a2 cos(p tau - Psi2),
 so the complex amplitude (1/N) sum x e^{-i p tau} = (a/2) e^{-i Psi}.
+
+Settled or not: the fit over the last drive periods is a steady state only if the per-period
+envelope has stayed within `tolerance` of the fitted amplitude throughout the last quarter of
+the run (`SETTLED_FRACTION`). A window of a few hundred periods alone cannot tell: the slow
+flow moves on the damping time 2/c and the beat period 2 pi/omega_z, tens of thousands of
+tau, so a run stopped on an overshoot looks flat over its last periods.
 """
 
 from __future__ import annotations
@@ -12,6 +18,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from gyroviz.errors import ParameterError
+
+#: the trailing fraction of a run over which the envelope must stay within tolerance
+SETTLED_FRACTION = 0.25
 
 
 @dataclass(frozen=True)
@@ -39,14 +48,23 @@ class SteadyState:
         `periods` drive periods.
     Psi1, Psi2 : float
         Phase lags in (-pi, pi]: phi ~ a1 cos(p tau - Psi1) (Psi of eq. 25).
+    settled_phi, settled_theta : bool
+        Whether the per-period amplitude of phi (theta) stays within `tolerance` of a1 (a2)
+        throughout the last quarter of the run; if not, a1 (a2) is a fit to a transient.
+    drift_phi, drift_theta : float
+        Largest relative deviation |a(tau)/a1 - 1| of the per-period amplitude over the last
+        quarter of the run (the figure `settled_*` compares with `tolerance`).
     settle_tau_phi, settle_tau_theta : float
         tau after which the per-period amplitude stays within `tolerance` of a1 (a2);
-        nan if the last period is still outside (the run is too short to settle).
+        nan unless settled.
     peak_a1, peak_a2 : float
         Largest per-period amplitude over the run, and the tau where it occurs
         (`peak_tau_phi`, `peak_tau_theta`).
     periods : int
-        Number of drive periods used in the fit.
+        Number of drive periods used in the fit (exactly ``periods * samples_per_period``
+        samples, so harmonics of p leak nothing into the fit).
+    tolerance : float
+        Relative band of the settling decision.
     """
 
     a1: float
@@ -61,6 +79,15 @@ class SteadyState:
     peak_tau_theta: float
     periods: int
     tolerance: float
+    settled_phi: bool = False
+    settled_theta: bool = False
+    drift_phi: float = math.nan
+    drift_theta: float = math.nan
+
+    @property
+    def settled(self) -> bool:
+        """Both modes settled."""
+        return self.settled_phi and self.settled_theta
 
     def to_dict(self) -> dict[str, float]:
         return {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in self.__dict__.items()}
@@ -103,9 +130,35 @@ def settle_tau(tau: np.ndarray, a: np.ndarray, final: float, tolerance: float) -
     return math.nan if last == len(a) - 1 else float(tau[last + 1])
 
 
+def drift(tau: np.ndarray, a: np.ndarray, final: float, fraction: float = SETTLED_FRACTION) -> float:
+    """Largest |a/final - 1| over the last `fraction` of the span of `tau` (nan if empty)."""
+    if len(a) == 0 or final == 0 or not math.isfinite(final):
+        return math.nan
+    tail = tau >= tau[-1] - fraction * (tau[-1] - tau[0])
+    return float(np.max(np.abs(a[tail] / final - 1.0)))
+
+
 def steady_state(tau, phi, theta, p: float, samples_per_period: int, periods: int = 200,
                  tolerance: float = 0.01) -> SteadyState:
-    """First-harmonic steady state of sampled motion (see `SteadyState`)."""
+    """First-harmonic fit over the last `periods` drive periods, and whether it is steady.
+
+    Parameters
+    ----------
+    tau, phi, theta : ndarray
+        Samples on the grid of `simulate`: `samples_per_period` per drive period 2 pi/p.
+    p : float
+        Drive frequency (nondimensional).
+    samples_per_period : int
+        Samples per drive period of the grid.
+    periods : int
+        Drive periods of the fit (the last ones).
+    tolerance : float
+        Relative band of the settling decision (see `SteadyState`).
+
+    Returns
+    -------
+    SteadyState
+    """
     period = 2.0 * math.pi / p
     if isinstance(periods, bool) or not isinstance(periods, (int, np.integer)) or periods < 1:
         raise ParameterError(f"periods={periods!r} is not allowed: a whole number of drive periods >= 1")
@@ -113,19 +166,24 @@ def steady_state(tau, phi, theta, p: float, samples_per_period: int, periods: in
         raise ParameterError(
             f"periods={periods} is not allowed: the run spans only {(tau[-1] - tau[0]) / period:.1f} "
             "drive periods; use fewer periods or a longer run")
-    sel = tau >= tau[-1] - periods * period
+    # exactly periods * samples_per_period samples: a whole number of periods of the grid, on
+    # which the constant and every harmonic of p are orthogonal to cos p tau and sin p tau
+    sel = slice(max(len(tau) - periods * samples_per_period, 0), None)
     a1, Psi1 = fit_harmonic(tau[sel], phi[sel], p)
     a2, Psi2 = fit_harmonic(tau[sel], theta[sel], p)
     env = harmonic_envelope(tau, phi, theta, p, samples_per_period)
     i1 = int(np.argmax(env.a1)) if len(env.a1) else 0
     i2 = int(np.argmax(env.a2)) if len(env.a2) else 0
+    d1, d2 = drift(env.tau, env.a1, a1), drift(env.tau, env.a2, a2)
+    ok1, ok2 = bool(d1 <= tolerance), bool(d2 <= tolerance)
     return SteadyState(
         a1=a1, a2=a2, Psi1=Psi1, Psi2=Psi2,
-        settle_tau_phi=settle_tau(env.tau, env.a1, a1, tolerance),
-        settle_tau_theta=settle_tau(env.tau, env.a2, a2, tolerance),
+        settle_tau_phi=settle_tau(env.tau, env.a1, a1, tolerance) if ok1 else math.nan,
+        settle_tau_theta=settle_tau(env.tau, env.a2, a2, tolerance) if ok2 else math.nan,
         peak_a1=float(env.a1[i1]) if len(env.a1) else math.nan,
         peak_a2=float(env.a2[i2]) if len(env.a2) else math.nan,
         peak_tau_phi=float(env.tau[i1]) if len(env.tau) else math.nan,
         peak_tau_theta=float(env.tau[i2]) if len(env.tau) else math.nan,
         periods=periods, tolerance=tolerance,
+        settled_phi=ok1, settled_theta=ok2, drift_phi=d1, drift_theta=d2,
     )

@@ -9,48 +9,22 @@ attached to the frame it turns with: substrate and anchors to ``substrate``, the
 from __future__ import annotations
 
 import struct
-from pathlib import Path
 
 import numpy as np
 from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 
+from gyroviz.assets import glb_files
 from gyroviz.core.kinematics import orientations
 from gyroviz.recording.schema import varint
 
 FRAMES = (("world", "substrate"), ("substrate", "gimbal"), ("gimbal", "plate"))
 MESH_FRAMES = {"substrate": "substrate", "anchors": "substrate", "gimbal": "gimbal", "plate": "plate"}
-ASSETS = Path(__file__).resolve().parents[2] / "assets"
 
 
-def _placeholder_meshes() -> dict:
-    """Boxes with the device's layout (metres), until the geometry helper's meshes exist."""
-    import trimesh
-
-    def box(extents, z=0.0, x=0.0, y=0.0):
-        m = trimesh.creation.box(extents=extents)
-        m.apply_translation([x, y, z])
-        return m
-
-    mm = 1e-3
-    ring = [box([1.6 * mm, 0.2 * mm, 0.03 * mm], y=s * 0.7 * mm) for s in (-1, 1)] \
-        + [box([0.2 * mm, 1.2 * mm, 0.03 * mm], x=s * 0.7 * mm) for s in (-1, 1)]
-    return {
-        "substrate": box([2.4 * mm, 2.4 * mm, 0.05 * mm], z=-0.1 * mm),
-        "anchors": trimesh.util.concatenate([box([0.2 * mm, 0.2 * mm, 0.1 * mm], x=s * 1.05 * mm, z=-0.05 * mm)
-                                             for s in (-1, 1)]),
-        "gimbal": trimesh.util.concatenate(ring),
-        "plate": box([0.9 * mm, 0.9 * mm, 0.03 * mm]),
-    }
-
-
-def mesh_glbs(assets: Path | None = None) -> tuple[dict[str, bytes], str]:
-    """GLB bytes per body and where they came from: ``assets/<body>.glb`` when all exist,
-    else placeholder boxes exported to GLB in memory."""
-    assets = ASSETS if assets is None else Path(assets)
-    files = {name: assets / f"{name}.glb" for name in MESH_FRAMES}
-    if all(f.is_file() for f in files.values()):
-        return {name: f.read_bytes() for name, f in files.items()}, str(assets)
-    return {name: m.export(file_type="glb") for name, m in _placeholder_meshes().items()}, "placeholder boxes"
+def mesh_glbs() -> tuple[dict[str, bytes], str]:
+    """GLB bytes per body and where they came from: the files shipped in `gyroviz.assets`
+    (the same meshes the viewer shows)."""
+    return dict(glb_files()), "gyroviz.assets"
 
 
 def scene_update(glbs: dict[str, bytes]) -> bytes:

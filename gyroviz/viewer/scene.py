@@ -1,8 +1,7 @@
 """The static 3D scene: one mesh per body, logged once, and the colours shared with the plots.
 
-The meshes come from `gyroviz.geometry.build_meshes` (the modelled device, metres) when that
-module is installed, else from simple boxes with the same layout: anchors on the drive axis x,
-a square gimbal ring, the sensing plate inside it on the sense axis y.
+The meshes are the GLB files shipped in `gyroviz.assets` (the modelled device, metres), read
+with numpy in milliseconds; nothing is rebuilt per run.
 """
 
 from __future__ import annotations
@@ -11,6 +10,8 @@ import functools
 from dataclasses import dataclass
 
 import numpy as np
+
+from gyroviz.assets import body_parts
 
 # RGB; the plots reuse the body colours (drive = gimbal, sense = plate)
 COLORS: dict[str, tuple[int, int, int]] = {
@@ -38,15 +39,12 @@ class BodyMesh:
 
 
 def body_colors() -> dict[str, tuple[int, int, int]]:
-    """Body colours: the geometry module's `COLORS` when it exists, else the defaults here."""
-    try:
-        from gyroviz.geometry import COLORS as geo
-    except ImportError:
-        return dict(COLORS)
-    out = dict(COLORS)
-    for name, c in dict(geo).items():
-        out[name] = tuple(int(round(v * 255)) if isinstance(v, float) and v <= 1 else int(v) for v in c[:3])
-    return out
+    """Body colours (RGB 0-255): the base colour of each shipped body's first part."""
+    return {**COLORS, **{body: _rgb(parts[0].color) for body, parts in body_parts().items()}}
+
+
+def _rgb(color) -> tuple[int, int, int]:
+    return tuple(int(round(255 * c)) for c in color[:3])
 
 
 def flat(name: str, vertices: np.ndarray, faces: np.ndarray, color) -> BodyMesh:
@@ -58,60 +56,16 @@ def flat(name: str, vertices: np.ndarray, faces: np.ndarray, color) -> BodyMesh:
                     tuple(color))
 
 
-def _box(extents, center=(0.0, 0.0, 0.0)) -> tuple[np.ndarray, np.ndarray]:
-    e = 0.5 * np.asarray(extents, float)
-    corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float) * e + center
-    # outward-facing triangles of the 6 faces (corner index = 4 ix + 2 iy + iz)
-    faces = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
-                      [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]])
-    return corners, faces
-
-
-def _boxes(parts) -> tuple[np.ndarray, np.ndarray]:
-    verts, faces = [], []
-    for extents, center in parts:
-        v, f = _box(extents, center)
-        faces.append(f + 8 * len(verts))
-        verts.append(v)
-    return np.concatenate(verts), np.concatenate(faces)
-
-
-def placeholder_meshes(colors=None) -> dict[str, BodyMesh]:
-    """Boxes in the device's layout (metres): 2.4 mm substrate, 1.6 mm gimbal ring, 0.9 mm plate."""
-    c = colors or body_colors()
-    mm = 1e-3
-    t = 0.03 * mm
-    parts = {
-        "substrate": [((2.6 * mm, 2.6 * mm, 0.05 * mm), (0, 0, -0.16 * mm))],
-        "anchors": [((0.2 * mm, 0.24 * mm, 0.16 * mm), (s * 1.06 * mm, 0, -0.065 * mm)) for s in (-1, 1)]
-        + [((0.16 * mm, 0.03 * mm, t), (s * 0.88 * mm, 0, 0)) for s in (-1, 1)],      # drive bars (x)
-        "gimbal": [((1.6 * mm, 0.16 * mm, t), (0, s * 0.72 * mm, 0)) for s in (-1, 1)]
-        + [((0.16 * mm, 1.28 * mm, t), (s * 0.72 * mm, 0, 0)) for s in (-1, 1)]
-        + [((0.03 * mm, 0.2 * mm, t), (0, s * 0.54 * mm, 0)) for s in (-1, 1)],       # sense bars (y)
-        "plate": [((0.9 * mm, 0.88 * mm, t), (0, 0, 0))],
-    }
-    return {name: flat(name, *_boxes(p), c[name]) for name, p in parts.items()}
-
-
 @functools.lru_cache(maxsize=1)
 def device_meshes() -> tuple[dict[str, BodyMesh], str]:
-    """Meshes per body (metres) and where they came from ("gyroviz.geometry" or "placeholder
-    boxes"). A body made of several parts (plate and proof mass) keeps each part's colour."""
-    colors = body_colors()
-    try:
-        from gyroviz.geometry import COLORS as part_colors
-        from gyroviz.geometry import build_parts
-    except ImportError:
-        return placeholder_meshes(colors), "placeholder boxes"
-    bodies: dict[str, list] = {}
-    for part in build_parts().values():
-        bodies.setdefault(part.body, []).append(part)
+    """Meshes per body (metres) and where they came from: the GLB files shipped in
+    `gyroviz.assets`. A body made of several parts (plate and proof mass) keeps each part's
+    colour as vertex colours."""
     out = {}
-    for body, parts in bodies.items():
-        soups = [flat(p.name, p.mesh.vertices, p.mesh.faces, tuple(part_colors.get(p.name, colors.get(body)))[:3])
-                 for p in parts]
+    for body, parts in body_parts().items():
+        soups = [flat(p.name, p.vertices, p.faces, _rgb(p.color)) for p in parts]
         out[body] = BodyMesh(body, np.concatenate([m.positions for m in soups]),
-                             np.concatenate([m.normals for m in soups]), colors.get(body, soups[0].color),
+                             np.concatenate([m.normals for m in soups]), soups[0].color,
                              np.concatenate([np.tile(np.array(m.color, np.uint8), (len(m.positions), 1))
                                              for m in soups]))
-    return out, "gyroviz.geometry"
+    return out, "gyroviz.assets"
