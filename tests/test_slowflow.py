@@ -1,4 +1,4 @@
-"""Slow flow: its equations against physics.md's polar form, exact linear solutions, the full model."""
+"""Slow flow: its equations against the polar form of docs/equations.md, exact linear solutions, the full model."""
 
 import math
 
@@ -20,7 +20,7 @@ def general(j4=0.4, j2=-0.8, **kw):
 
 
 def polar_rates(p, s, a1, a2, P1, P2, printed=False):
-    """(a1', a1 Psi1', a2', a2 Psi2') typed from physics.md §3 (26c)-(29), or the paper's (26)-(27)."""
+    """(a1', a1 Psi1', a2', a2 Psi2') typed from docs/equations.md §5 (26)-(29), or the paper's (26)-(27)."""
     D = P1 - P2
     wz, j2, j3, j4 = p.omega_z, p.j2, p.j3, p.j4
     if printed:
@@ -135,7 +135,7 @@ def test_envelope_matches_full_model_in_free_beating():
 
 @pytest.mark.parametrize("j1,j2,j4", [(0.0, -1.0, 0.0), (0.3, -0.7, 0.5)])
 def test_refined_shift_gives_exact_linear_normal_modes(j1, j2, j4):
-    # physics.md §3: with the O(omega_z^2) shifts the slow flow has the exact linear
+    # docs/equations.md §5: with the O(omega_z^2) shifts the slow flow has the exact linear
     # normal-mode frequencies (sqrt(1 + wz^2/4) -+ wz/2 in the Sec. 5 case), to O(wz^4);
     # checked against the eigenvalues of the linear part of eqs. (9)-(10)
     wz = 0.02
@@ -153,10 +153,26 @@ def test_refined_shift_gives_exact_linear_normal_modes(j1, j2, j4):
             assert err > 100 * 1e-7  # unrefined is off by ~ wz^2 / 8
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("w", [0.98, 0.99, 1.01, 1.02])
+def test_mistuned_sense_mode_matches_the_full_model(w):
+    """The sense detuning sigma - (w^2 - 1)/2 against the integrated cubic model: the steady a2
+    of a mistuned sense mode to 1e-5 (the first-order sigma - (w - 1) is off by 0.5-1 %)."""
+    p = preset("paper").replace(w=w)
+    ss = simulate(p, 4e5).steady_state(periods=200)
+    assert ss.settled
+    e = slow_flow(p, 4e5)
+    assert e.a2[-1] == pytest.approx(ss.a2, rel=1e-5)
+    assert e.a1[-1] == pytest.approx(ss.a1, rel=2e-5)
+    first_order = mod.coefficients(p)
+    first_order[mod.S2] = p.sigma - (w - 1)
+    assert abs(first_order[mod.S2] - mod.coefficients(p)[mod.S2]) == pytest.approx((w - 1) ** 2 / 2)
+
+
 def test_bad_arguments_are_refused():
-    with pytest.raises(ParameterError):
+    with pytest.raises(ParameterError, match="tau"):
         slow_flow(preset("paper"), -1.0)
-    with pytest.raises(ParameterError):
+    with pytest.raises(ParameterError, match="tau"):
         slow_flow(preset("paper"), tau=[3.0, 1.0])
-    with pytest.raises(ParameterError):
+    with pytest.raises(ParameterError, match="equations='printed' is not allowed"):
         slow_flow(preset("paper"), 10.0, equations="printed")

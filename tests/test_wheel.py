@@ -1,6 +1,7 @@
 """The built wheel, installed in a fresh venv outside the source tree, records the real meshes."""
 
 import os
+import shutil
 import subprocess
 import sys
 import sysconfig
@@ -22,7 +23,11 @@ def installed(tmp_path_factory):
     dependencies through a path file (its .pth hooks, such as an editable gyroviz, stay off)."""
     tmp = tmp_path_factory.mktemp("wheel")
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
-    subprocess.run([sys.executable, "-m", "pip", "wheel", str(ROOT), "--no-deps", "-q", "-w", str(tmp / "dist")],
+    # built from a copy: setuptools writes build/ and *.egg-info next to the sources
+    src = tmp / "src"
+    shutil.copytree(ROOT, src, ignore=shutil.ignore_patterns(".git", ".venv", "build", "*.egg-info", "recordings",
+                                                             "__pycache__", ".pytest_cache"))
+    subprocess.run([sys.executable, "-m", "pip", "wheel", str(src), "--no-deps", "-q", "-w", str(tmp / "dist")],
                    check=True, env=env, cwd=tmp)
     (wheel,) = (tmp / "dist").glob("gyroviz-*.whl")
     venv.create(tmp / "venv", with_pip=False)

@@ -1,4 +1,4 @@
-"""The modulation equations (physics.md §3) in the complex rotating frame, for general j1..j4.
+"""The modulation equations (docs/equations.md §5) in the complex rotating frame, for general j1..j4.
 
 With phi ~ A1 e^{i p tau} + c.c., theta ~ A2 e^{i p tau} + c.c. and A_k = (a_k/2) e^{-i Psi_k}:
 
@@ -9,8 +9,12 @@ With phi ~ A1 e^{i p tau} + c.c., theta ~ A2 e^{i p tau} + c.c. and A_k = (a_k/2
 
 kappa = 1 - j3. The corrected equations have g1 = alpha1, h1 = h2 = j4; the paper's printed
 (26)-(27) correspond to g1 = 0, h1 = 0, h2 = 2 j4 (kept only to show what their error does).
-The detunings are s1 = sigma and s2 = sigma - (w - 1): the sense mode may be mistuned
-(w = 1 + O(eps^2)). With `refined=True` the O(omega_z^2) shifts of physics.md §3 are added.
+The detunings are s1 = sigma and s2 = sigma - (w^2 - 1)/2: the sense mode may be mistuned
+(w = 1 + O(eps^2)). s2 is the rotating-frame detuning (p^2 - w^2)/(2p) of the linear sense
+oscillator made linear in sigma about sigma = 0, where the two agree exactly; the first-order
+sigma - (w - 1) misses (w - 1)^2/2, which at w = 1.01 puts a2 0.5 % off the full model (this form:
+5e-6). Linear in sigma, it keeps continuation in sigma a shift of s1 and s2 alike. With
+`refined=True` the O(omega_z^2) shifts of docs/equations.md §5 are added.
 
 The state vector is real, x = [Re A1, Im A1, Re A2, Im A2]: it has no polar singularity at
 a = 0, so a start from rest is an ordinary point.
@@ -40,7 +44,7 @@ def coefficients(params: Params, sigma: float | None = None, *, equations: str =
     p = params
     sig = p.sigma if sigma is None else float(sigma)
     wz = p.omega_z
-    s1, s2 = sig, sig - (p.w - 1.0)
+    s1, s2 = sig, sig - 0.5 * (p.w * p.w - 1.0)   # see the module docstring
     if refined:
         s1 += wz * wz * (p.j2 * p.j3 / 8.0 - p.j1 / 2.0)
         s2 += wz * wz * (p.j2 * p.j3 / 8.0 - (1.0 - p.j3) / 2.0)
