@@ -93,7 +93,8 @@ def figure3(plt, tau_end: float = 4.0e5):
 
 
 def figure4(plt, tau_end: float = 4.0e5, rtol: float = 1e-10):
-    """Residuals of (30)-(31) in eqs. (9)-(10): corrected vs printed (26); and the error (E20)."""
+    """Residuals of (30)-(31) in eqs. (9)-(10), corrected vs printed (26), and the error against
+    an integration (docs/errata.md, E20)."""
     from gyroviz.core.analytic import analytic_solution, solution_error
     from gyroviz.core.simulate import simulate
     from gyroviz.core.slowflow import slow_flow
@@ -126,7 +127,7 @@ def figure4(plt, tau_end: float = 4.0e5, rtol: float = 1e-10):
                    title=f"max rel. error {max(err.rel_phi, err.rel_theta):.1e}", title_fontsize=7)
     axes[2].set_xlabel(r"$\tau$")
     axes[2].set_xlim(0, tau_end)
-    axes[2].set_title(f"error against the cubic model integrated by DOP853, rtol = {rtol:g} (E20)", fontsize=9)
+    axes[2].set_title(f"error against the cubic model integrated by DOP853, rtol = {rtol:g}: a small residual is not yet a small error", fontsize=9)
     return fig
 
 

@@ -51,6 +51,21 @@ PRESETS: dict[str, Preset] = {
 }
 
 
+#: a word on values that would otherwise puzzle a reader of a parameter table
+PARAM_NOTES: dict[str, str] = {
+    "j1": "j1 = -1.6e-16 is the paper's value: the round-off of Iz - Ix - Iy, which is zero for a thin "
+          "planar gimbal frame; j1 omega_z^2 ~ -7e-25 leaves the motion bit-identical to j1 = 0 "
+          "(docs/equations.md §6)",
+}
+
+
+def default_tau_end(params: Params, fallback: float) -> float:
+    """A run length for parameters that come with none (a config file): ten damping times
+    2/c of the more lightly damped mode, so a run from rest settles; `fallback` if undamped."""
+    c = min((c for c in (params.c1, params.c2) if c > 0), default=0.0)
+    return 20.0 / c if c > 0 else fallback
+
+
 def get_preset(name: str) -> Preset:
     try:
         return PRESETS[name]

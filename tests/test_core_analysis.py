@@ -128,3 +128,16 @@ def test_the_core_imports_no_viewer_recorder_or_mesh_library():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == ""
+
+
+def test_steady_fit_uses_whole_periods_so_harmonics_leak_nothing():
+    """A pure first plus third harmonic on simulate's grid (300 periods + the end sample): the
+    fit over 200 periods must return the first harmonic exactly (6401 samples leaked 9e-8)."""
+    from gyroviz.core.steady import steady_state
+
+    p, n = 1.0, 32
+    tau = np.arange(300 * n + 1) * (2 * np.pi / n)
+    x = 0.3 * np.cos(p * tau - 0.4) - 0.3**3 / 32 * np.cos(3 * (p * tau - 0.4))
+    ss = steady_state(tau, x, 0.5 * x, p, n, periods=200)
+    assert ss.a1 == pytest.approx(0.3, abs=1e-13) and ss.Psi1 == pytest.approx(0.4, abs=1e-13)
+    assert ss.settled and ss.drift_phi < 1e-12 and ss.settle_tau_phi == pytest.approx(np.pi, abs=1e-9)

@@ -134,3 +134,38 @@ def test_a_run_shorter_than_one_period_has_no_steady_state_fit():
 def test_an_initial_angle_past_the_barrier_is_named():
     proc = gyroviz("simulate", "--set", "phi0=2")
     assert proc.returncode == 1 and "the initial angle phi0=2 is already past the barrier top" in proc.stderr
+
+
+def test_a_run_stopped_on_its_overshoot_says_it_has_not_settled():
+    """tau = 5e4 ends near the drive's overshoot peak (a1 ~ 0.0048; the steady a1 is 0.0032)."""
+    s = json.loads(gyroviz("simulate", "--tau-end", "5e4", "--json", check_rc=0).stdout)
+    assert s["settled_phi"] is False and s["settled_theta"] is False
+    assert s["settle_tau_phi"] is None and s["drift_phi"] > 0.01
+    # the same parameters run to steady state: a1 differs from the unsettled fit by far more than 1 %
+    from gyroviz import simulate
+
+    ss = simulate(preset("paper"), 4e5).steady_state()
+    assert ss.settled and abs(s["a1"] / ss.a1 - 1) > 0.3
+    text = gyroviz("simulate", "--tau-end", "5e4", check_rc=0).stdout
+    assert "NOT a steady state yet" in text and text.count("NOT settled") == 2 and "settled since" not in text
+
+
+def test_simulate_with_a_params_file_names_it_and_sizes_the_run_to_its_damping(tmp_path):
+    out = tmp_path / "device.toml"
+    gyroviz("device", "--params-out", str(out), check_rc=0)
+    s = json.loads(gyroviz("simulate", "--config", str(out), "--json", check_rc=0).stdout)
+    c = min(s["params"]["c1"], s["params"]["c2"])
+    assert s["tau_end"] == pytest.approx(20 / c, rel=1e-4)       # ten damping times, not the paper's 4e5
+    assert s["settled_phi"] and s["settled_theta"]
+    text = gyroviz("simulate", "--config", str(out), "--tau-end", "3000", check_rc=0).stdout
+    assert text.startswith(f"gyroviz simulate: config {out}, ") and "preset" not in text.splitlines()[0]
+
+
+def test_j1_of_the_paper_is_round_off_that_changes_nothing():
+    """j1 = -1.6e-16 (Sec. 5) against j1 = 0: bit-identical motion, as the presets listing says."""
+    from gyroviz import simulate
+    for model in ("cubic", "exact"):
+        a = simulate(preset("paper"), 3000.0, model=model)
+        b = simulate(preset("paper").replace(j1=0.0), 3000.0, model=model)
+        assert (a.phi == b.phi).all() and (a.theta == b.theta).all(), model
+    assert "round-off" in gyroviz("presets", check_rc=0).stdout

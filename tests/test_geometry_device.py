@@ -57,7 +57,7 @@ def test_run_settles_well_inside_the_wells(design, run):
 
 
 def test_steady_amplitudes_match_the_slow_flow(design, run):
-    """Matched modes at sigma = 0: the sense is resonant, so (physics.md §3, eqs. 28-29)
+    """Matched modes at sigma = 0: the sense is resonant, so (docs/equations.md §5, eqs. 28-29)
     a2 = j3 omega_z a1 / c2, and the drive is a Duffing oscillator whose damping the Coriolis
     back-coupling raises by |j2| j3 omega_z^2 / c2."""
     p = design.params

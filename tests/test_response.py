@@ -47,7 +47,7 @@ def test_states_satisfy_closed_forms_32_33(name, small, large):
 
 
 def test_compact_form_of_33_is_the_paper_33():
-    # physics.md §3 rewrites (33) as [3 al1 a1^4 + 8 s a1^2 - 8 s a2^2 - 3 al2 a2^4]^2 + 16 (c1 a1^2 + c2 a2^2)^2 = 16 f0^2 a1^2
+    # docs/equations.md §5 rewrites (33) as [3 al1 a1^4 + 8 s a1^2 - 8 s a2^2 - 3 al2 a2^4]^2 + 16 (c1 a1^2 + c2 a2^2)^2 = 16 f0^2 a1^2
     rng = np.random.default_rng(2)
     a1, a2 = rng.uniform(1e-3, 2e-2, (2, 50))
     s, (c1, c2), (al1, al2) = rng.uniform(-3e-4, 3e-4, 50), rng.uniform(1e-5, 5e-5, (2, 50)), rng.uniform(0.5, 2, (2, 50))

@@ -8,9 +8,9 @@ import math
 import sys
 from typing import Any
 
-from gyroviz.config import resolve_params
-from gyroviz.core.params import Params
-from gyroviz.presets import PRESETS, get_preset
+from gyroviz.config import load_toml, resolve_params
+from gyroviz.core.params import PARAM_NAMES, Params
+from gyroviz.presets import PRESETS, default_tau_end, get_preset
 
 
 def add_param_args(parser: argparse.ArgumentParser) -> None:
@@ -39,7 +39,25 @@ def params_from_args(args: argparse.Namespace) -> Params:
 
 
 def tau_end_from_args(args: argparse.Namespace) -> float:
-    return args.tau_end if args.tau_end is not None else get_preset(args.preset).tau_end
+    """--tau-end, else the preset's run length, else (parameters from a config file) ten
+    damping times of those parameters: a preset's length fits the preset's parameters only."""
+    if args.tau_end is not None:
+        return args.tau_end
+    fallback = get_preset(args.preset).tau_end
+    if getattr(args, "config", None):
+        return default_tau_end(params_from_args(args), fallback)
+    return fallback
+
+
+def params_source(args: argparse.Namespace) -> str:
+    """Where the parameters came from, as the summaries print it."""
+    text = f"preset {args.preset}"
+    if getattr(args, "config", None):
+        complete = set(load_toml(args.config)) >= set(PARAM_NAMES)   # e.g. written by `device --params-out`
+        text = f"config {args.config}" + ("" if complete else f" (over preset {args.preset})")
+    if getattr(args, "sets", None):
+        text += " with " + ", ".join(args.sets)
+    return text
 
 
 def jsonable(value: Any) -> Any:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from gyroviz.cli.common import print_json
 from gyroviz.core.params import PARAM_NAMES
-from gyroviz.presets import PRESETS
+from gyroviz.presets import PARAM_NOTES, PRESETS
 
 
 def register(sub) -> None:
@@ -27,4 +27,7 @@ def run(args) -> int:
     print()
     for name, (pr, _) in table.items():
         print(f"{name:>20}: {pr.description}")
+    print()
+    for key, note in PARAM_NOTES.items():
+        print(f"note: {note}")
     return 0

@@ -64,7 +64,7 @@ def write_csv(path: str, header: list[str], rows) -> None:
 
 def register(sub) -> None:
     p = sub.add_parser("response", help="steady-state amplitudes vs detuning, with stability and folds",
-                       description="Every steady state of the slow flow (physics.md §3) at each sigma, "
+                       description="Every steady state of the slow flow (docs/equations.md §5) at each sigma, "
                                    "its stability (slow-flow Jacobian eigenvalues), the fold (jump) points "
                                    "and the Hopf points. psi1/psi2 are the constant phase lags Psi1, Psi2 "
                                    "(phi ~ a1 cos(p tau - Psi1)).")

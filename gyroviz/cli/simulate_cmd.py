@@ -3,14 +3,18 @@
 from __future__ import annotations
 
 from gyroviz import __version__
-from gyroviz.cli.common import add_param_args, add_solver_args, params_from_args, print_json, tau_end_from_args
+from gyroviz.cli.common import (add_param_args, add_solver_args, params_from_args, params_source, print_json,
+                                tau_end_from_args)
 from gyroviz.core.simulate import simulate
 
 
 def register(sub) -> None:
     p = sub.add_parser("simulate", help="integrate the equations of motion; print the steady state",
                        description="Integrate the exact or cubic equations of motion and print the "
-                                   "first-harmonic steady state over the last 200 drive periods.")
+                                   "first-harmonic fit over the last 200 drive periods, and for each mode "
+                                   "whether it has settled (its per-period amplitude within 1 % of the fit "
+                                   "over the last quarter of the run). Run length: --tau-end, else the "
+                                   "preset's, else (with --config) ten damping times 2/c.")
     add_param_args(p)
     add_solver_args(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -27,6 +31,8 @@ def summary(run, periods: int = 200) -> dict:
     return {
         "a1": get("a1"), "a2": get("a2"), "psi1": get("Psi1"), "psi2": get("Psi2"),
         "settle_tau_phi": get("settle_tau_phi"), "settle_tau_theta": get("settle_tau_theta"),
+        "settled_phi": get("settled_phi"), "settled_theta": get("settled_theta"),
+        "drift_phi": get("drift_phi"), "drift_theta": get("drift_theta"),
         "peak_a1": get("peak_a1"), "peak_a2": get("peak_a2"),
         "fit_periods": get("periods") or 0,
         "model": run.model, "tau_end": float(run.tau[-1]), "t_end_s": float(run.t[-1]),
@@ -67,15 +73,22 @@ def run(args) -> int:
     if args.json:
         print_json(s)
         return 0
-    fmt = lambda x: "not settled (run longer)" if x != x else f"{x:.6g}"  # noqa: E731
-    print(f"gyroviz simulate: preset {args.preset}, model {s['model']}, tau 0..{s['tau_end']:.6g} "
+    print(f"gyroviz simulate: {params_source(args)}, model {s['model']}, tau 0..{s['tau_end']:.6g} "
           f"({s['t_end_s'] * 1e3:.4g} ms at omega1 = {params.omega1:.6g} rad/s), {s['samples']} samples")
     if s["a1"] is None:
         print("  no steady-state fit: the run is shorter than one drive period")
     else:
-        print(f"  steady state (last {s['fit_periods']} drive periods, phi ~ a cos(p tau - psi)):")
-        print(f"    a1 = {s['a1']:.6g} rad   psi1 = {s['psi1']:+.6f} rad   settles at tau = {fmt(s['settle_tau_phi'])}")
-        print(f"    a2 = {s['a2']:.6g} rad   psi2 = {s['psi2']:+.6f} rad   settles at tau = {fmt(s['settle_tau_theta'])}")
+        both = s["settled_phi"] and s["settled_theta"]
+        print(f"  {'steady state' if both else 'first harmonic'}, fit over the last {s['fit_periods']} drive periods "
+              f"(phi ~ a cos(p tau - psi)){'' if both else '; NOT a steady state yet, run longer'}:")
+        for k, (ang, mode) in enumerate((("phi", "drive"), ("theta", "sense")), start=1):
+            if s[f"settled_{ang}"]:
+                state = f"settled since tau = {s[f'settle_tau_{ang}']:.6g}"
+            else:
+                drift = s[f"drift_{ang}"]
+                state = "NOT settled: " + (f"amplitude moves {100 * drift:.3g} % in the last quarter of the run"
+                                           if drift is not None else "no amplitude to settle to")
+            print(f"    a{k} = {s[f'a{k}']:.6g} rad   psi{k} = {s[f'psi{k}']:+.6f} rad   ({mode}) {state}")
         print(f"  envelope peaks: a1 = {s['peak_a1']:.6g}, a2 = {s['peak_a2']:.6g}")
     print(f"  solver: {s['steps']} steps ({s['rejected']} rejected), {s['nfev']} RHS evaluations, "
           f"{s['elapsed_s']:.3f} s (rtol {s['rtol']:g}, atol {s['atol']:g})")

@@ -1,9 +1,11 @@
-"""The multiple-scales solution (30)-(31), corrected, its residuals and its error (E20).
+"""The multiple-scales solution (30)-(31), corrected, its residuals and its error.
+
+See docs/equations.md §5 and docs/errata.md (E16, E20).
 
     phi   = a1 cos(tau + psi1) - (alpha1/32) a1^3 cos 3(tau + psi1) - (3 j4/64) a1 a2^2 cos(3 tau + psi1 + 2 psi2)
     theta = a2 cos(tau + psi2) - (alpha2/32) a2^3 cos 3(tau + psi2) + ((1 - j3)/32) a1^2 a2 cos(3 tau + 2 psi1 + psi2)
 
-(the paper prints -j4/32 for the 3 j4/64 term, E16). With A_k = (a_k/2) e^{-i Psi_k} and
+(the paper prints -j4/32 for the 3 j4/64 term, docs/errata.md E16). With A_k = (a_k/2) e^{-i Psi_k} and
 E = e^{i p tau}, a_k e^{i(tau + psi_k)} = 2 A_k E, so phi = Re[2 A1 E + P3 E^3] with P3 a cubic
 in A1, A2. The derivatives are exact: A' is the slow flow itself and A'' = J A'.
 """
@@ -81,7 +83,7 @@ class Residuals:
 
 @dataclass(frozen=True, eq=False)
 class SolutionError:
-    """Analytic minus numerical solution at the Run's samples (E20).
+    """Analytic minus numerical solution at the Run's samples (docs/errata.md, E20).
 
     `max_phi`, `max_theta` are the largest absolute errors after `skip` tau, and `rel_phi`,
     `rel_theta` the same divided by the largest |phi|, |theta| of the Run there.
@@ -132,7 +134,7 @@ def analytic_solution(envelope: Envelope, tau=None, *, harmonics: str | None = N
 
 
 def residuals(params: Params, tau, phi, theta) -> Residuals:
-    """Substitute phi, theta into the cubic equations (9)-(10) as corrected (physics.md §2d).
+    """Substitute phi, theta into the cubic equations (9)-(10) as corrected (docs/equations.md §4).
 
     Parameters
     ----------
@@ -158,7 +160,7 @@ def residuals(params: Params, tau, phi, theta) -> Residuals:
 
 
 def solution_error(run, solution: AnalyticSolution | None = None, *, skip: float = 0.0) -> SolutionError:
-    """Error of the analytic solution against a numerical `Run` at its samples (E20).
+    """Error of the analytic solution against a numerical `Run` at its samples (docs/errata.md, E20).
 
     A small residual does not by itself make a solution accurate; this measures the distance.
     `skip` leaves the first `skip` tau out of the maxima.

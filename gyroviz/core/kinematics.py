@@ -1,4 +1,4 @@
-"""Orientations and body angular velocities of the gimbal and the plate (physics.md §1).
+"""Orientations and body angular velocities of the gimbal and the plate (docs/equations.md §1).
 
 Gimbal R1 = Rz(Omega_z t) Rx(phi); plate R = Rz(Omega_z t) Rx(phi) Ry(theta), active and
 intrinsic. Quaternions are (x, y, z, w), Rerun's and Foxglove's order. All functions are

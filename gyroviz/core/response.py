@@ -282,7 +282,7 @@ def frequency_response(params: Params, sigma, *, method: str = "auto", equations
     equations : {"corrected", "paper"}
         Modulation equations (see `gyroviz.core.modulation`).
     refined : bool
-        Include the O(omega_z^2) shifts of physics.md §3.
+        Include the O(omega_z^2) shifts of docs/equations.md §5.
     backbone : bool
         Compute the backbone curve too.
 

@@ -149,7 +149,7 @@ class Envelope:
         The phases of eq. (25), sigma tau - Psi_k.
     params : Params
     equations : str
-        "corrected" (physics.md §3) or "paper" (the printed eqs. 26-27).
+        "corrected" (docs/equations.md §5) or "paper" (the printed eqs. 26-27).
     stats : SolverStats
     """
 
@@ -229,9 +229,9 @@ def slow_flow(params: Params, tau_end: float | None = None, *, tau=None, rtol: f
     rtol, atol : float
         Tolerances of the adaptive RK45 step control (atol applies to |A|, ~ a/2).
     equations : {"corrected", "paper"}
-        The corrected modulation equations (physics.md §3) or the paper's printed (26)-(29).
+        The corrected modulation equations (docs/equations.md §5) or the paper's printed (26)-(29).
     refined : bool
-        Add the optional O(omega_z^2) frequency shifts of physics.md §3.
+        Add the optional O(omega_z^2) frequency shifts of docs/equations.md §5.
 
     Returns
     -------
