@@ -2,26 +2,13 @@
 
 from __future__ import annotations
 
-import tomllib
 from pathlib import Path
 from typing import Iterable
 
 from gyroviz.core.params import PARAM_NAMES, Params, parse_value
 from gyroviz.errors import ParameterError
 from gyroviz.presets import get_preset
-
-
-def read_toml(path: str | Path, kind: str = "config file") -> dict:
-    """The tables of a TOML file, or one ParameterError line naming the file and the fault."""
-    path = Path(path)
-    try:
-        return tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise ParameterError(f"{kind} {str(path)!r} does not exist") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ParameterError(f"{kind} {str(path)!r} cannot be read: {exc}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ParameterError(f"{kind} {str(path)!r} is not valid TOML: {exc}") from None
+from gyroviz.tomlfile import read_toml
 
 
 def load_toml(path: str | Path) -> dict[str, float]:

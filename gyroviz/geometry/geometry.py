@@ -18,7 +18,7 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any, Mapping
 
-from gyroviz.config import read_toml
+from gyroviz.tomlfile import read_toml
 from gyroviz.errors import ParameterError
 
 
