@@ -37,11 +37,7 @@ def test_residuals_substitute_into_the_cubic_equations():
     assert np.abs(r.Delta1).max() > 0.9
 
 
-@pytest.fixture(scope="module")
-def paper_tau():
-    return np.arange(0.0, 3.0e5, 2 * np.pi / 16)
-
-
+@pytest.mark.slow
 def test_corrected_residual_is_far_below_the_printed_eq_26(paper_tau):
     p = preset("paper")
     steady = paper_tau > 1.5e5
@@ -73,6 +69,7 @@ def test_corrected_j4_third_harmonic_is_right():
     assert np.abs(sol.residuals().Delta2).max() < 1e-2 * np.abs(without.Delta2).max()
 
 
+@pytest.mark.slow
 def test_error_against_numerical_solution_e20():
     p = preset("paper")
     run = simulate(p, 2.0e5, rtol=1e-10, samples_per_period=16)

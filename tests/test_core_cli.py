@@ -1,21 +1,11 @@
 """Parameter sources, validation and the `simulate`/`presets` commands, run as a user would."""
 
 import json
-import subprocess
-import sys
-
 import pytest
 
 from gyroviz import Device, Params, ParameterError
 from gyroviz.config import resolve_params
 from gyroviz.presets import PRESETS, preset
-
-
-def gyroviz(*args, check_rc=None):
-    proc = subprocess.run([sys.executable, "-m", "gyroviz", *args], capture_output=True, text=True, timeout=300)
-    if check_rc is not None:
-        assert proc.returncode == check_rc, proc.stderr
-    return proc
 
 
 def test_paper_preset_has_the_section_5_values():
@@ -85,8 +75,8 @@ def test_params_refuse_non_numbers_directly():
     assert Params(j4=0.4, j3=1 - 0.4 / 2.4).rigid_j3 == pytest.approx(1 - 0.4 / 2.4)
 
 
-def test_simulate_json_reports_the_steady_state_and_solver_statistics():
-    out = gyroviz("simulate", "--set", "c1=0.02", "--set", "c2=0.02", "--tau-end", "3000", "--json", check_rc=0)
+def test_simulate_json_reports_the_steady_state_and_solver_statistics(gyroviz_cli):
+    out = gyroviz_cli("simulate", "--set", "c1=0.02", "--set", "c2=0.02", "--tau-end", "3000", "--json", check_rc=0)
     s = json.loads(out.stdout)
     for key in ("a1", "a2", "psi1", "psi2", "settle_tau_phi", "settle_tau_theta", "steps", "nfev",
                 "elapsed_s", "params"):
@@ -97,10 +87,10 @@ def test_simulate_json_reports_the_steady_state_and_solver_statistics():
     assert 0.5 * 4.37e-7 / 0.02 < s["a1"] < 1.5 * 4.37e-7 / 0.02
 
 
-def test_simulate_human_summary_and_presets_listing():
-    out = gyroviz("simulate", "--tau-end", "2000", check_rc=0).stdout
+def test_simulate_human_summary_and_presets_listing(gyroviz_cli):
+    out = gyroviz_cli("simulate", "--tau-end", "2000", check_rc=0).stdout
     assert "a1 =" in out and "RHS evaluations" in out
-    listing = gyroviz("presets", "--json", check_rc=0).stdout
+    listing = gyroviz_cli("presets", "--json", check_rc=0).stdout
     assert set(json.loads(listing)) == set(PRESETS)
 
 
@@ -112,60 +102,61 @@ def test_simulate_human_summary_and_presets_listing():
     (["simulate", "--samples-per-period", "2"], 2, "samples_per_period=2 is not allowed"),
     (["simulate", "--set", "f0=0.3", "--tau-end", "1000"], 1, "escaped over the softening barrier"),
 ])
-def test_cli_errors_are_one_line_without_traceback(args, rc, message):
-    proc = gyroviz(*args)
+def test_cli_errors_are_one_line_without_traceback(args, rc, message, gyroviz_cli):
+    proc = gyroviz_cli(*args)
     assert proc.returncode == rc
     assert message in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1 and "Traceback" not in proc.stderr
     assert proc.stdout == ""
 
 
-def test_a_parameter_given_as_an_option_points_to_set():
-    proc = gyroviz("simulate", "--c1", "2e-5")
+def test_a_parameter_given_as_an_option_points_to_set(gyroviz_cli):
+    proc = gyroviz_cli("simulate", "--c1", "2e-5")
     assert proc.returncode == 2 and "usage: gyroviz simulate" in proc.stderr
     assert "parameters are set with --set c1=VALUE" in proc.stderr
 
 
-def test_a_run_shorter_than_one_period_has_no_steady_state_fit():
-    s = json.loads(gyroviz("simulate", "--tau-end", "1", "--json", check_rc=0).stdout)
+def test_a_run_shorter_than_one_period_has_no_steady_state_fit(gyroviz_cli):
+    s = json.loads(gyroviz_cli("simulate", "--tau-end", "1", "--json", check_rc=0).stdout)
     assert s["a1"] is None and s["fit_periods"] == 0 and s["samples"] == 6
 
 
-def test_an_initial_angle_past_the_barrier_is_named():
-    proc = gyroviz("simulate", "--set", "phi0=2")
+def test_an_initial_angle_past_the_barrier_is_named(gyroviz_cli):
+    proc = gyroviz_cli("simulate", "--set", "phi0=2")
     assert proc.returncode == 1 and "the initial angle phi0=2 is already past the barrier top" in proc.stderr
 
 
-def test_a_run_stopped_on_its_overshoot_says_it_has_not_settled():
+@pytest.mark.slow
+def test_a_run_stopped_on_its_overshoot_says_it_has_not_settled(gyroviz_cli, paper_steady):
     """tau = 5e4 ends near the drive's overshoot peak (a1 ~ 0.0048; the steady a1 is 0.0032)."""
-    s = json.loads(gyroviz("simulate", "--tau-end", "5e4", "--json", check_rc=0).stdout)
+    s = json.loads(gyroviz_cli("simulate", "--tau-end", "5e4", "--json", check_rc=0).stdout)
     assert s["settled_phi"] is False and s["settled_theta"] is False
     assert s["settle_tau_phi"] is None and s["drift_phi"] > 0.01
     # the same parameters run to steady state: a1 differs from the unsettled fit by far more than 1 %
-    from gyroviz import simulate
-
-    ss = simulate(preset("paper"), 4e5).steady_state()
+    ss = paper_steady.steady_state()
     assert ss.settled and abs(s["a1"] / ss.a1 - 1) > 0.3
-    text = gyroviz("simulate", "--tau-end", "5e4", check_rc=0).stdout
+    text = gyroviz_cli("simulate", "--tau-end", "5e4", check_rc=0).stdout
     assert "NOT a steady state yet" in text and text.count("NOT settled") == 2 and "settled since" not in text
 
 
-def test_simulate_with_a_params_file_names_it_and_sizes_the_run_to_its_damping(tmp_path):
+@pytest.mark.slow
+def test_simulate_with_a_params_file_names_it_and_sizes_the_run_to_its_damping(tmp_path, gyroviz_cli):
     out = tmp_path / "device.toml"
-    gyroviz("device", "--params-out", str(out), check_rc=0)
-    s = json.loads(gyroviz("simulate", "--config", str(out), "--json", check_rc=0).stdout)
+    gyroviz_cli("device", "--params-out", str(out), check_rc=0)
+    s = json.loads(gyroviz_cli("simulate", "--config", str(out), "--json", check_rc=0).stdout)
     c = min(s["params"]["c1"], s["params"]["c2"])
     assert s["tau_end"] == pytest.approx(20 / c, rel=1e-4)       # ten damping times, not the paper's 4e5
     assert s["settled_phi"] and s["settled_theta"]
-    text = gyroviz("simulate", "--config", str(out), "--tau-end", "3000", check_rc=0).stdout
+    text = gyroviz_cli("simulate", "--config", str(out), "--tau-end", "3000", check_rc=0).stdout
     assert text.startswith(f"gyroviz simulate: config {out}, ") and "preset" not in text.splitlines()[0]
 
 
-def test_j1_of_the_paper_is_round_off_that_changes_nothing():
+@pytest.mark.slow
+def test_j1_of_the_paper_is_round_off_that_changes_nothing(gyroviz_cli):
     """j1 = -1.6e-16 (Sec. 5) against j1 = 0: bit-identical motion, as the presets listing says."""
     from gyroviz import simulate
     for model in ("cubic", "exact"):
         a = simulate(preset("paper"), 3000.0, model=model)
         b = simulate(preset("paper").replace(j1=0.0), 3000.0, model=model)
         assert (a.phi == b.phi).all() and (a.theta == b.theta).all(), model
-    assert "round-off" in gyroviz("presets", check_rc=0).stdout
+    assert "round-off" in gyroviz_cli("presets", check_rc=0).stdout

@@ -10,14 +10,15 @@ from gyroviz.errors import GyrovizError
 pytest.importorskip("matplotlib")
 
 
-def test_figure5_and_3_are_written(tmp_path):
+@pytest.mark.slow
+def test_figure5_is_written_completely(tmp_path):
     from gyroviz.figures import make_figures
 
     paths = make_figures(tmp_path, which=(5,), sweep_model="slowflow", sweep_points=6)
     assert sorted(p.name for p in paths) == ["fig5.png", "fig5.svg"]
     assert (tmp_path / "fig5.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert b"<svg" in (tmp_path / "fig5.svg").read_bytes()[:500]
-    assert not list(tmp_path.glob(".*part*"))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["fig5.png", "fig5.svg"]   # no .part left behind
 
 
 def test_figure4_small(tmp_path):

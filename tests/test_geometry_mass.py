@@ -143,6 +143,7 @@ def _capacitance(rects, gap, phi, theta, n=400):
     return EPSILON_0 * total
 
 
+@pytest.mark.slow
 def test_electrostatic_springs_match_the_exact_capacitance():
     g = G.Geometry()
     from gyroviz.geometry.device import drive_electrodes, sense_electrodes

@@ -54,7 +54,7 @@ def test_partial_file_keeps_defaults(tmp_path):
     ("[geometry\n", ["is not valid TOML"]),
 ])
 def test_bad_files_are_refused_with_one_line(tmp_path, text, words):
-    with pytest.raises(ParameterError) as info:
+    with pytest.raises(ParameterError, match="g.toml") as info:
         G.load_toml(write(tmp_path, text))
     message = str(info.value)
     assert "\n" not in message and "g.toml" in message

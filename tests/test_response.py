@@ -143,12 +143,19 @@ def test_backbone_closed_form():
 
 
 def test_bad_arguments():
-    with pytest.raises(ParameterError):
+    with pytest.raises(ParameterError, match="sigma=nan is not allowed"):
         frequency_response(preset("paper"), [np.nan])
-    with pytest.raises(ParameterError):
+    with pytest.raises(ParameterError, match="method='polynomial' is not allowed with j4=0.5"):
         frequency_response(general(), [0.0], method="polynomial")
-    with pytest.raises(ParameterError):
+    with pytest.raises(ParameterError, match="f0=0.0 is not allowed"):
         frequency_response(preset("paper").replace(f0=0.0), [0.0])
+
+
+def test_results_have_short_reprs(small):
+    """A person can read them: sizes and ranges, not 100,000 characters of arrays."""
+    text = repr(small)
+    assert text.startswith("Branches(sigma=[") and len(text) < 1500
+    assert f"[{len(small.sigma)}: " in text and f"{int(small.stable.sum())}/{len(small)} True" in text
 
 
 # ---- the full equations of motion land on the predicted stable branches --------------------
@@ -169,6 +176,7 @@ def _landing(params, b, sigma, start, tau_end):
     return sel[k], d[k], np.sort(d)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name,sigma", [("paper-small-damping", -1.2e-4), ("paper-small-damping", 0.0),
                                         ("paper-large-damping", -5e-5), ("paper-large-damping", 3e-5)])
 def test_full_model_lands_on_a_predicted_stable_branch(name, sigma):
@@ -201,6 +209,7 @@ def test_full_model_prefers_corrected_j4_terms():
     assert errs["corrected"] < 3e-3 and errs["paper"] > 5 * errs["corrected"]
 
 
+@pytest.mark.slow
 def test_no_stable_state_past_the_hopf_points_and_the_full_model_beats(small):
     # at c = 2.2e-5, sigma = -6e-5 the only steady state is unstable (a complex pair, Hopf):
     # the full equations never settle there, while at c = 4.0e-5 they do

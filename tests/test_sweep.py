@@ -42,6 +42,7 @@ def test_slowflow_up_and_down_land_on_different_stable_branches():
     assert np.allclose(up.a1[out], down.a1[::-1][out], rtol=2e-3)
 
 
+@pytest.mark.slow
 def test_cubic_sweeps_show_hysteresis():
     p = preset("paper-small-damping")
     sigma = np.array([-1.25e-4, -1.15e-4])
@@ -73,9 +74,9 @@ def test_full_model_steps_carry_the_state_with_a_continuous_drive():
 
 
 def test_bad_arguments():
-    with pytest.raises(ParameterError):
+    with pytest.raises(ParameterError, match="direction='sideways' is not allowed; allowed: up, down"):
         sweep(preset("paper"), [0.0], "sideways")
-    with pytest.raises(ParameterError):
+    with pytest.raises(ParameterError, match="model='rk4' is not allowed"):
         sweep(preset("paper"), [0.0], model="rk4")
-    with pytest.raises(ParameterError):
+    with pytest.raises(ParameterError, match=r"sigma=\[\] is not allowed"):
         sweep(preset("paper"), [])

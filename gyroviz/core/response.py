@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
+from gyroviz.core.reprs import short_repr
 from gyroviz.core import continuation as cont
 from gyroviz.core import modulation as mod
 from gyroviz.core import polynomial
@@ -43,6 +44,9 @@ class Curve:
     fold: np.ndarray
     closed: bool
 
+    def __repr__(self) -> str:
+        return short_repr(self)
+
     def segments(self):
         """(start, stop) index pairs of the runs of equal stability, end points shared."""
         edges = np.flatnonzero(np.diff(self.stable.astype(int))) + 1
@@ -59,6 +63,9 @@ class Backbone:
     a1: np.ndarray
     a2: np.ndarray
     mode: np.ndarray
+
+    def __repr__(self) -> str:
+        return short_repr(self)
 
 
 @dataclass(frozen=True, eq=False)
@@ -105,6 +112,9 @@ class Branches:
     curves: list = field(repr=False)
     method: str = "polynomial"
     params: Params | None = field(default=None, repr=False)
+
+    def __repr__(self) -> str:
+        return short_repr(self)
 
     def __len__(self) -> int:
         return len(self.sigma)

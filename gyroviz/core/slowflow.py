@@ -15,6 +15,7 @@ import numpy as np
 from numba import njit
 from scipy.integrate._ivp.rk import RK45 as _RK45
 
+from gyroviz.core.reprs import short_repr
 from gyroviz.core import modulation as mod
 from gyroviz.core.params import Params
 from gyroviz.core.simulate import SolverStats
@@ -164,6 +165,9 @@ class Envelope:
     equations: str = "corrected"
     refined: bool = False
     stats: SolverStats | None = field(default=None, repr=False)
+
+    def __repr__(self) -> str:
+        return short_repr(self)
 
     @property
     def A1(self) -> np.ndarray:

@@ -36,6 +36,9 @@ class HarmonicEnvelope:
     Psi1: np.ndarray
     Psi2: np.ndarray
 
+    def __repr__(self) -> str:
+        return short_repr(self)
+
 
 @dataclass(frozen=True)
 class SteadyState:

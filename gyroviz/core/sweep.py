@@ -19,6 +19,7 @@ from typing import Callable
 
 import numpy as np
 
+from gyroviz.core.reprs import short_repr
 from gyroviz.core import modulation as mod
 from gyroviz.core.params import Params
 from gyroviz.core.progress import Progress
@@ -68,6 +69,9 @@ class Sweep:
     model: str
     params: Params = field(repr=False)
     elapsed_s: float = 0.0
+
+    def __repr__(self) -> str:
+        return short_repr(self)
 
     def __len__(self) -> int:
         return len(self.sigma)
