@@ -108,14 +108,13 @@ def test_steady_state_refuses_more_periods_than_the_run_has():
         run.steady_state(periods=200)
 
 
-def test_progress_is_silent_when_not_a_terminal(capsys):
+def test_short_work_is_silent_and_disabled_progress_always(capsys):
     simulate(Params(), 50.0)
     assert capsys.readouterr().err == ""
-    bar = Progress("x", 10.0, enabled=True, delay=0.0)
+    bar = Progress("x", 10.0, enabled=False, delay=0.0, interval=0.0)
     bar.update(5.0)
     bar.close()
-    err = capsys.readouterr().err
-    assert "50.0%" in err and err.endswith("\n")
+    assert capsys.readouterr().err == ""
 
 
 def test_the_core_imports_no_viewer_recorder_or_mesh_library():
@@ -141,3 +140,41 @@ def test_steady_fit_uses_whole_periods_so_harmonics_leak_nothing():
     ss = steady_state(tau, x, 0.5 * x, p, n, periods=200)
     assert ss.a1 == pytest.approx(0.3, abs=1e-13) and ss.Psi1 == pytest.approx(0.4, abs=1e-13)
     assert ss.settled and ss.drift_phi < 1e-12 and ss.settle_tau_phi == pytest.approx(np.pi, abs=1e-9)
+
+
+class _Clock:
+    def __init__(self):
+        self.now = 0.0
+
+    def __call__(self):
+        return self.now
+
+
+@pytest.mark.parametrize("tty", [False, True])
+def test_progress_writes_lines_every_few_seconds_off_a_terminal(monkeypatch, tty):
+    import io
+
+    from gyroviz.core import progress
+
+    clock = _Clock()
+    monkeypatch.setattr(progress.time, "perf_counter", clock)
+    stream = io.StringIO()
+    stream.isatty = lambda: tty
+    bar = progress.Progress("work", 100.0, stream=stream)
+    for step in range(1, 21):                 # 20 s of work, 5 units per second
+        clock.now = float(step)
+        bar.update(5.0 * step)
+    bar.close()
+    text = stream.getvalue()
+    if tty:
+        assert text.count("\r") == 20 - 1 + 1 and text.endswith("\n") and "100.0%" in text
+    else:
+        lines = text.splitlines()
+        assert lines == ["work: 25% after 5 s, about 15 s to go", "work: 50% after 10 s, about 10 s to go",
+                         "work: 75% after 15 s, about 5 s to go", "work: 100% after 20 s, about 0 s to go",
+                         "work: done in 20 s"]
+    quiet = io.StringIO()
+    short = progress.Progress("short", 1.0, stream=quiet)
+    short.update(1.0)
+    short.close()
+    assert quiet.getvalue() == ""             # work under the interval prints nothing
