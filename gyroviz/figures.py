@@ -133,9 +133,15 @@ def figure4(plt, tau_end: float = 4.0e5, rtol: float = 1e-10):
 
 def figure5(plt, sweep_model: str = "cubic", sweep_points: int = 25,
             sigma=(-2.5e-4, 1.5e-4), progress: Callable[[str], None] | None = None):
-    """Amplitudes vs detuning for c = 2.2e-5 (grey) and 4.0e-5 (black), with sweeps."""
+    """Amplitudes vs detuning for c = 2.2e-5 (grey) and 4.0e-5 (black), with sweeps.
+
+    Up- and down-sweeps start from rest at the ends of the range. A stable branch that neither
+    reaches (one bounded by Hopf points or folds on both sides, which a sweep from rest meets or
+    misses depending on the grid step) is swept as well, both ways from a state on it (squares),
+    so the hysteresis loops the figure shows do not depend on the grid.
+    """
     from gyroviz.core.response import frequency_response
-    from gyroviz.core.sweep import sweep
+    from gyroviz.core.sweep import on_state, sweep, unvisited
     from gyroviz.presets import preset
 
     fig, axes = plt.subplots(1, 2, figsize=(9.0, 3.9), sharex=True)
@@ -153,10 +159,18 @@ def figure5(plt, sweep_model: str = "cubic", sweep_points: int = 25,
                 ax.plot(b.folds[:, 0], b.folds[:, k], "o", mfc="white", mec=color, ms=5, zorder=5)
             if len(b.hopf):
                 ax.plot(b.hopf[:, 0], b.hopf[:, k], "D", mfc=color, mec=color, ms=3.5, zorder=5)
+        runs = []
         for direction, marker in (("up", "^"), ("down", "v")):
             if progress:
                 progress(f"{name}: {direction}-sweep with the {sweep_model} model")
-            sw = sweep(params, sw_sigma, direction, sweep_model)
+            runs.append((sweep(params, sw_sigma, direction, sweep_model), marker))
+        for sig0, a1, P1, a2, P2 in unvisited(b, [sw for sw, _ in runs]):
+            start = on_state(params, sig0, a1, P1, a2, P2)
+            for direction, side in (("down", sw_sigma < sig0), ("up", sw_sigma > sig0)):
+                if progress:
+                    progress(f"{name}: {direction}-sweep from the branch at sigma = {sig0:.3g}")
+                runs.append((sweep(start, np.concatenate([[sig0], sw_sigma[side]]), direction, sweep_model), "s"))
+        for sw, marker in runs:
             for ax, a, rng in ((axes[0], sw.a1, sw.a1_range), (axes[1], sw.a2, sw.a2_range)):
                 # a step that never settles because the motion is modulated shows its range
                 mod = ~sw.settled & (rng[:, 1] - rng[:, 0] > 0.02 * a)
@@ -170,6 +184,7 @@ def figure5(plt, sweep_model: str = "cubic", sweep_points: int = 25,
          plt.Line2D([], [], ls="", marker="D", color="0.3", ms=3.5, label="Hopf"),
          plt.Line2D([], [], ls="", marker="^", mfc="none", color="0.3", label=f"up-sweep ({sweep_model})"),
          plt.Line2D([], [], ls="", marker="v", mfc="none", color="0.3", label=f"down-sweep ({sweep_model})"),
+         plt.Line2D([], [], ls="", marker="s", mfc="none", color="0.3", ms=4, label="sweep started on a branch"),
          plt.Line2D([], [], color="0.3", lw=0.9, label="modulated: amplitude range")]
     axes[0].set_ylabel(r"$a_1$ (drive, $\varphi$) [rad]")
     axes[1].set_ylabel(r"$a_2$ (sense, $\vartheta$) [rad]")
@@ -178,7 +193,7 @@ def figure5(plt, sweep_model: str = "cubic", sweep_points: int = 25,
         ax.set_xlim(*sigma)
         ax.set_ylim(bottom=0)
         ax.ticklabel_format(style="sci", scilimits=(-2, 2))
-    fig.legend(handles=h, fontsize=7.5, loc="lower center", ncols=4, frameon=False)
+    fig.legend(handles=h, fontsize=7.5, loc="lower center", ncols=5, frameon=False)
     fig.suptitle("Fig. 5 — steady-state amplitude vs detuning (slow flow, corrected); "
                  "solid stable, dashed unstable", fontsize=9)
     fig.tight_layout(rect=(0, 0.12, 1, 1))

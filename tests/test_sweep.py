@@ -67,7 +67,7 @@ def test_full_model_steps_carry_the_state_with_a_continuous_drive():
     sw = sweep(p, [p.sigma, p.sigma], "up", "cubic", chunk_tau=n * p.drive_period, max_chunks=1,
                rtol=1e-10, samples_per_period=16)
     run = simulate(p, 2 * n * p.drive_period, rtol=1e-10, samples_per_period=16)
-    sel = slice(len(run.tau) - 200 * 16 - 1, None)
+    sel = slice(len(run.tau) - 200 * 16, None)   # whole periods, as the sweep fits
     a1, P1 = fit_harmonic(run.tau[sel], run.phi[sel], p.p)
     assert sw.a1[1] == pytest.approx(a1, rel=1e-7)
     assert abs(sw.Psi1[1] - P1) < 1e-6
@@ -80,3 +80,38 @@ def test_bad_arguments():
         sweep(preset("paper"), [0.0], model="rk4")
     with pytest.raises(ParameterError, match=r"sigma=\[\] is not allowed"):
         sweep(preset("paper"), [])
+
+
+@pytest.mark.parametrize("points", [25, 41])
+def test_every_stable_branch_is_swept_whatever_the_grid(points):
+    """Fig. 5's sweeps: from rest the down-sweep meets the large-amplitude branch or not by the
+    grid step; sweeping also from a state on every branch left unvisited shows it either way,
+    and its jump at the fold where the polynomial steady states say it ends."""
+    from gyroviz.core.sweep import on_state, unvisited
+
+    p = preset("paper-small-damping")
+    b = frequency_response(p, np.linspace(-2.5e-4, 1.5e-4, 801))
+    grid = np.linspace(-2.0e-4, 0.8e-4, points)
+    runs = [sweep(p, grid, d) for d in ("up", "down")]
+    for start in unvisited(b, runs):
+        s0 = start[0]
+        runs.append(sweep(on_state(p, *start), np.concatenate([[s0], grid[grid < s0]]), "down"))
+    top = max(runs, key=lambda sw: sw.a1.max())
+    fold = b.folds[np.argmax(b.folds[:, 1])]                  # the large branch's fold (sigma, a1, a2)
+    assert top.a1.max() > 0.8 * fold[1]
+    # on the branch down to the fold, off it past the fold
+    assert np.all(top.a1[top.sigma > fold[0]][-2:] > 0.7 * fold[1]) or top.sigma.min() > fold[0]
+    below = top.sigma < fold[0]
+    assert below.any() and top.a1[below].max() < 0.4 * fold[1]
+
+
+def test_on_state_starts_the_full_model_on_the_steady_state():
+    from gyroviz.core.sweep import on_state
+
+    p = preset("paper-large-damping")
+    b = frequency_response(p, [-3e-5])
+    start = on_state(p, -3e-5, b.a1[0], b.Psi1[0], b.a2[0], b.Psi2[0])
+    run = simulate(start, 2 * math.pi / start.p * 400)
+    ss = run.steady_state(periods=200)
+    assert ss.a1 == pytest.approx(b.a1[0], rel=2e-3) and ss.a2 == pytest.approx(b.a2[0], rel=2e-3)
+    assert run.envelope().a1[0] == pytest.approx(b.a1[0], rel=2e-3)   # no transient from rest

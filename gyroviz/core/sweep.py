@@ -83,6 +83,47 @@ class Sweep:
                                                   self.settled, self.tau)]
 
 
+def on_state(params: Params, sigma: float, a1: float, Psi1: float, a2: float, Psi2: float) -> Params:
+    """`params` at `sigma` starting on the steady state (a1, Psi1, a2, Psi2): phi = a1 cos(p tau -
+    Psi1), theta likewise, at tau = 0. A sweep from it follows that branch, whether or not a sweep
+    from rest would reach it."""
+    p = 1.0 + sigma
+    return params.replace(sigma=sigma, phi0=a1 * math.cos(Psi1), dphi0=p * a1 * math.sin(Psi1),
+                          theta0=a2 * math.cos(Psi2), dtheta0=p * a2 * math.sin(Psi2))
+
+
+def unvisited(branches, sweeps, rel: float = 0.05) -> list[tuple[float, float, float, float, float]]:
+    """Stable stretches of `branches` that no sweep point lies on (within `rel` of a1), inside
+    the sweeps' sigma range: one (sigma, a1, Psi1, a2, Psi2) from the middle of each.
+
+    A quasi-static sweep from rest reaches a branch only if a stable path leads to it; an isolated
+    or Hopf-bounded branch is met or missed by the accident of the grid step. Sweeping from these
+    states as well makes every stable branch show, whatever the grid.
+    """
+    lo = min(float(np.min(sw.sigma)) for sw in sweeps)
+    hi = max(float(np.max(sw.sigma)) for sw in sweeps)
+    out = []
+    for c in branches.curves:
+        for i0, i1 in c.segments():
+            if not c.stable[i0] or i1 - i0 < 3:
+                continue
+            sig, a1 = c.sigma[i0:i1], c.a1[i0:i1]
+            order = np.argsort(sig)
+            inside = (sig >= lo) & (sig <= hi)
+            if not inside.any():
+                continue
+            hit = False
+            for sw in sweeps:
+                near = (sw.sigma >= sig.min()) & (sw.sigma <= sig.max())
+                if near.any():
+                    ref = np.interp(sw.sigma[near], sig[order], a1[order])
+                    hit = hit or bool(np.any(np.abs(sw.a1[near] - ref) <= rel * ref))
+            if not hit:
+                k = i0 + int(np.flatnonzero(inside)[len(np.flatnonzero(inside)) // 2])
+                out.append((float(c.sigma[k]), float(c.a1[k]), float(c.Psi1[k]), float(c.a2[k]), float(c.Psi2[k])))
+    return out
+
+
 def _chunk_tau(params: Params, model: str) -> float:
     """The settling chunk: one slow time 1/c for the full models, 4/c for the (cheap) slow flow."""
     c = max(min(params.c1, params.c2), 1e-7)
@@ -214,7 +255,7 @@ def _full_step(params, sig, state, T, max_chunks, tol, *, model, fit_periods, sp
                        progress=False)
         state = np.array([run.phi[-1], run.dphi[-1], run.theta[-1], run.dtheta[-1]])
         spent += run.tau[-1]
-        sel = slice(len(run.tau) - fit_periods * spp - 1, None)
+        sel = slice(len(run.tau) - fit_periods * spp, None)   # whole periods: no harmonic leaks into the fit
         a1, P1 = fit_harmonic(run.tau[sel], run.phi[sel], p)
         a2, P2 = fit_harmonic(run.tau[sel], run.theta[sel], p)
         ok = check.update(a1, a2)
