@@ -1,9 +1,10 @@
 """Parameter sources, validation and the `simulate`/`presets` commands, run as a user would."""
 
 import json
+
 import pytest
 
-from gyroviz import Device, Params, ParameterError
+from gyroviz import Device, ParameterError, Params
 from gyroviz.config import resolve_params
 from gyroviz.presets import PRESETS, preset
 

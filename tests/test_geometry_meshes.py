@@ -8,8 +8,8 @@ import pytest
 import trimesh
 
 import gyroviz.geometry as G
-from gyroviz.cli import main
 from gyroviz.assets import GlbError, glb_files, read_glb
+from gyroviz.cli import main
 from gyroviz.geometry.materials import DENSITY
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -148,6 +148,7 @@ def test_device_json_agrees_with_trimesh_mass_properties_of_the_glb_files(export
     (Ix, Iy, Iz), (Jx, Jy, Jz) = moments["gimbal"], moments["plate"]
     assert d["j3"] == pytest.approx((Jx + Jy - Jz) / Jy, rel=1e-4)
     assert d["j2"] == pytest.approx((Jz - Jx - Jy) / (Ix + Jx), rel=1e-4)
+    assert d["j1"] == pytest.approx((Iz + Jz - Iy - Jy) / (Ix + Jx), rel=1e-4)
     assert report["params"] == G.device_params().to_dict()
 
 

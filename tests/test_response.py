@@ -5,8 +5,8 @@ import pytest
 
 from gyroviz import preset, simulate
 from gyroviz.core import modulation as mod
-from gyroviz.core.response import frequency_response
 from gyroviz.core.continuation import Problem, newton
+from gyroviz.core.response import frequency_response
 from gyroviz.core.slowflow import settle
 from gyroviz.errors import ParameterError
 

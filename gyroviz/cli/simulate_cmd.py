@@ -3,8 +3,14 @@
 from __future__ import annotations
 
 from gyroviz import __version__
-from gyroviz.cli.common import (add_param_args, add_solver_args, params_from_args, params_source, print_json,
-                                tau_end_from_args)
+from gyroviz.cli.common import (
+    add_param_args,
+    add_solver_args,
+    params_from_args,
+    params_source,
+    print_json,
+    tau_end_from_args,
+)
 from gyroviz.core.simulate import simulate
 
 
@@ -43,6 +49,10 @@ def summary(run, periods: int = 200) -> dict:
     }
 
 
+def _duration(seconds: float) -> str:
+    return f"{seconds * 1e3:.4g} ms" if seconds < 1 else f"{seconds:.4g} s"
+
+
 def _simulate_recorded(args, params, tau_end):
     """simulate() with a Recorder as its callback (see gyroviz.recording)."""
     from gyroviz.recording import Recorder
@@ -74,7 +84,7 @@ def run(args) -> int:
         print_json(s)
         return 0
     print(f"gyroviz simulate: {params_source(args)}, model {s['model']}, tau 0..{s['tau_end']:.6g} "
-          f"({s['t_end_s'] * 1e3:.4g} ms at omega1 = {params.omega1:.6g} rad/s), {s['samples']} samples")
+          f"({_duration(s['t_end_s'])} at omega1 = {params.omega1:.6g} rad/s), {s['samples']} samples")
     if s["a1"] is None:
         print("  no steady-state fit: the run is shorter than one drive period")
     else:

@@ -18,11 +18,11 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
-from gyroviz.core.reprs import short_repr
 from gyroviz.core import continuation as cont
 from gyroviz.core import modulation as mod
 from gyroviz.core import polynomial
 from gyroviz.core.params import Params
+from gyroviz.core.reprs import short_repr
 from gyroviz.errors import ParameterError
 
 METHODS = ("auto", "polynomial", "continuation")

@@ -15,9 +15,9 @@ import numpy as np
 from numba import njit
 from scipy.integrate._ivp.rk import RK45 as _RK45
 
-from gyroviz.core.reprs import short_repr
 from gyroviz.core import modulation as mod
 from gyroviz.core.params import Params
+from gyroviz.core.reprs import short_repr
 from gyroviz.core.simulate import SolverStats
 from gyroviz.errors import ParameterError, SimulationError
 

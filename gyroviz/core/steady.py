@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gyroviz.core.reprs import short_repr
 from gyroviz.errors import ParameterError
 
 #: the trailing fraction of a run over which the envelope must stay within tolerance

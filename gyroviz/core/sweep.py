@@ -19,10 +19,10 @@ from typing import Callable
 
 import numpy as np
 
-from gyroviz.core.reprs import short_repr
 from gyroviz.core import modulation as mod
 from gyroviz.core.params import Params
 from gyroviz.core.progress import Progress
+from gyroviz.core.reprs import short_repr
 from gyroviz.core.response import check_sigma
 from gyroviz.core.simulate import simulate
 from gyroviz.core.slowflow import integrate_states, settle
