@@ -57,16 +57,24 @@ def gyroviz_cli():
 @pytest.fixture
 def cli(capsys):
     """``cli(*args)``: run ``gyroviz.cli.main(ARGS)`` in this process (fast; captures output)."""
+    import signal
+
     from gyroviz.cli import main
 
+    handler = signal.getsignal(signal.SIGTERM)    # main installs its own; give pytest its back
+
     def run(*args: str, check_rc: int | None = None) -> CliResult:
-        rc = main([str(a) for a in args])
+        try:
+            rc = main([str(a) for a in args])
+        except SystemExit as exc:              # argparse's usage errors
+            rc = exc.code if isinstance(exc.code, int) else 1
         out = capsys.readouterr()
         if check_rc is not None:
             assert rc == check_rc, out.err
         return CliResult(rc, out.out, out.err)
 
-    return run
+    yield run
+    signal.signal(signal.SIGTERM, handler)
 
 
 @pytest.fixture(scope="session")

@@ -12,6 +12,7 @@ def general(j4=0.5, j2=-1.0):
     return preset("paper").replace(j4=j4, j2=j2, j3=1 - j4 / (j4 - 2 * j2))
 
 
+@pytest.mark.slow
 def test_unpacks_and_derivatives_are_exact():
     p = preset("paper")
     h = 1e-3

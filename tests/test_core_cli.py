@@ -76,8 +76,8 @@ def test_params_refuse_non_numbers_directly():
     assert Params(j4=0.4, j3=1 - 0.4 / 2.4).rigid_j3 == pytest.approx(1 - 0.4 / 2.4)
 
 
-def test_simulate_json_reports_the_steady_state_and_solver_statistics(gyroviz_cli):
-    out = gyroviz_cli("simulate", "--set", "c1=0.02", "--set", "c2=0.02", "--tau-end", "3000", "--json", check_rc=0)
+def test_simulate_json_reports_the_steady_state_and_solver_statistics(cli):
+    out = cli("simulate", "--set", "c1=0.02", "--set", "c2=0.02", "--tau-end", "3000", "--json", check_rc=0)
     s = json.loads(out.stdout)
     for key in ("a1", "a2", "psi1", "psi2", "settle_tau_phi", "settle_tau_theta", "steps", "nfev",
                 "elapsed_s", "params"):
@@ -88,10 +88,10 @@ def test_simulate_json_reports_the_steady_state_and_solver_statistics(gyroviz_cl
     assert 0.5 * 4.37e-7 / 0.02 < s["a1"] < 1.5 * 4.37e-7 / 0.02
 
 
-def test_simulate_human_summary_and_presets_listing(gyroviz_cli):
-    out = gyroviz_cli("simulate", "--tau-end", "2000", check_rc=0).stdout
+def test_simulate_human_summary_and_presets_listing(cli):
+    out = cli("simulate", "--tau-end", "2000", check_rc=0).stdout
     assert "a1 =" in out and "RHS evaluations" in out
-    listing = gyroviz_cli("presets", "--json", check_rc=0).stdout
+    listing = cli("presets", "--json", check_rc=0).stdout
     assert set(json.loads(listing)) == set(PRESETS)
 
 
@@ -103,40 +103,40 @@ def test_simulate_human_summary_and_presets_listing(gyroviz_cli):
     (["simulate", "--samples-per-period", "2"], 2, "samples_per_period=2 is not allowed"),
     (["simulate", "--set", "f0=0.3", "--tau-end", "1000"], 1, "escaped over the softening barrier"),
 ])
-def test_cli_errors_are_one_line_without_traceback(args, rc, message, gyroviz_cli):
-    proc = gyroviz_cli(*args)
+def test_cli_errors_are_one_line_without_traceback(args, rc, message, cli):
+    proc = cli(*args)   # in this process: any exception would fail the test, as a traceback would
     assert proc.returncode == rc
     assert message in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1 and "Traceback" not in proc.stderr
     assert proc.stdout == ""
 
 
-def test_a_parameter_given_as_an_option_points_to_set(gyroviz_cli):
-    proc = gyroviz_cli("simulate", "--c1", "2e-5")
+def test_a_parameter_given_as_an_option_points_to_set(cli):
+    proc = cli("simulate", "--c1", "2e-5")
     assert proc.returncode == 2 and "usage: gyroviz simulate" in proc.stderr
     assert "parameters are set with --set c1=VALUE" in proc.stderr
 
 
-def test_a_run_shorter_than_one_period_has_no_steady_state_fit(gyroviz_cli):
-    s = json.loads(gyroviz_cli("simulate", "--tau-end", "1", "--json", check_rc=0).stdout)
+def test_a_run_shorter_than_one_period_has_no_steady_state_fit(cli):
+    s = json.loads(cli("simulate", "--tau-end", "1", "--json", check_rc=0).stdout)
     assert s["a1"] is None and s["fit_periods"] == 0 and s["samples"] == 6
 
 
-def test_an_initial_angle_past_the_barrier_is_named(gyroviz_cli):
-    proc = gyroviz_cli("simulate", "--set", "phi0=2")
+def test_an_initial_angle_past_the_barrier_is_named(cli):
+    proc = cli("simulate", "--set", "phi0=2")
     assert proc.returncode == 1 and "the initial angle phi0=2 is already past the barrier top" in proc.stderr
 
 
 @pytest.mark.slow
-def test_a_run_stopped_on_its_overshoot_says_it_has_not_settled(gyroviz_cli, paper_steady):
+def test_a_run_stopped_on_its_overshoot_says_it_has_not_settled(cli, paper_steady):
     """tau = 5e4 ends near the drive's overshoot peak (a1 ~ 0.0048; the steady a1 is 0.0032)."""
-    s = json.loads(gyroviz_cli("simulate", "--tau-end", "5e4", "--json", check_rc=0).stdout)
+    s = json.loads(cli("simulate", "--tau-end", "5e4", "--json", check_rc=0).stdout)
     assert s["settled_phi"] is False and s["settled_theta"] is False
     assert s["settle_tau_phi"] is None and s["drift_phi"] > 0.01
     # the same parameters run to steady state: a1 differs from the unsettled fit by far more than 1 %
     ss = paper_steady.steady_state()
     assert ss.settled and abs(s["a1"] / ss.a1 - 1) > 0.3
-    text = gyroviz_cli("simulate", "--tau-end", "5e4", check_rc=0).stdout
+    text = cli("simulate", "--tau-end", "5e4", check_rc=0).stdout
     assert "NOT a steady state yet" in text and text.count("NOT settled") == 2 and "settled since" not in text
 
 
@@ -153,11 +153,17 @@ def test_simulate_with_a_params_file_names_it_and_sizes_the_run_to_its_damping(t
 
 
 @pytest.mark.slow
-def test_j1_of_the_paper_is_round_off_that_changes_nothing(gyroviz_cli):
+def test_j1_of_the_paper_is_round_off_that_changes_nothing(cli):
     """j1 = -1.6e-16 (Sec. 5) against j1 = 0: bit-identical motion, as the presets listing says."""
     from gyroviz import simulate
     for model in ("cubic", "exact"):
         a = simulate(preset("paper"), 3000.0, model=model)
         b = simulate(preset("paper").replace(j1=0.0), 3000.0, model=model)
         assert (a.phi == b.phi).all() and (a.theta == b.theta).all(), model
-    assert "round-off" in gyroviz_cli("presets", check_rc=0).stdout
+    assert "round-off" in cli("presets", check_rc=0).stdout
+
+
+def test_an_error_in_a_real_process_is_one_line_and_its_exit_code(gyroviz_cli):
+    proc = gyroviz_cli("simulate", "--set", "w=-1")
+    assert proc.returncode == 2 and proc.stdout == ""
+    assert proc.stderr.strip() == proc.stderr.strip().splitlines()[0] and "w=-1.0 is not allowed" in proc.stderr

@@ -161,6 +161,7 @@ def test_electrostatic_springs_match_the_exact_capacitance():
         assert -4 * c[4] / h**4 == pytest.approx(k_cub, rel=1e-3)
 
 
+@pytest.mark.slow
 def test_drive_torque_matches_energy_derivative():
     g = G.Geometry()
     from gyroviz.geometry.device import drive_electrodes
