@@ -13,7 +13,7 @@ The detunings are s1 = sigma and s2 = sigma - (w^2 - 1)/2: the sense mode may be
 (w = 1 + O(eps^2)). s2 is the rotating-frame detuning (p^2 - w^2)/(2p) of the linear sense
 oscillator made linear in sigma about sigma = 0, where the two agree exactly; the first-order
 sigma - (w - 1) misses (w - 1)^2/2, which at w = 1.01 puts a2 0.5 % off the full model (this form:
-5e-6). Linear in sigma, it keeps continuation in sigma a shift of s1 and s2 alike. With
+about 1e-6). Linear in sigma, it keeps continuation in sigma a shift of s1 and s2 alike. With
 `refined=True` the O(omega_z^2) shifts of docs/equations.md §5 are added.
 
 The state vector is real, x = [Re A1, Im A1, Re A2, Im A2]: it has no polar singularity at
