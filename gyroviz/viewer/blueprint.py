@@ -75,10 +75,10 @@ def build_blueprint(*, prefixes: Sequence[str] = ("/",), exaggerate: float | Non
     # energies, residuals (time axes stacked), then the response and the parameters
     plots = rrb.Vertical(*angles, energy, lower, row_shares=[1, 1, 1, 1])
     right = rrb.Vertical(*side, row_shares=[1, 1][: len(side)])
-    speed = None if not drive_period_s else 0.5 * drive_period_s
+    from gyroviz.viewer.motion import PLAYBACK_SPEED, TIMELINE_STROBE
     return rrb.Blueprint(
         rrb.Horizontal(three_d, plots, right, column_shares=[5, 4, 3]),
-        rrb.TimePanel(timeline=E.TIMELINE_T, playback_speed=speed, play_state="paused", state=time_panel),
+        rrb.TimePanel(timeline=TIMELINE_STROBE, playback_speed=PLAYBACK_SPEED, play_state="paused", state=time_panel),
         rrb.SelectionPanel(state="collapsed"),
         rrb.BlueprintPanel(state="collapsed"),
         collapse_panels=False,

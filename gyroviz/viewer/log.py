@@ -9,7 +9,6 @@ The entity tree is in `gyroviz.viewer.entities`, the decimation rule in
 from __future__ import annotations
 
 import dataclasses
-import math
 import time
 from dataclasses import dataclass, field
 
@@ -18,15 +17,20 @@ import numpy as np
 from gyroviz.errors import ParameterError
 from gyroviz.viewer import entities as E
 from gyroviz.viewer.decimate import bucket_size, minmax_indices, stride
-from gyroviz.viewer.scene import device_meshes
+from gyroviz.viewer.motion import (  # noqa: F401
+    MAX_TRANSFORMS,
+    TIMELINE_STROBE,
+    auto_exaggeration,
+    auto_factors,
+    log_motion,
+    nice_factor,
+    parse_factor,
+    scene_size,
+    time_columns,
+)
 
 MAX_POINTS = 400_000       # per plotted series, before min/max decimation
-MAX_TRANSFORMS = 1_000_000  # 3D poses per body, before striding
-TARGET_ANGLE = 0.35        # rad: the automatic exaggeration aims the peak angle at about 20 degrees
-MM = 1e3                   # scene units per metre: the 3D view is in millimetres
-TURN_STEP = 0.005          # rad: the substrate pose is logged about every TURN_STEP of its turn
 ENVELOPE_COLOR = (255, 255, 255)  # over the blue and orange bands, and thick: the paper's Fig. 3 line
-TARGET_TURN = math.pi / 2  # rad: ... and the substrate's total turn at a quarter turn or more
 
 
 @dataclass(frozen=True)
@@ -67,45 +71,6 @@ class LogInfo:
         series = ("plotted series at full resolution" if self.bucket == 1 else
                   f"plotted series as min/max of every {self.bucket} samples (envelope exact)")
         return f"3D: {pose}; {series}"
-
-
-def nice_factor(raw: float) -> float:
-    """The largest of 1, 2, 5 x 10^k not above `raw`, and at least 1."""
-    if not math.isfinite(raw) or raw <= 1:
-        return 1.0
-    mag = 10.0 ** math.floor(math.log10(raw))
-    return max(m * mag for m in (1, 2, 5) if m * mag <= raw * (1 + 1e-12))
-
-
-def auto_factors(peak: float, turn: float) -> tuple[float, float]:
-    """Default factors for a peak |phi|, |theta| and a total substrate turn |Omega_z| tau (rad):
-    the peak angle near 0.35 rad, the turn at least pi/2 (1-2-5 values, never below 1)."""
-    return (nice_factor(TARGET_ANGLE / peak) if peak > 0 else 1.0,
-            nice_factor(TARGET_TURN / turn) if turn > 0 else 1.0)
-
-
-def auto_exaggeration(run) -> tuple[float, float]:
-    """`auto_factors` of a run."""
-    peak = float(max(np.max(np.abs(run.phi)), np.max(np.abs(run.theta))))
-    return auto_factors(peak, abs(run.params.omega_z) * float(run.tau[-1]))
-
-
-def scene_size() -> float:
-    """Largest extent of the device in scene units (mm): where the blueprint puts the camera."""
-    return max((m.size for m in device_meshes()[0].values()), default=1e-3) * MM
-
-
-def parse_factor(value, default: float, what: str) -> float:
-    """An exaggeration option: 'auto' (or None) gives `default`, else a number > 0."""
-    if value is None or value == "auto":
-        return default
-    try:
-        k = float(value)
-    except (TypeError, ValueError):
-        raise ParameterError(f"{what}={value!r} is not allowed: a number > 0 or 'auto'") from None
-    if not (math.isfinite(k) and k > 0):
-        raise ParameterError(f"{what}={value!r} is not allowed: a number > 0 (1 = true scale) or 'auto'")
-    return k
 
 
 def _rgb(c, scale: float = 1.0, alpha: int | None = None):
@@ -168,34 +133,14 @@ def log_run(run, envelope=None, branches=None, *, exaggerate="auto", exaggerate_
     n = len(run)
     if n < 2:
         raise ParameterError(f"run with {n} samples is not allowed: at least 2 are needed to draw it")
-    k_auto, kt_auto = auto_exaggeration(run)
-    k = parse_factor(exaggerate, k_auto, "exaggerate")
-    kt = parse_factor(exaggerate_turn, kt_auto, "exaggerate_turn")
     t = run.tau / params.omega1
-    points: dict[str, int] = {}
-
-    meshes, mesh_source = device_meshes()
-    colors = {"gimbal": (66, 135, 245), "plate": (245, 166, 35), **{b: m.color for b, m in meshes.items()}}
-    cd, cs = colors["gimbal"], colors["plate"]
-    size = scene_size()
-    if scene:
-        _log_scene(rr, rec, P, meshes, size, k, kt)
-
-    # 3D poses: gimbal and plate every s-th sample; the slow substrate turn needs fewer
-    s = stride(n, max_transforms)
     dtau = params.drive_period / run.samples_per_period
-    turn_per_sample = abs(kt * params.omega_z) * dtau
-    s_sub = max(s, s * int(TURN_STEP / (turn_per_sample * s))) if turn_per_sample > 0 else n
-    sel = np.arange(0, n, s)
-    sub = np.arange(0, n, s_sub)
-    # the local rotations of the scene graph (gyroviz.core.kinematics.orientations: substrate
-    # about z, gimbal about x, plate about the gimbal's y), without the world products
-    for body, idx, q in (("substrate", sub, _axis_quat(kt * params.omega_z * run.tau[sub], 2)),
-                         ("gimbal", sel, _axis_quat(k * run.phi[sel], 0)),
-                         ("plate", sel, _axis_quat(k * run.theta[sel], 1))):
-        rr.send_columns(P(E.BODIES[body]), indexes=_index(rr, t, idx),
-                        columns=rr.Transform3D.columns(quaternion=q), recording=rec)
-        points[E.BODIES[body]] = len(idx)
+    motion = log_motion(rr, rec, P, run, exaggerate=exaggerate, exaggerate_turn=exaggerate_turn,
+                        max_transforms=max_transforms, scene=scene)
+    k, kt, s, colors, mesh_source, size = (motion.exaggerate, motion.exaggerate_turn, motion.transform_stride,
+                                           motion.colors, motion.mesh_source, motion.size)
+    cd, cs = colors["gimbal"], colors["plate"]
+    points: dict[str, int] = dict(motion.points)
 
     # plotted series: full resolution, or min/max per bucket ------------------------------------
     energy = run.energy
@@ -254,7 +199,8 @@ def log_run(run, envelope=None, branches=None, *, exaggerate="auto", exaggerate_
     es = stride(len(env_tau), max_points)
     env_tau, env_a1, env_a2 = (np.asarray(v)[::es] for v in (env_tau, env_a1, env_a2))
     env_index = [rr.TimeColumn(E.TIMELINE_T, duration=env_tau / params.omega1),
-                 rr.TimeColumn(E.TIMELINE_SAMPLE, sequence=np.round(env_tau / dtau).astype(np.int64))]
+                 rr.TimeColumn(E.TIMELINE_SAMPLE, sequence=np.round(env_tau / dtau).astype(np.int64)),
+                 rr.TimeColumn(TIMELINE_STROBE, duration=env_tau / params.omega1)]
     for (path, labels), a in zip(E.ENVELOPES.items(), (env_a1, env_a2)):
         color, label = styles.get(path, (ENVELOPE_COLOR, env_label))
         rr.log(P(path), rr.SeriesLines(colors=[_rgb(color)] * 2, widths=[3.5, 3.5],
@@ -280,7 +226,7 @@ def log_run(run, envelope=None, branches=None, *, exaggerate="auto", exaggerate_
     info = LogInfo(k, kt, s, bucket_size(n, max_points), points, 0.0, mesh_source, size)
     text = markdown(run, beat_info=beat(*peak_envelope(run), params), steady=steady, slow=envelope,
                     exaggerate=k, exaggerate_turn=kt, decimation=info.decimation, name=name,
-                    notes=[*notes, f"meshes: {mesh_source}"])
+                    notes=[*notes, *motion.notes, f"meshes: {mesh_source}"])
     rr.log(P(E.SUMMARY), rr.TextDocument(text, media_type=rr.MediaType.MARKDOWN), static=True, recording=rec)
     return dataclasses.replace(info, elapsed_s=time.perf_counter() - t_start)
 
@@ -305,36 +251,9 @@ def _residual_envelope(run, envelope, solution, budget: int):
     return idx[:, spp // 2], logs
 
 
-def _axis_quat(angle: np.ndarray, axis: int) -> np.ndarray:
-    """(x, y, z, w) quaternions of rotations by `angle` about coordinate `axis`."""
-    q = np.zeros((len(angle), 4))
-    q[:, axis] = np.sin(0.5 * angle)
-    q[:, 3] = np.cos(0.5 * angle)
-    return q
-
-
 def _index(rr, t: np.ndarray, idx: np.ndarray) -> list:
-    """Both timelines of the samples `idx`: t (physical seconds) and sample."""
-    return [rr.TimeColumn(E.TIMELINE_T, duration=t[idx]), rr.TimeColumn(E.TIMELINE_SAMPLE, sequence=idx)]
-
-
-def _log_scene(rr, rec, P, meshes, size: float, k: float, kt: float) -> None:
-    rr.log(P(E.WORLD), rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True, recording=rec)
-    for body, path in E.MESHES.items():
-        m = meshes.get(body)
-        if m is not None:
-            rr.log(P(path), rr.Mesh3D(vertex_positions=m.positions * MM, vertex_normals=m.normals,
-                                      vertex_colors=m.vertex_colors,
-                                      albedo_factor=None if m.vertex_colors is not None else _rgb(m.color)),
-                   static=True, recording=rec)
-    for body, path in E.BODIES.items():
-        length = {"substrate": 0.45, "gimbal": 0.38, "plate": 0.3}[body] * size
-        rr.log(P(path), rr.TransformAxes3D(length, show_frame=False), static=True, recording=rec)
-    rr.log(P(E.LABEL), rr.Points3D([[-0.2 * size, -0.45 * size, -0.1 * size]], radii=0.0, show_labels=True,
-                                   labels=[f"φ, θ ×{k:g}   Ω_z·t ×{kt:g}   (1 = true scale)"],
-                                   colors=(230, 230, 230)), static=True, recording=rec)
-
-
+    """The timelines of the samples `idx`: t (physical seconds), sample and strobe."""
+    return time_columns(rr, t, idx)
 
 
 def _analytic(run, envelope, grid: np.ndarray):

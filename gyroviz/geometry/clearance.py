@@ -1,0 +1,272 @@
+"""How far the drawn bodies can turn before one passes through another.
+
+The 3D view multiplies phi and theta by a factor K so that micro-radian motion can be seen.
+With the device's true gap (10 um under a 740 um frame) the gimbal frame touches the
+substrate at about 0.03 rad, so K is bounded by the geometry. This module finds that bound
+for a set of angles, and the depth of the gap a drawing needs so that a larger K still keeps
+every body apart.
+
+The bodies are the boxes `gyroviz.geometry.meshes` builds its solids from (um): the gimbal
+frame's four sides, the plate around its hole and the proof mass, the substrate slab around
+and below the pit, the clamp pads and anchor posts. The torsion bars are left out: each one
+twists about its own axis between the two bodies it joins, which a rigid drawing cannot
+show, so in a drawing they always touch both. Two boxes overlap when no separating axis
+exists among their 15 candidate axes (face normals and edge cross products), which is exact
+for boxes.
+
+Poses: gimbal Rx(K phi), plate Rx(K phi) Ry(K theta) (`gyroviz.core.kinematics`); the
+substrate turn moves every body alike and does not matter. The device is symmetric under
+x -> -x and y -> -y and the bodies only close in as an angle grows, so a set of angles is
+clear at K when its Pareto front in (|phi|, |theta|) is: only the front is tested.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from gyroviz.errors import ParameterError
+from gyroviz.geometry.geometry import Geometry
+
+#: gaps a drawing may use (um), tried in order when the true one is too shallow for K
+DRAWN_GAPS_UM: tuple[float, ...] = (20.0, 50.0, 100.0, 200.0, 500.0)
+QUARTER_TURN = 0.5 * math.pi  # factors are not searched beyond a quarter turn of the largest angle
+FRONT_POINTS = 128            # the Pareto front is coarsened to this many dominating corners
+
+
+@dataclass(frozen=True)
+class Box:
+    """An axis-aligned box in its body's frame (um)."""
+
+    name: str
+    center: tuple[float, float, float]
+    half: tuple[float, float, float]
+
+
+def _box(name: str, x0: float, x1: float, y0: float, y1: float, z0: float, z1: float) -> Box:
+    return Box(name, (0.5 * (x0 + x1), 0.5 * (y0 + y1), 0.5 * (z0 + z1)),
+               (0.5 * abs(x1 - x0), 0.5 * abs(y1 - y0), 0.5 * abs(z1 - z0)))
+
+
+def body_boxes(g: Geometry) -> dict[str, list[Box]]:
+    """The boxes of each body that can collide: "frame" (gimbal), "plate", "substrate", "anchors"."""
+    h = 0.5 * g.thickness
+    ox, oy, ix, iy = 0.5 * g.frame_outer_x, 0.5 * g.frame_outer_y, 0.5 * g.frame_inner_x, 0.5 * g.frame_inner_y
+    frame = [_box("frame +y side", -ox, ox, iy, oy, -h, h), _box("frame -y side", -ox, ox, -oy, -iy, -h, h),
+             _box("frame +x side", ix, ox, -iy, iy, -h, h), _box("frame -x side", -ox, -ix, -iy, iy, -h, h)]
+    px, py = 0.5 * g.plate_x, 0.5 * g.plate_y
+    if g.has_proof_mass:
+        mx, my, H = 0.5 * g.proof_mass_x, 0.5 * g.proof_mass_y, 0.5 * g.proof_mass_height
+        plate = [_box("plate", -px, px, my, py, -h, h), _box("plate", -px, px, -py, -my, -h, h),
+                 _box("plate", mx, px, -my, my, -h, h), _box("plate", -px, -mx, -my, my, -h, h),
+                 _box("proof mass", -mx, mx, -my, my, -H, H)]
+    else:
+        plate = [_box("plate", -px, px, -py, py, -h, h)]
+    top, bottom = g.substrate_top, g.substrate_top - g.substrate_thickness
+    sx = g.pad_x0 + g.anchor_size + g.substrate_margin
+    sy = 0.5 * max(g.pad_y, g.frame_outer_y) + g.substrate_margin
+    if g.pit_depth > 0:
+        floor, qx, qy = top - g.pit_depth, 0.5 * g.pit_x, 0.5 * g.pit_y
+        substrate = [_box("substrate", -sx, sx, -sy, sy, bottom, floor),
+                     _box("substrate", qx, sx, -sy, sy, floor, top), _box("substrate", -sx, -qx, -sy, sy, floor, top),
+                     _box("substrate", -qx, qx, qy, sy, floor, top), _box("substrate", -qx, qx, -sy, -qy, floor, top)]
+    else:
+        substrate = [_box("substrate", -sx, sx, -sy, sy, bottom, top)]
+    anchors = []
+    for s in (-1.0, 1.0):
+        x0, x1 = sorted((s * g.pad_x0, s * (g.pad_x0 + g.anchor_size)))
+        anchors.append(_box("clamp pad", x0, x1, -0.5 * g.pad_y, 0.5 * g.pad_y, -h, h))
+        for yc in (-0.5 * g.anchor_spacing, 0.5 * g.anchor_spacing):
+            a = 0.5 * g.anchor_size
+            anchors.append(_box("anchor", x0, x1, yc - a, yc + a, top, h))
+    return {"frame": frame, "plate": plate, "substrate": substrate, "anchors": anchors}
+
+
+def _rot_x(a: np.ndarray) -> np.ndarray:
+    c, s = np.cos(a), np.sin(a)
+    o, z = np.ones_like(a), np.zeros_like(a)
+    return np.stack([np.stack([o, z, z], -1), np.stack([z, c, -s], -1), np.stack([z, s, c], -1)], -2)
+
+
+def _rot_y(a: np.ndarray) -> np.ndarray:
+    c, s = np.cos(a), np.sin(a)
+    o, z = np.ones_like(a), np.zeros_like(a)
+    return np.stack([np.stack([c, z, s], -1), np.stack([z, o, z], -1), np.stack([-s, z, c], -1)], -2)
+
+
+def _overlap(ca, ra, ea, cb, rb, eb) -> np.ndarray:
+    """Whether oriented boxes overlap (interiors), vectorised over leading axes.
+
+    c: (..., 3) centres, r: (..., 3, 3) rotations (columns = box axes), e: (..., 3) half sizes.
+    """
+    axes_a, axes_b = np.swapaxes(ra, -1, -2), np.swapaxes(rb, -1, -2)  # rows = axes
+    cross = np.cross(axes_a[..., :, None, :], axes_b[..., None, :, :]).reshape(*axes_a.shape[:-2], 9, 3)
+    L = np.concatenate([axes_a, axes_b, cross], axis=-2)                # (..., 15, 3)
+    d = np.abs(np.einsum("...kj,...j->...k", L, cb - ca))
+    rA = np.einsum("...ki,...i->...k", np.abs(np.einsum("...kj,...ij->...ki", L, axes_a)), ea)
+    rB = np.einsum("...ki,...i->...k", np.abs(np.einsum("...kj,...ij->...ki", L, axes_b)), eb)
+    # a cross product of (near-)parallel axes is ~0 and separates nothing; touching is not overlap
+    norm = np.linalg.norm(L, axis=-1)
+    return ~np.any((d >= rA + rB - 1e-9 * norm) & (norm > 1e-9), axis=-1)
+
+
+def _arrays(boxes: list[Box]) -> tuple[np.ndarray, np.ndarray]:
+    return np.array([b.center for b in boxes], float), np.array([b.half for b in boxes], float)
+
+
+def contacts(geometry: Geometry, phi, theta) -> list[tuple[str, str]]:
+    """The pairs of parts that overlap at angles (phi, theta) (rad, as drawn), one pose."""
+    hit = _hits(body_boxes(geometry), np.atleast_1d(float(phi)), np.atleast_1d(float(theta)))
+    return sorted({pair for pair, m in hit.items() if m.any()})
+
+
+def _hits(boxes: dict[str, list[Box]], phi: np.ndarray, theta: np.ndarray) -> dict[tuple[str, str], np.ndarray]:
+    """{(moving part, other part): overlap per pose} for poses (phi[i], theta[i])."""
+    n = len(phi)
+    r1 = _rot_x(phi)                       # gimbal in the substrate frame
+    r2 = r1 @ _rot_y(theta)                # plate
+    eye = np.broadcast_to(np.eye(3), (n, 3, 3))
+    placed = {"frame": r1, "plate": r2, "substrate": eye, "anchors": eye}
+    pairs = (("frame", "substrate"), ("frame", "anchors"), ("plate", "substrate"), ("plate", "frame"))
+    out: dict[tuple[str, str], np.ndarray] = {}
+    for a, b in pairs:
+        ca, ea = _arrays(boxes[a])
+        cb, eb = _arrays(boxes[b])
+        ra, rb = placed[a], placed[b]
+        # (n, boxes_a, boxes_b)
+        CA = np.einsum("nij,aj->nai", ra, ca)[:, :, None, :]
+        CB = np.einsum("nij,bj->nbi", rb, cb)[:, None, :, :]
+        RA = ra[:, None, None]
+        RB = rb[:, None, None]
+        hit = _overlap(np.broadcast_to(CA, (n, len(ca), len(cb), 3)), np.broadcast_to(RA, (n, len(ca), len(cb), 3, 3)),
+                       np.broadcast_to(ea[None, :, None], (n, len(ca), len(cb), 3)),
+                       np.broadcast_to(CB, (n, len(ca), len(cb), 3)), np.broadcast_to(RB, (n, len(ca), len(cb), 3, 3)),
+                       np.broadcast_to(eb[None, None], (n, len(ca), len(cb), 3)))
+        for i, ba in enumerate(boxes[a]):
+            for j, bb in enumerate(boxes[b]):
+                key = (ba.name, bb.name)
+                out[key] = out.get(key, np.zeros(n, bool)) | hit[:, i, j]
+    return out
+
+
+def pareto_front(phi, theta, points: int = FRONT_POINTS) -> tuple[np.ndarray, np.ndarray]:
+    """Corners (|phi|, |theta|) that dominate every sample: the Pareto front of the absolute
+    angles, coarsened to at most `points` corners (each the componentwise max of a run of
+    consecutive front points, so it still dominates them)."""
+    a, b = np.abs(np.asarray(phi, float)).ravel(), np.abs(np.asarray(theta, float)).ravel()
+    if len(a) == 0:
+        return np.zeros(0), np.zeros(0)
+    order = np.argsort(-a)                 # |phi| descending (a tie may keep a dominated point: harmless)
+    a, b = a[order], b[order]
+    best = np.maximum.accumulate(b)
+    keep = np.ones(len(a), bool)
+    keep[1:] = b[1:] > best[:-1]
+    fa, fb = a[keep], b[keep]              # |phi| falls, |theta| rises along the front
+    if len(fa) > points:
+        edges = np.linspace(0, len(fa), points + 1).astype(int)
+        fa = np.maximum.reduceat(fa, edges[:-1])
+        fb = np.maximum.reduceat(fb, edges[:-1])
+    return fa, fb
+
+
+@dataclass(frozen=True)
+class Clearance:
+    """The largest factor a set of angles can be drawn at.
+
+    Attributes
+    ----------
+    factor : float
+        Largest K at which no pose (K phi, K theta) puts a body through another (inf if none
+        does up to a quarter turn of the largest angle).
+    binding : tuple of str
+        The two parts that touch first at that factor ("" if none).
+    gap_um : float
+        The gap under the structure of the geometry tested.
+    """
+
+    factor: float
+    binding: tuple[str, str]
+    gap_um: float
+
+
+def max_factor(geometry: Geometry, phi, theta, *, rtol: float = 1e-3) -> Clearance:
+    """The largest exaggeration K for which no pose (K phi_i, K theta_i) makes two bodies overlap.
+
+    Parameters
+    ----------
+    geometry : Geometry
+        The drawn device (um).
+    phi, theta : array_like
+        True-scale angles (rad) of the poses to be drawn.
+    rtol : float
+        Relative precision of the bisection on K.
+    """
+    fa, fb = pareto_front(phi, theta)
+    peak = float(max(fa.max(initial=0.0), fb.max(initial=0.0)))
+    gap = float(geometry.gap)
+    if not peak > 0:
+        return Clearance(math.inf, ("", ""), gap)
+    if not math.isfinite(peak):
+        raise ParameterError(f"angles with peak {peak!r} are not allowed: finite numbers")
+    boxes = body_boxes(geometry)
+
+    def first_hit(k: float):
+        hit = _hits(boxes, k * fa, k * fb)
+        return next((pair for pair, m in hit.items() if m.any()), None)
+
+    if first_hit(0.0) is not None:
+        raise ParameterError(f"geometry with gap {gap:g} um is not allowed here: its bodies overlap at rest")
+    lo, hi = 0.0, QUARTER_TURN / peak
+    if first_hit(hi) is None:
+        return Clearance(math.inf, ("", ""), gap)
+    while hi - lo > rtol * hi:
+        mid = 0.5 * (lo + hi)
+        if first_hit(mid) is None:
+            lo = mid
+        else:
+            hi = mid
+    return Clearance(lo, first_hit(hi) or ("", ""), gap)
+
+
+@dataclass(frozen=True)
+class Drawing:
+    """How to draw a run at factor K so that no body passes through another.
+
+    Attributes
+    ----------
+    geometry : Geometry
+        The drawn geometry: the true one, or the true one with a deeper gap.
+    true_limit : Clearance
+        The largest factor of the true geometry.
+    limit : Clearance
+        The largest factor of the drawn geometry.
+    overlap : bool
+        True when even the deepest drawn gap does not keep the bodies apart at K.
+    """
+
+    geometry: Geometry
+    true_limit: Clearance
+    limit: Clearance
+    overlap: bool
+
+    @property
+    def deepened(self) -> bool:
+        """Whether the gap is drawn deeper than it is."""
+        return self.limit.gap_um != self.true_limit.gap_um
+
+
+def drawing(geometry: Geometry, k: float, phi, theta) -> Drawing:
+    """The true geometry if it clears factor `k`, else the shallowest of `DRAWN_GAPS_UM`
+    that does (or the deepest, marked as overlapping, if none does)."""
+    fa, fb = pareto_front(phi, theta)  # once: every trial below reuses it
+    true = max_factor(geometry, fa, fb)
+    if k <= true.factor:
+        return Drawing(geometry, true, true, False)
+    drawn = geometry
+    for gap in (g for g in DRAWN_GAPS_UM if g > geometry.gap):
+        drawn = geometry.replace(gap=gap)
+        if not any(m.any() for m in _hits(body_boxes(drawn), k * fa, k * fb).values()):
+            return Drawing(drawn, true, max_factor(drawn, fa, fb), False)
+    return Drawing(drawn, true, max_factor(drawn, fa, fb), True)

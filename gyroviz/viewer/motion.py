@@ -1,0 +1,307 @@
+"""The 3D device in Rerun: static scene, body poses, the stroboscopic timeline, labels, factors.
+
+Two presentations of one motion, each on its own timeline:
+
+- ``t`` and ``sample``: the true motion, every (s-th) sample; the carrier (kHz) is there
+  at its true rate, to be scrubbed.
+- ``strobe`` (a duration timeline in true seconds, the default one): one pose per drive
+  period, taken at an instant that slides forward by a small fraction of the period each
+  time (`gyroviz.core.strobe`), so the carrier appears at `APPARENT_HZ` while the envelope
+  keeps its true pace. Every plotted series carries the same time on ``strobe`` as on ``t``
+  (`time_columns`), so the plots play along.
+
+The angles are exaggerated by K in the drawing only. K never lets a body pass through
+another: when the true 10 um gap is too shallow for K, the gap under the structure is drawn
+deeper (`gyroviz.geometry.clearance`), and the label in the view says so.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from gyroviz.errors import ParameterError
+from gyroviz.viewer import entities as E
+from gyroviz.viewer.decimate import stride
+from gyroviz.viewer.scene import BodyMesh, device_meshes, flat
+
+MAX_TRANSFORMS = 1_000_000  # 3D poses per body on the t timeline, before striding
+TARGET_ANGLE = 0.35        # rad: the automatic exaggeration aims the peak angle at about 20 degrees
+TARGET_TURN = math.pi / 2  # rad: ... and the substrate's total turn at a quarter turn or more
+MM = 1e3                   # scene units per metre: the 3D view is in millimetres
+TURN_STEP = 0.005          # rad: the substrate pose is logged about every TURN_STEP of its turn
+
+TIMELINE_STROBE = "strobe"  # duration timeline (true seconds) of the stroboscopic poses
+APPARENT_HZ = 2.0           # the carrier appears at 2 Hz of true time on the strobe timeline...
+PLAYBACK_SPEED = 0.5        # ... and the default playback runs at half true speed: 1 Hz on screen
+DRIVE_AXIS = f"{E.SUBSTRATE}/drive_axis"
+SENSE_AXIS = f"{E.GIMBAL}/sense_axis"
+STROBE_LABEL = f"{E.WORLD}/timeline_label"
+
+
+def nice_factor(raw: float) -> float:
+    """The largest of 1, 2, 5 x 10^k not above `raw`, and at least 1."""
+    if not math.isfinite(raw) or raw <= 1:
+        return 1.0
+    mag = 10.0 ** math.floor(math.log10(raw))
+    return max(m * mag for m in (1, 2, 5) if m * mag <= raw * (1 + 1e-12))
+
+
+def auto_factors(peak: float, turn: float) -> tuple[float, float]:
+    """Default factors for a peak |phi|, |theta| and a total substrate turn |Omega_z| tau (rad):
+    the peak angle near 0.35 rad, the turn at least pi/2 (1-2-5 values, never below 1)."""
+    return (nice_factor(TARGET_ANGLE / peak) if peak > 0 else 1.0,
+            nice_factor(TARGET_TURN / turn) if turn > 0 else 1.0)
+
+
+def auto_exaggeration(run) -> tuple[float, float]:
+    """`auto_factors` of a run."""
+    peak = float(max(np.max(np.abs(run.phi)), np.max(np.abs(run.theta))))
+    return auto_factors(peak, abs(run.params.omega_z) * float(run.tau[-1]))
+
+
+def scene_size() -> float:
+    """Largest extent of the device in scene units (mm): where the blueprint puts the camera."""
+    return max((m.size for m in device_meshes()[0].values()), default=1e-3) * MM
+
+
+def parse_factor(value, default: float, what: str) -> float:
+    """An exaggeration option: 'auto' (or None) gives `default`, else a number > 0."""
+    if value is None or value == "auto":
+        return default
+    try:
+        k = float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{what}={value!r} is not allowed: a number > 0 or 'auto'") from None
+    if not (math.isfinite(k) and k > 0):
+        raise ParameterError(f"{what}={value!r} is not allowed: a number > 0 (1 = true scale) or 'auto'")
+    return k
+
+
+def _rgb(c, scale: float = 1.0) -> tuple[int, ...]:
+    return tuple(int(min(255, max(0, round(v * scale)))) for v in c[:3])
+
+
+def _axis_quat(angle: np.ndarray, axis: int) -> np.ndarray:
+    """(x, y, z, w) quaternions of rotations by `angle` about coordinate `axis`."""
+    q = np.zeros((len(angle), 4))
+    q[:, axis] = np.sin(0.5 * angle)
+    q[:, 3] = np.cos(0.5 * angle)
+    return q
+
+
+@functools.lru_cache(maxsize=4)
+def drawn_meshes(gap_um: float | None = None) -> tuple[dict[str, BodyMesh], str]:
+    """Meshes per body (metres) as `device_meshes`, with the gap under the structure drawn
+    `gap_um` deep (None: the true geometry)."""
+    if gap_um is None:
+        return device_meshes()
+    from gyroviz.geometry import COLORS as part_colors
+    from gyroviz.geometry import Geometry, build_parts
+
+    true, source = device_meshes()
+    bodies: dict[str, list] = {}
+    for part in build_parts(Geometry().replace(gap=gap_um)).values():
+        bodies.setdefault(part.body, []).append(part)
+    out = {}
+    for body, parts in bodies.items():
+        soups = [flat(p.name, p.mesh.vertices, p.mesh.faces, tuple(part_colors[p.name])[:3]) for p in parts]
+        out[body] = BodyMesh(body, np.concatenate([m.positions for m in soups]),
+                             np.concatenate([m.normals for m in soups]), true[body].color,
+                             np.concatenate([np.tile(np.array(m.color, np.uint8), (len(m.positions), 1))
+                                             for m in soups]))
+    return out, f"{source}, gap drawn {gap_um:g} um"
+
+
+@dataclass(frozen=True)
+class Motion:
+    """What `log_motion` drew.
+
+    Attributes
+    ----------
+    exaggerate, exaggerate_turn : float
+        Factors on phi, theta and on Omega_z t in the 3D view (1 = true scale).
+    transform_stride : int
+        Every `transform_stride`-th sample's pose is on the t timeline.
+    strobe_poses : int
+        Poses on the strobe timeline (one per drive period).
+    apparent_hz : float
+        Rate (Hz of true time) at which the carrier appears on the strobe timeline.
+    limit, true_limit : float
+        Largest factor that keeps the drawn bodies apart with the drawn gap, and with the true one.
+    gap_um, true_gap_um : float
+        The gap under the structure as drawn, and as it is.
+    overlap : bool
+        The factor was asked for and puts a body through another even with the deepest drawing.
+    label : str
+        The label in the 3D view (factors, gap).
+    notes : list of str
+        Sentences for the summary and the command line.
+    colors : dict
+        Body colours (the plots reuse them).
+    mesh_source : str
+    size : float
+        Largest extent of the device in scene units (mm).
+    points : dict
+        Logged pose count per entity path.
+    """
+
+    exaggerate: float
+    exaggerate_turn: float
+    transform_stride: int
+    strobe_poses: int
+    apparent_hz: float
+    limit: float
+    true_limit: float
+    gap_um: float
+    true_gap_um: float
+    overlap: bool
+    label: str
+    notes: list = field(default_factory=list)
+    colors: dict = field(default_factory=dict)
+    mesh_source: str = ""
+    size: float = 1.4
+    points: dict = field(default_factory=dict)
+
+
+def time_columns(rr, t: np.ndarray, idx: np.ndarray) -> list:
+    """The timelines of the samples `idx`: t (seconds), sample, and strobe (the same seconds),
+    so a plotted series shows on the strobe timeline too."""
+    return [rr.TimeColumn(E.TIMELINE_T, duration=t[idx]), rr.TimeColumn(E.TIMELINE_SAMPLE, sequence=idx),
+            rr.TimeColumn(TIMELINE_STROBE, duration=t[idx])]
+
+
+def _drawing(run, k: float, sel: np.ndarray, strobe_phi: np.ndarray, strobe_theta: np.ndarray):
+    try:
+        from gyroviz.geometry import Geometry
+        from gyroviz.geometry.clearance import drawing
+    except ImportError:  # placeholder boxes: no geometry to bound the factor
+        return None
+    angles_phi = np.concatenate([run.phi[sel], strobe_phi])
+    angles_theta = np.concatenate([run.theta[sel], strobe_theta])
+    return drawing(Geometry(), k, angles_phi, angles_theta)
+
+
+def log_motion(rr, rec, P, run, *, exaggerate="auto", exaggerate_turn="auto", max_transforms: int = MAX_TRANSFORMS,
+               scene: bool = True, apparent_hz: float = APPARENT_HZ) -> Motion:
+    """Log the 3D device of `run`: the scene (if `scene`), the poses on t/sample and on strobe.
+
+    Parameters
+    ----------
+    rr : module
+        `rerun`.
+    rec : rerun.RecordingStream or None
+    P : callable
+        Entity path under the run's prefix.
+    run : gyroviz.Run
+    exaggerate, exaggerate_turn : float or "auto"
+        See `gyroviz.viewer.log_run`.
+    max_transforms : int
+        Pose budget per body on the t timeline.
+    scene : bool
+        Log the static scene and labels (off for a second run in the same space).
+    apparent_hz : float
+        Carrier rate on the strobe timeline (Hz of true time).
+    """
+    from gyroviz.core.strobe import strobe
+
+    params = run.params
+    n = len(run)
+    k_auto, kt_auto = auto_exaggeration(run)
+    asked = exaggerate not in (None, "auto")
+    k = parse_factor(exaggerate, k_auto, "exaggerate")
+    kt = parse_factor(exaggerate_turn, kt_auto, "exaggerate_turn")
+    t = run.tau / params.omega1
+    s = stride(n, max_transforms)
+    sel = np.arange(0, n, s)
+    st = strobe(run.tau, run.phi, run.dphi, run.theta, run.dtheta, drive_period=params.drive_period,
+                omega1=params.omega1, apparent_hz=apparent_hz)
+
+    d = _drawing(run, k, sel, st.phi, st.theta)
+    if d is not None and d.overlap and not asked:
+        k = nice_factor(d.limit.factor)  # the automatic factor never puts a body through another
+        d = _drawing(run, k, sel, st.phi, st.theta)
+    gap = d.limit.gap_um if d is not None else math.nan
+    true_gap = d.true_limit.gap_um if d is not None else math.nan
+    meshes, mesh_source = drawn_meshes(gap if d is not None and d.deepened else None)
+    colors = {"gimbal": (66, 135, 245), "plate": (245, 166, 35), **{b: m.color for b, m in meshes.items()}}
+    size = scene_size()
+
+    label = f"φ, θ ×{k:g}   Ω_z·t ×{kt:g}   (1 = true scale)"
+    notes: list[str] = []
+    if d is not None:
+        if d.deepened:
+            label += f"\ngap under the structure drawn {gap:g} µm (true {true_gap:g} µm): nothing touches"
+            notes.append(f"3D: gap under the structure drawn {gap:g} µm (true {true_gap:g} µm): at ×{k:g} the "
+                         f"true gap would let {' and '.join(d.true_limit.binding)} overlap above "
+                         f"×{d.true_limit.factor:.3g}")
+        if d.overlap:
+            label += f"\n×{k:g} DRAWS {d.limit.binding[0].upper()} THROUGH {d.limit.binding[1].upper()} (largest clear ×{d.limit.factor:.3g})"
+            notes.append(f"3D: ×{k:g} puts {d.limit.binding[0]} through {d.limit.binding[1]} even with the gap "
+                         f"drawn {gap:g} µm; the largest factor that keeps the bodies apart is "
+                         f"×{d.limit.factor:.3g}")
+    drive_hz = params.omega1 / params.drive_period
+    strobe_text = (f"strobe: 1 pose per drive period at true time · carrier {drive_hz:.4g} Hz shown at "
+                   f"{st.apparent_hz:.3g} Hz\n({st.apparent_hz * PLAYBACK_SPEED:.2g} Hz on screen at "
+                   f"{PLAYBACK_SPEED:g}× playback) · envelope at its true pace")
+    true_text = f"{E.TIMELINE_T}: true motion, carrier {drive_hz:.4g} Hz (scrub it; Play the strobe timeline)"
+
+    if scene:
+        _log_scene(rr, rec, P, meshes, size, label, strobe_text, true_text)
+
+    # poses on t/sample: gimbal and plate every s-th sample; the slow substrate turn needs fewer
+    dtau = params.drive_period / run.samples_per_period
+    turn_per_sample = abs(kt * params.omega_z) * dtau
+    s_sub = max(s, s * int(TURN_STEP / (turn_per_sample * s))) if turn_per_sample > 0 else n
+    sub = np.arange(0, n, s_sub)
+    index = lambda idx: [rr.TimeColumn(E.TIMELINE_T, duration=t[idx]),
+                         rr.TimeColumn(E.TIMELINE_SAMPLE, sequence=idx)]
+    points: dict[str, int] = {}
+    # the local rotations of the scene graph (gyroviz.core.kinematics.orientations: substrate
+    # about z, gimbal about x, plate about the gimbal's y), without the world products
+    for body, idx, q in (("substrate", sub, _axis_quat(kt * params.omega_z * run.tau[sub], 2)),
+                         ("gimbal", sel, _axis_quat(k * run.phi[sel], 0)),
+                         ("plate", sel, _axis_quat(k * run.theta[sel], 1))):
+        rr.send_columns(P(E.BODIES[body]), indexes=index(idx), columns=rr.Transform3D.columns(quaternion=q),
+                        recording=rec)
+        points[E.BODIES[body]] = len(idx)
+    # the strobe timeline: its own chunks, without t or sample, so each timeline has one pose set
+    strobe_t = [rr.TimeColumn(TIMELINE_STROBE, duration=st.tau / params.omega1)]
+    for body, q in (("substrate", _axis_quat(kt * params.omega_z * st.tau, 2)),
+                    ("gimbal", _axis_quat(k * st.phi, 0)), ("plate", _axis_quat(k * st.theta, 1))):
+        rr.send_columns(P(E.BODIES[body]), indexes=strobe_t, columns=rr.Transform3D.columns(quaternion=q),
+                        recording=rec)
+    points[f"{TIMELINE_STROBE}:poses"] = len(st)
+    return Motion(k, kt, s, len(st), st.apparent_hz, d.limit.factor if d else math.inf,
+                  d.true_limit.factor if d else math.inf, gap, true_gap, bool(d and d.overlap), label, notes,
+                  colors, mesh_source, size, points)
+
+
+def _log_scene(rr, rec, P, meshes, size: float, label: str, strobe_text: str, true_text: str) -> None:
+    rr.log(P(E.WORLD), rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True, recording=rec)
+    for body, path in E.MESHES.items():
+        m = meshes.get(body)
+        if m is not None:
+            rr.log(P(path), rr.Mesh3D(vertex_positions=m.positions * MM, vertex_normals=m.normals,
+                                      vertex_colors=m.vertex_colors,
+                                      albedo_factor=None if m.vertex_colors is not None else _rgb(m.color)),
+                   static=True, recording=rec)
+    # the two rotation axes, named at their ends, instead of unlabelled triads at the origin
+    for path, end, color, text in ((DRIVE_AXIS, (0.5 * size, 0.0, 0.0), (120, 170, 255), "drive axis x (φ)"),
+                                   (SENSE_AXIS, (0.0, 0.36 * size, 0.0), (255, 190, 90), "sense axis y (θ)")):
+        e = np.array(end)
+        rr.log(P(path), rr.LineStrips3D([[-e, e]], radii=0.002 * size, colors=color), static=True, recording=rec)
+        rr.log(P(f"{path}/name"), rr.Points3D([1.08 * e], radii=0.0, colors=color, labels=[text], show_labels=True),
+               static=True, recording=rec)
+    rr.log(P(E.LABEL), rr.Points3D([[0.0, -0.5 * size, -0.12 * size]], radii=0.0, show_labels=True,
+                                   labels=[label], colors=(230, 230, 230)), static=True, recording=rec)
+    # what the 3D view shows depends on the timeline: one label per timeline, at its start
+    rr.log(P(STROBE_LABEL), rr.Points3D([[0.0, -0.5 * size, -0.24 * size]], radii=0.0, show_labels=True,
+                                        colors=(200, 220, 160)), static=True, recording=rec)
+    for index, text in (([rr.TimeColumn(TIMELINE_STROBE, duration=[0.0])], strobe_text),
+                        ([rr.TimeColumn(E.TIMELINE_T, duration=[0.0]), rr.TimeColumn(E.TIMELINE_SAMPLE, sequence=[0])],
+                         true_text)):
+        rr.send_columns(P(STROBE_LABEL), indexes=index, columns=rr.Points3D.columns(labels=[text]), recording=rec)
