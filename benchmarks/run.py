@@ -1,4 +1,4 @@
-"""Run every benchmark: `python benchmarks/run.py [NAME ...]` (NAME: core, msm, viewer, recording).
+"""Run every benchmark: `python benchmarks/run.py [NAME ...]` (NAME: core, msm, viewer, recording, movie).
 
 Each `bench_*.py` beside this file has a `main()` that prints medians and ratios against a
 baseline measured in the same run, so a noisy shared machine still gives comparable figures.

@@ -45,7 +45,8 @@ class Box:
     half: tuple[float, float, float]
 
 
-def _box(name: str, x0: float, x1: float, y0: float, y1: float, z0: float, z1: float) -> Box:
+def box(name: str, x0: float, x1: float, y0: float, y1: float, z0: float, z1: float) -> Box:
+    """The box between two corners (um)."""
     return Box(name, (0.5 * (x0 + x1), 0.5 * (y0 + y1), 0.5 * (z0 + z1)),
                (0.5 * abs(x1 - x0), 0.5 * abs(y1 - y0), 0.5 * abs(z1 - z0)))
 
@@ -54,33 +55,33 @@ def body_boxes(g: Geometry) -> dict[str, list[Box]]:
     """The boxes of each body that can collide: "frame" (gimbal), "plate", "substrate", "anchors"."""
     h = 0.5 * g.thickness
     ox, oy, ix, iy = 0.5 * g.frame_outer_x, 0.5 * g.frame_outer_y, 0.5 * g.frame_inner_x, 0.5 * g.frame_inner_y
-    frame = [_box("frame +y side", -ox, ox, iy, oy, -h, h), _box("frame -y side", -ox, ox, -oy, -iy, -h, h),
-             _box("frame +x side", ix, ox, -iy, iy, -h, h), _box("frame -x side", -ox, -ix, -iy, iy, -h, h)]
+    frame = [box("frame +y side", -ox, ox, iy, oy, -h, h), box("frame -y side", -ox, ox, -oy, -iy, -h, h),
+             box("frame +x side", ix, ox, -iy, iy, -h, h), box("frame -x side", -ox, -ix, -iy, iy, -h, h)]
     px, py = 0.5 * g.plate_x, 0.5 * g.plate_y
     if g.has_proof_mass:
         mx, my, H = 0.5 * g.proof_mass_x, 0.5 * g.proof_mass_y, 0.5 * g.proof_mass_height
-        plate = [_box("plate", -px, px, my, py, -h, h), _box("plate", -px, px, -py, -my, -h, h),
-                 _box("plate", mx, px, -my, my, -h, h), _box("plate", -px, -mx, -my, my, -h, h),
-                 _box("proof mass", -mx, mx, -my, my, -H, H)]
+        plate = [box("plate", -px, px, my, py, -h, h), box("plate", -px, px, -py, -my, -h, h),
+                 box("plate", mx, px, -my, my, -h, h), box("plate", -px, -mx, -my, my, -h, h),
+                 box("proof mass", -mx, mx, -my, my, -H, H)]
     else:
-        plate = [_box("plate", -px, px, -py, py, -h, h)]
+        plate = [box("plate", -px, px, -py, py, -h, h)]
     top, bottom = g.substrate_top, g.substrate_top - g.substrate_thickness
     sx = g.pad_x0 + g.anchor_size + g.substrate_margin
     sy = 0.5 * max(g.pad_y, g.frame_outer_y) + g.substrate_margin
     if g.pit_depth > 0:
         floor, qx, qy = top - g.pit_depth, 0.5 * g.pit_x, 0.5 * g.pit_y
-        substrate = [_box("substrate", -sx, sx, -sy, sy, bottom, floor),
-                     _box("substrate", qx, sx, -sy, sy, floor, top), _box("substrate", -sx, -qx, -sy, sy, floor, top),
-                     _box("substrate", -qx, qx, qy, sy, floor, top), _box("substrate", -qx, qx, -sy, -qy, floor, top)]
+        substrate = [box("substrate", -sx, sx, -sy, sy, bottom, floor),
+                     box("substrate", qx, sx, -sy, sy, floor, top), box("substrate", -sx, -qx, -sy, sy, floor, top),
+                     box("substrate", -qx, qx, qy, sy, floor, top), box("substrate", -qx, qx, -sy, -qy, floor, top)]
     else:
-        substrate = [_box("substrate", -sx, sx, -sy, sy, bottom, top)]
+        substrate = [box("substrate", -sx, sx, -sy, sy, bottom, top)]
     anchors = []
     for s in (-1.0, 1.0):
         x0, x1 = sorted((s * g.pad_x0, s * (g.pad_x0 + g.anchor_size)))
-        anchors.append(_box("clamp pad", x0, x1, -0.5 * g.pad_y, 0.5 * g.pad_y, -h, h))
+        anchors.append(box("clamp pad", x0, x1, -0.5 * g.pad_y, 0.5 * g.pad_y, -h, h))
         for yc in (-0.5 * g.anchor_spacing, 0.5 * g.anchor_spacing):
             a = 0.5 * g.anchor_size
-            anchors.append(_box("anchor", x0, x1, yc - a, yc + a, top, h))
+            anchors.append(box("anchor", x0, x1, yc - a, yc + a, top, h))
     return {"frame": frame, "plate": plate, "substrate": substrate, "anchors": anchors}
 
 
