@@ -124,7 +124,9 @@ def plan_frames(run, spec: MovieSpec) -> FramePlan:
     T = p.drive_period
     k = np.floor(t * p.omega1 / T)
     phase = np.mod(np.arange(n) * (spec.carrier_hz / spec.fps), 1.0)
-    tau_pose = np.clip((k + phase) * T, run.tau[0], run.tau[-1])
+    tau_pose = (k + phase) * T
+    # past the run's end the instant moves one period back: the same carrier phase
+    tau_pose = np.clip(np.where(tau_pose > run.tau[-1], tau_pose - T, tau_pose), run.tau[0], run.tau[-1])
     return FramePlan(t, tau_pose, hermite(run.tau, run.phi, run.dphi, tau_pose),
                      hermite(run.tau, run.theta, run.dtheta, tau_pose))
 

@@ -38,7 +38,8 @@ def _column(batches, name):
     """One column over all temporal chunks of an entity, sorted by the sample timeline."""
     import pyarrow as pa
 
-    tables = pa.concat_tables([pa.Table.from_batches([b]) for b in batches])
+    # the strobe timeline's poses are chunks of their own, without the sample timeline
+    tables = pa.concat_tables([pa.Table.from_batches([b]) for b in batches if "sample" in b.schema.names])
     order = np.argsort(tables.column("sample").to_numpy(), kind="stable")
     col = tables.column(name).combine_chunks()
     return col, order, tables
@@ -74,8 +75,8 @@ def test_entity_tree(logged):
                 f"{E.RESPONSE}/a1/stable", f"{E.RESPONSE}/a2/stable", f"{E.RESPONSE}/operating"]
     missing = [p for p in expected if "/" + p not in data]
     assert not missing
-    for body in E.BODIES.values():  # each body: axes (static) and a transform per sample
-        assert data["/" + body]["static"] and data["/" + body]["temporal"]
+    for body in E.BODIES.values():  # each body: a transform per sample (the axes are named lines)
+        assert data["/" + body]["temporal"]
     for mesh in E.MESHES.values():
         assert data["/" + mesh]["static"] and not data["/" + mesh]["temporal"]
 

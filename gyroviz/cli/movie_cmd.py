@@ -6,7 +6,12 @@ from __future__ import annotations
 import sys
 import time
 
-from gyroviz.cli.common import add_param_args, add_solver_args, params_from_args, tau_end_from_args
+from gyroviz.cli.common import (
+    add_param_args,
+    add_solver_args,
+    params_from_args,
+    tau_end_from_args,
+)
 
 PROGRESS_EVERY_S = 3.0
 
@@ -38,9 +43,9 @@ def register(sub) -> None:
 class _Progress:
     """A line every few seconds (rewritten in place on a terminal)."""
 
-    def __init__(self, stream=sys.stderr):
-        self.stream = stream
-        self.tty = stream.isatty()
+    def __init__(self, stream=None):
+        self.stream = sys.stderr if stream is None else stream
+        self.tty = self.stream.isatty()
         self.start = self.last = time.perf_counter()
 
     def __call__(self, done: int, total: int) -> None:

@@ -100,6 +100,7 @@ def run(args) -> int:
         raise
     print(f"  viewer: {info.decimation}; 3D angles ×{k:g}, substrate turn ×{kt:g} (1 = true scale); "
           f"logged in {info.elapsed_s:.1f} s")
+    print("".join(f"  {note}\n" for note in info.motion.notes), end="")
     sink.finish()
     print(f"  done in {time.perf_counter() - t_wall:.1f} s")
     return 0

@@ -31,7 +31,7 @@ from gyroviz.errors import ParameterError
 from gyroviz.geometry.geometry import Geometry
 
 #: gaps a drawing may use (um), tried in order when the true one is too shallow for K
-DRAWN_GAPS_UM: tuple[float, ...] = (20.0, 50.0, 100.0, 200.0, 500.0)
+DRAWN_GAPS_UM: tuple[float, ...] = (20.0, 50.0, 100.0, 200.0)  # 200 um: the frame clears 33 degrees
 QUARTER_TURN = 0.5 * math.pi  # factors are not searched beyond a quarter turn of the largest angle
 FRONT_POINTS = 128            # the Pareto front is coarsened to this many dominating corners
 
@@ -55,8 +55,8 @@ def body_boxes(g: Geometry) -> dict[str, list[Box]]:
     """The boxes of each body that can collide: "frame" (gimbal), "plate", "substrate", "anchors"."""
     h = 0.5 * g.thickness
     ox, oy, ix, iy = 0.5 * g.frame_outer_x, 0.5 * g.frame_outer_y, 0.5 * g.frame_inner_x, 0.5 * g.frame_inner_y
-    frame = [box("frame +y side", -ox, ox, iy, oy, -h, h), box("frame -y side", -ox, ox, -oy, -iy, -h, h),
-             box("frame +x side", ix, ox, -iy, iy, -h, h), box("frame -x side", -ox, -ix, -iy, iy, -h, h)]
+    frame = [box("gimbal frame +y side", -ox, ox, iy, oy, -h, h), box("gimbal frame -y side", -ox, ox, -oy, -iy, -h, h),
+             box("gimbal frame +x side", ix, ox, -iy, iy, -h, h), box("gimbal frame -x side", -ox, -ix, -iy, iy, -h, h)]
     px, py = 0.5 * g.plate_x, 0.5 * g.plate_y
     if g.has_proof_mass:
         mx, my, H = 0.5 * g.proof_mass_x, 0.5 * g.proof_mass_y, 0.5 * g.proof_mass_height

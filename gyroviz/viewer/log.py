@@ -63,6 +63,7 @@ class LogInfo:
     elapsed_s: float = 0.0
     mesh_source: str = ""
     size: float = 1.4
+    motion: object = None  # gyroviz.viewer.motion.Motion: the 3D drawing (factors, gap, strobe)
 
     @property
     def decimation(self) -> str:
@@ -228,7 +229,7 @@ def log_run(run, envelope=None, branches=None, *, exaggerate="auto", exaggerate_
                     exaggerate=k, exaggerate_turn=kt, decimation=info.decimation, name=name,
                     notes=[*notes, *motion.notes, f"meshes: {mesh_source}"])
     rr.log(P(E.SUMMARY), rr.TextDocument(text, media_type=rr.MediaType.MARKDOWN), static=True, recording=rec)
-    return dataclasses.replace(info, elapsed_s=time.perf_counter() - t_start)
+    return dataclasses.replace(info, elapsed_s=time.perf_counter() - t_start, motion=motion)
 
 
 def _residual_envelope(run, envelope, solution, budget: int):
