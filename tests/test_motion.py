@@ -184,7 +184,7 @@ def test_no_pose_at_the_default_factor_puts_a_body_through_another(logged):
     assert np.all(np.abs(w[..., 0]) < g.frame_inner_x / 2e3) and np.all(np.abs(w[..., 1]) < g.frame_inner_y / 2e3)
     # the label says the gap is drawn deeper
     label = data["/" + E.LABEL]["static"][0].column("Points3D:labels").to_pylist()[0][0]
-    assert "×50" in label and "gap under the structure drawn" in label and "true 10 µm" in label
+    assert "×50" in label and "gap drawn 100 µm" in label and "true 10 µm" in label
 
 
 def test_the_limit_matches_the_closed_form_tilts():

@@ -40,6 +40,8 @@ PLAYBACK_SPEED = 0.5        # ... and the default playback runs at half true spe
 DRIVE_AXIS = f"{E.SUBSTRATE}/drive_axis"
 SENSE_AXIS = f"{E.GIMBAL}/sense_axis"
 STROBE_LABEL = f"{E.WORLD}/timeline_label"
+# in front of the device and centred on screen for the blueprint's camera (eye at +x, -y, +z)
+LABEL_AT = np.array([0.45, -0.55, -0.1])
 
 
 def nice_factor(raw: float) -> float:
@@ -230,11 +232,11 @@ def log_motion(rr, rec, P, run, *, exaggerate="auto", exaggerate_turn="auto", ma
     colors = {"gimbal": (66, 135, 245), "plate": (245, 166, 35), **{b: m.color for b, m in meshes.items()}}
     size = scene_size()
 
-    label = f"φ, θ ×{k:g}   Ω_z·t ×{kt:g}   (1 = true scale)"
+    label = f"φ, θ ×{k:g} · Ω_z·t ×{kt:g} (1 = true scale)"
     notes: list[str] = []
     if d is not None:
         if d.deepened:
-            label += f"\ngap under the structure drawn {gap:g} µm (true {true_gap:g} µm): nothing touches"
+            label += f"\ngap drawn {gap:g} µm (true {true_gap:g} µm): nothing touches"
             notes.append(f"3D: gap under the structure drawn {gap:g} µm (true {true_gap:g} µm): at ×{k:g} the "
                          f"true gap would let {' and '.join(d.true_limit.binding)} overlap above "
                          f"×{d.true_limit.factor:.3g}")
@@ -244,10 +246,10 @@ def log_motion(rr, rec, P, run, *, exaggerate="auto", exaggerate_turn="auto", ma
                          f"drawn {gap:g} µm; the largest factor that keeps the bodies apart is "
                          f"×{d.limit.factor:.3g}")
     drive_hz = params.omega1 / params.drive_period
-    strobe_text = (f"strobe: 1 pose per drive period at true time · carrier {drive_hz:.4g} Hz shown at "
-                   f"{st.apparent_hz:.3g} Hz\n({st.apparent_hz * PLAYBACK_SPEED:.2g} Hz on screen at "
-                   f"{PLAYBACK_SPEED:g}× playback) · envelope at its true pace")
-    true_text = f"{E.TIMELINE_T}: true motion, carrier {drive_hz:.4g} Hz (scrub it; Play the strobe timeline)"
+    strobe_text = (f"strobe timeline: 1 pose per drive period\ncarrier {drive_hz:.4g} Hz shown at "
+                   f"{st.apparent_hz:.3g} Hz ({st.apparent_hz * PLAYBACK_SPEED:.2g} Hz at {PLAYBACK_SPEED:g}× play)"
+                   f"\nenvelope at its true pace, true time t")
+    true_text = f"{E.TIMELINE_T} timeline: true motion\ncarrier at {drive_hz:.4g} Hz: scrub it,\nor Play the strobe timeline"
 
     if scene:
         _log_scene(rr, rec, P, meshes, size, label, strobe_text, true_text)
@@ -296,10 +298,10 @@ def _log_scene(rr, rec, P, meshes, size: float, label: str, strobe_text: str, tr
         rr.log(P(path), rr.LineStrips3D([[-e, e]], radii=0.002 * size, colors=color), static=True, recording=rec)
         rr.log(P(f"{path}/name"), rr.Points3D([1.08 * e], radii=0.0, colors=color, labels=[text], show_labels=True),
                static=True, recording=rec)
-    rr.log(P(E.LABEL), rr.Points3D([[0.0, -0.5 * size, -0.12 * size]], radii=0.0, show_labels=True,
+    rr.log(P(E.LABEL), rr.Points3D([LABEL_AT * size], radii=0.0, show_labels=True,
                                    labels=[label], colors=(230, 230, 230)), static=True, recording=rec)
     # what the 3D view shows depends on the timeline: one label per timeline, at its start
-    rr.log(P(STROBE_LABEL), rr.Points3D([[0.0, -0.5 * size, -0.24 * size]], radii=0.0, show_labels=True,
+    rr.log(P(STROBE_LABEL), rr.Points3D([(LABEL_AT + (0.0, 0.0, -0.14)) * size], radii=0.0, show_labels=True,
                                         colors=(200, 220, 160)), static=True, recording=rec)
     for index, text in (([rr.TimeColumn(TIMELINE_STROBE, duration=[0.0])], strobe_text),
                         ([rr.TimeColumn(E.TIMELINE_T, duration=[0.0]), rr.TimeColumn(E.TIMELINE_SAMPLE, sequence=[0])],
