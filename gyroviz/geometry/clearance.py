@@ -113,6 +113,20 @@ def _overlap(ca, ra, ea, cb, rb, eb) -> np.ndarray:
     return ~np.any((d >= rA + rB - 1e-9 * norm) & (norm > 1e-9), axis=-1)
 
 
+def _radial(c: np.ndarray, e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Smallest and largest distance from O of the points of each box."""
+    far = np.linalg.norm(np.abs(c) + e, axis=-1)
+    near = np.linalg.norm(np.maximum(np.abs(c) - e, 0.0), axis=-1)
+    return near, far
+
+
+def _radial_overlap(ca, ea, cb, eb) -> np.ndarray:
+    """(boxes a, boxes b): whether the distance ranges from O of two boxes overlap."""
+    na, fa = _radial(ca, ea)
+    nb, fb = _radial(cb, eb)
+    return (na[:, None] <= fb[None, :]) & (nb[None, :] <= fa[:, None])
+
+
 def _arrays(boxes: list[Box]) -> tuple[np.ndarray, np.ndarray]:
     return np.array([b.center for b in boxes], float), np.array([b.half for b in boxes], float)
 
@@ -135,20 +149,21 @@ def _hits(boxes: dict[str, list[Box]], phi: np.ndarray, theta: np.ndarray) -> di
     for a, b in pairs:
         ca, ea = _arrays(boxes[a])
         cb, eb = _arrays(boxes[b])
+        # every rotation here is about an axis through O, so a point keeps its distance from O:
+        # boxes whose distance ranges from O do not overlap can never touch
+        near = _radial_overlap(ca, ea, cb, eb)
+        if not near.any():
+            continue
+        ii, jj = np.nonzero(near)
         ra, rb = placed[a], placed[b]
-        # (n, boxes_a, boxes_b)
-        CA = np.einsum("nij,aj->nai", ra, ca)[:, :, None, :]
-        CB = np.einsum("nij,bj->nbi", rb, cb)[:, None, :, :]
-        RA = ra[:, None, None]
-        RB = rb[:, None, None]
-        hit = _overlap(np.broadcast_to(CA, (n, len(ca), len(cb), 3)), np.broadcast_to(RA, (n, len(ca), len(cb), 3, 3)),
-                       np.broadcast_to(ea[None, :, None], (n, len(ca), len(cb), 3)),
-                       np.broadcast_to(CB, (n, len(ca), len(cb), 3)), np.broadcast_to(RB, (n, len(ca), len(cb), 3, 3)),
-                       np.broadcast_to(eb[None, None], (n, len(ca), len(cb), 3)))
-        for i, ba in enumerate(boxes[a]):
-            for j, bb in enumerate(boxes[b]):
-                key = (ba.name, bb.name)
-                out[key] = out.get(key, np.zeros(n, bool)) | hit[:, i, j]
+        m = len(ii)
+        CA = np.einsum("nij,aj->nai", ra, ca[ii])   # (n, pairs, 3)
+        CB = np.einsum("nij,bj->nbi", rb, cb[jj])
+        hit = _overlap(CA, np.broadcast_to(ra[:, None], (n, m, 3, 3)), np.broadcast_to(ea[ii], (n, m, 3)),
+                       CB, np.broadcast_to(rb[:, None], (n, m, 3, 3)), np.broadcast_to(eb[jj], (n, m, 3)))
+        for col, (i, j) in enumerate(zip(ii, jj)):
+            key = (boxes[a][i].name, boxes[b][j].name)
+            out[key] = out.get(key, np.zeros(n, bool)) | hit[:, col]
     return out
 
 
