@@ -260,6 +260,18 @@ def _check_out(path: Path, what: str) -> None:
         raise ParameterError(f"{what} {str(path)!r}: folder {str(path.parent)!r} does not exist")
 
 
+def check_outputs(out: str | os.PathLike, gif: str | os.PathLike | None = None) -> None:
+    """Refuse an output that is not .mp4 (.gif), that exists, or whose folder does not."""
+    out = Path(out)
+    if out.suffix.lower() != ".mp4":
+        raise ParameterError(f"--out {str(out)!r} is not allowed: an .mp4 file")
+    _check_out(out, "movie")
+    if gif is not None:
+        if Path(gif).suffix.lower() != ".gif":
+            raise ParameterError(f"--gif {str(gif)!r} is not allowed: a .gif file")
+        _check_out(Path(gif), "GIF")
+
+
 def render_movie(run, out: str | os.PathLike, spec: MovieSpec = MovieSpec(), *, envelope=None, gif=None,
                  title: str = "", progress: Callable[[int, int], None] | None = None) -> MovieResult:
     """Render `run` to an MP4 at `out` (and a GIF at `gif`).
@@ -293,13 +305,7 @@ def render_movie(run, out: str | os.PathLike, spec: MovieSpec = MovieSpec(), *, 
 
     out = Path(out)
     gif_path = Path(gif) if gif is not None else None
-    if out.suffix.lower() != ".mp4":
-        raise ParameterError(f"--out {str(out)!r} is not allowed: an .mp4 file")
-    _check_out(out, "movie")
-    if gif_path is not None:
-        if gif_path.suffix.lower() != ".gif":
-            raise ParameterError(f"--gif {str(gif_path)!r} is not allowed: a .gif file")
-        _check_out(gif_path, "GIF")
+    check_outputs(out, gif_path)
     t0 = time.perf_counter()
     plan = plan_frames(run, spec)
     p = run.params
@@ -311,7 +317,7 @@ def render_movie(run, out: str | os.PathLike, spec: MovieSpec = MovieSpec(), *, 
         d = drawing(Geometry(), k, plan.phi, plan.theta)
     drive_hz = p.omega1 / p.drive_period
     span = plan.t[-1] - plan.t[0]
-    label = f"φ, θ ×{k:g} (1 = true scale)"
+    label = f"φ, θ ×{k:g} (1 = true scale) · seen from the substrate (its Ω_z turn not drawn)"
     if d.deepened:
         label += f" · gap drawn {d.limit.gap_um:g} µm (true {d.true_limit.gap_um:g} µm)"
     if d.overlap:

@@ -63,12 +63,13 @@ class _Progress:
 
 
 def run(args) -> int:
-    from gyroviz.movie import MovieSpec, parse_size, render_movie
+    from gyroviz.movie import MovieSpec, check_outputs, parse_size, render_movie
     from gyroviz.viewer.motion import parse_factor
 
     t_wall = time.perf_counter()
     w, h = parse_size(args.size)
     parse_factor(args.exaggerate, 1.0, "--exaggerate")
+    check_outputs(args.out, args.gif)  # before any work
     spec = MovieSpec(width=w, height=h, fps=args.fps, duration_s=args.duration, start_s=args.start,
                      end_s=args.end, carrier_hz=args.carrier_hz, exaggerate=args.exaggerate)
     envelope = None
