@@ -22,6 +22,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -228,8 +229,8 @@ class DeviceDrawing:
         moving = np.concatenate([self.anchors, self.gimbal @ r1.T, self.plate @ r2.T])
         rgb = np.concatenate([self.anchors_rgb, self.gimbal_rgb, self.plate_rgb])
         xy, c = self._visible(moving, rgb)
-        self.poly.set_verts(np.concatenate([self.sub2d, xy]))
-        self.poly.set_facecolor(np.concatenate([self.sub_rgb, c]))
+        self.poly.set_verts(np.concatenate([self.sub2d, xy]))  # type: ignore[arg-type]  # arrays work
+        self.poly.set_facecolor(np.concatenate([self.sub_rgb, c]))  # type: ignore[arg-type]
 
 
 # the clip -------------------------------------------------------------------------------------
@@ -342,7 +343,7 @@ def render_movie(run, out: str | os.PathLike, spec: MovieSpec = MovieSpec(), *, 
     a1, a2, et = np.asarray(env.a1)[inside] * 1e3, np.asarray(env.a2)[inside] * 1e3, et[inside]
     top = 1.12 * max(float(np.max(a1, initial=0)), float(np.max(a2, initial=0)), 1e-12)
     axes, cursors, dots = [], [], []
-    text_kw = {"color": "#d0d0d0", "fontsize": fs}
+    text_kw: dict[str, Any] = {"color": "#d0d0d0", "fontsize": fs}
     for i, (a, name, rgb, values) in enumerate(((a1, "φ drive", BODY_RGB["gimbal"], plan.phi),
                                                 (a2, "θ sense", BODY_RGB["plate"], plan.theta))):
         ax = fig.add_axes((0.62, 0.56 - 0.45 * i, 0.36, 0.36), facecolor="#1e2028")
@@ -390,10 +391,10 @@ def render_movie(run, out: str | os.PathLike, spec: MovieSpec = MovieSpec(), *, 
                 dot.set_data([plan.t[j]], [values[j] * 1e3])
                 ax.draw_artist(cur)
                 ax.draw_artist(dot)
-            rgb = np.asarray(canvas.buffer_rgba())[:, :, :3]
-            writer.send(np.ascontiguousarray(rgb))
+            pixels = np.asarray(canvas.buffer_rgba())[:, :, :3]
+            writer.send(np.ascontiguousarray(pixels))
             if gif_path is not None and j % gif_step == 0:
-                gif_frames.append(rgb[::gif_scale, ::gif_scale].copy())
+                gif_frames.append(pixels[::gif_scale, ::gif_scale].copy())
             if progress is not None:
                 progress(j + 1, frames)
         writer.close()
