@@ -167,18 +167,28 @@ def _hits(boxes: dict[str, list[Box]], phi: np.ndarray, theta: np.ndarray) -> di
     return out
 
 
-def pareto_front(phi, theta, points: int = FRONT_POINTS) -> tuple[np.ndarray, np.ndarray]:
-    """Corners (|phi|, |theta|) that dominate every sample: the Pareto front of the absolute
-    angles, coarsened to at most `points` corners (each the componentwise max of a run of
-    consecutive front points, so it still dominates them)."""
+def pareto_front(phi, theta, points: int = FRONT_POINTS, bins: int = 8192) -> tuple[np.ndarray, np.ndarray]:
+    """Corners (|phi|, |theta|) that dominate every sample, at most `points` of them.
+
+    The samples are binned by |phi| (`bins` bins); each bin is represented by its upper edge
+    and the largest |theta| in it, which dominates the bin's samples (conservative by one bin
+    width, 1/8192 of the peak |phi|). The Pareto front of those corners is coarsened to
+    `points` corners, each the componentwise max of a run of consecutive front points."""
     a, b = np.abs(np.asarray(phi, float)).ravel(), np.abs(np.asarray(theta, float)).ravel()
     if len(a) == 0:
         return np.zeros(0), np.zeros(0)
-    order = np.argsort(-a)                 # |phi| descending (a tie may keep a dominated point: harmless)
+    top = float(a.max())
+    if top > 0 and len(a) > bins:
+        idx = np.minimum((a * (bins / top)).astype(np.int64), bins - 1)
+        best = np.full(bins, -1.0)
+        np.maximum.at(best, idx, b)
+        used = best >= 0
+        a, b = (np.arange(1, bins + 1) * (top / bins))[used], best[used]
+    order = np.argsort(-a, kind="stable")  # |phi| descending (a tie may keep a dominated point: harmless)
     a, b = a[order], b[order]
-    best = np.maximum.accumulate(b)
+    best_so_far = np.maximum.accumulate(b)
     keep = np.ones(len(a), bool)
-    keep[1:] = b[1:] > best[:-1]
+    keep[1:] = b[1:] > best_so_far[:-1]
     fa, fb = a[keep], b[keep]              # |phi| falls, |theta| rises along the front
     if len(fa) > points:
         edges = np.linspace(0, len(fa), points + 1).astype(int)
