@@ -26,6 +26,7 @@ from typing import Mapping
 
 import numpy as np
 
+from gyroviz.errors import ParameterError
 from gyroviz.recording import scene, schema
 from gyroviz.recording.mcapfile import McapWriter
 
@@ -42,11 +43,56 @@ BLOCK = 8192           # samples per SampleBlock message (simulate hands over 81
 CHUNK_BLOCKS = 4       # SampleBlocks per chunk (1.6 MB): a killed run loses at most one chunk
 CHUNK_SAMPLES = CHUNK_BLOCKS * BLOCK
 MAX_FRAMES = 1024      # decimated samples (plot channel and 3D frames) per run
+MAX_NS = 2**63 - 1     # log times are unsigned 64-bit; the signed range keeps every reader happy
+# The channels `register` creates, in order: their ids are 1, 2, 3, 4. The sealed metadata
+# promises them (key ``channels``), so a damaged Channel or Schema record is found, and the
+# samples are still known by their channel id.
+LAYOUT = ((TOPIC_SAMPLES, "gyroviz.SampleBlock"), (TOPIC_PLOT, "gyroviz.Sample"),
+          (TOPIC_TF, "foxglove.FrameTransforms"), (TOPIC_SCENE, "foxglove.SceneUpdate"))
 
 
 def ns(t: float) -> int:
     """Seconds -> integer nanoseconds, the MCAP log time."""
     return int(round(t * 1e9))
+
+
+def check_time_span(tau_end: float, omega1: float) -> None:
+    """Refuse a run whose physical end time t = tau_end / omega1 has no nanosecond log time."""
+    t_end = float(tau_end) / float(omega1)
+    if not (math.isfinite(t_end) and 0 <= t_end * 1e9 < MAX_NS):
+        raise ParameterError(f"tau_end={tau_end!r} with omega1={omega1!r} is not allowed: the run ends at "
+                             f"t = {t_end:.4g} s, past the {MAX_NS / 1e9:.3g} s that MCAP nanosecond log times "
+                             "can hold; raise omega1 or shorten the run")
+
+
+def schema_data() -> dict[str, bytes]:
+    """Schema name -> Schema record data, for every schema of a gyroviz recording."""
+    from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
+    from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
+    from mcap_protobuf.schema import build_file_descriptor_set
+
+    data = {f"gyroviz.{n}": schema.SCHEMA_DATA for n in ("SampleBlock", "Sample", "EnvelopeBlock")}
+    for cls in (FrameTransforms, SceneUpdate):
+        data[cls.DESCRIPTOR.full_name] = build_file_descriptor_set(cls).SerializeToString()
+    return data
+
+
+def promise() -> str:
+    """The ``channels`` metadata value: ``id=topic=schema=crc32 of the schema data;...``."""
+    data = schema_data()
+    return ";".join(f"{i}={topic}={name}={zlib.crc32(data[name])}" for i, (topic, name) in enumerate(LAYOUT, 1))
+
+
+def parse_promise(text: str | None) -> dict[int, tuple[str, str, int | None]]:
+    """Channel id -> (topic, schema name, schema CRC or None) promised by the metadata; files
+    written before the promise was stored had the same channels in the same order."""
+    if text is None:
+        return {i: (topic, name, None) for i, (topic, name) in enumerate(LAYOUT, 1)}
+    out = {}
+    for item in text.split(";"):
+        i, topic, name, crc = item.split("=")
+        out[int(i)] = (topic, name, int(crc))
+    return out
 
 
 def strobe_stride(n: int, samples_per_period: int, max_frames: int = MAX_FRAMES) -> int:
@@ -79,24 +125,12 @@ class Channels:
 
 
 def register(w: McapWriter, exaggerate: float) -> Channels:
-    """Schemas and channels of a gyroviz recording (the envelope channel comes at the end)."""
-    from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
-    from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
-    from mcap_protobuf.schema import build_file_descriptor_set
-
-    def own(name):
-        return w.add_schema(f"gyroviz.{name}", schema.SCHEMA_DATA)
-
-    def foxglove(cls):
-        return w.add_schema(cls.DESCRIPTOR.full_name, build_file_descriptor_set(cls).SerializeToString())
-
-    return Channels(
-        samples=w.add_channel(TOPIC_SAMPLES, own("SampleBlock"), {"samples_per_message": str(BLOCK)}),
-        plot=w.add_channel(TOPIC_PLOT, own("Sample")),
-        tf=w.add_channel(TOPIC_TF, foxglove(FrameTransforms), {"exaggerate": repr(exaggerate)}),
-        scene=w.add_channel(TOPIC_SCENE, foxglove(SceneUpdate)),
-        envelope_schema=own("EnvelopeBlock"),
-    )
+    """Schemas and channels of a gyroviz recording, in the order of `LAYOUT` (the envelope
+    channel comes at the end)."""
+    data = schema_data()
+    meta = {TOPIC_SAMPLES: {"samples_per_message": str(BLOCK)}, TOPIC_TF: {"exaggerate": repr(exaggerate)}}
+    ids = [w.add_channel(topic, w.add_schema(name, data[name]), meta.get(topic)) for topic, name in LAYOUT]
+    return Channels(*ids, envelope_schema=w.add_schema("gyroviz.EnvelopeBlock", data["gyroviz.EnvelopeBlock"]))
 
 
 def write_scene(w: McapWriter, ch: Channels, glbs: Mapping[str, bytes]) -> None:
@@ -148,8 +182,10 @@ def write_envelope(w: McapWriter, ch: Channels, kind: str, env, omega1: float) -
     tau = np.asarray(env.tau, float)
     t = tau / omega1
     cols = [np.asarray(getattr(env, k), float) for k in ("a1", "a2", "Psi1", "Psi2")]
-    w.add_chunk([(channel, ns(t[s]), s // BLOCK, [schema.encode_envelope((tau[sl], t[sl], *(c[sl] for c in cols)))])
-                 for s in range(0, len(tau), BLOCK) for sl in [slice(s, s + BLOCK)]])
+    messages = [(channel, ns(t[s]), s // BLOCK, [schema.encode_envelope((tau[sl], t[sl], *(c[sl] for c in cols)))])
+                for s in range(0, len(tau), BLOCK) for sl in [slice(s, s + BLOCK)]]
+    for c in range(0, len(messages), CHUNK_BLOCKS):  # chunks of bounded size, like the samples'
+        w.add_chunk(messages[c:c + CHUNK_BLOCKS])
 
 
 def seal(meta: Mapping[str, str]) -> int:

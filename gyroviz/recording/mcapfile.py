@@ -62,8 +62,9 @@ class McapWriter:
 
     SYNC_EVERY = 16 << 20
 
-    def __init__(self, fd: int, library: str) -> None:
+    def __init__(self, fd: int, library: str, compression: str = "") -> None:
         self._fd, self.pos, self._unsynced = fd, 0, 0
+        self.compression = compression
         self._schemas: list[Schema] = []
         self._channels: list[Channel] = []
         self._chunks: list[ChunkIndex] = []
@@ -173,6 +174,8 @@ class McapWriter:
         crc = 0
         for p in buffers:
             crc = crc32(p, crc)
+        if self.compression and size >= _SMALL * 16:  # small chunks (views, scene) gain nothing
+            return self._add_compressed(buffers, size, crc, index, times)
         start, end = min(times), max(times)
         self._span = [min(self._span[0], start), max(self._span[1], end)] if self._span else [start, end]
         buffers[0] = _CHUNK_HEAD.pack(Opcode.CHUNK, 40 + size, start, end, size, crc, 0, size)
@@ -190,6 +193,50 @@ class McapWriter:
                                        chunk_length=chunk_length, message_index_offsets=offsets,
                                        message_index_length=len(indexes), compression="",
                                        compressed_size=size, uncompressed_size=size))
+
+    def _add_compressed(self, buffers: list, size: int, crc: int, index, times) -> None:
+        """The chunk of `buffers` (records, `size` bytes, CRC `crc`) compressed; the message
+        index offsets stay offsets into the uncompressed records, as MCAP has them."""
+        if self.compression == "zstd":
+            import zstandard
+
+            c = zstandard.ZstdCompressor(level=1).compressobj()
+            data = b"".join([*(c.compress(p) for p in buffers[1:]), c.flush()])
+        else:
+            import lz4.frame
+
+            c = lz4.frame.LZ4FrameCompressor()
+            data = b"".join([c.begin(), *(c.compress(p) for p in buffers[1:]), c.flush()])
+        name = self.compression.encode()
+        head = struct.pack("<BQQQQII", Opcode.CHUNK, 8 + 8 + 8 + 4 + 4 + len(name) + 8 + len(data),
+                           min(times), max(times), size, crc, len(name)) + name + struct.pack("<Q", len(data))
+        self._emit(head, data, index, times, size, len(data))
+
+    def _emit(self, head: bytes, data, index, times, size: int, stored: int) -> None:
+        start, end = min(times), max(times)
+        self._span = [min(self._span[0], start), max(self._span[1], end)] if self._span else [start, end]
+        chunk_start, chunk_length = self.pos, len(head) + stored
+        indexes, offsets = [], {}
+        at = chunk_start + chunk_length
+        for channel, records in index.items():
+            body = np.asarray(records, dtype="<u8").tobytes()
+            offsets[channel] = at
+            indexes += (_INDEX_HEAD.pack(Opcode.MESSAGE_INDEX, 6 + len(body), channel, len(body)), body)
+            at += _INDEX_HEAD.size + len(body)
+        indexes = b"".join(indexes)
+        self._write([head, data, indexes])
+        self._chunks.append(ChunkIndex(message_start_time=start, message_end_time=end, chunk_start_offset=chunk_start,
+                                       chunk_length=chunk_length, message_index_offsets=offsets,
+                                       message_index_length=len(indexes), compression=self.compression,
+                                       compressed_size=stored, uncompressed_size=size))
+
+    def counts_by_topic(self) -> dict[str, int]:
+        """Messages written so far, per topic."""
+        topics = {c.id: c.topic for c in self._channels}
+        out: dict[str, int] = {}
+        for cid, n in self._counts.items():
+            out[topics[cid]] = out.get(topics[cid], 0) + n
+        return out
 
     # Closing ------------------------------------------------------------------------------
     def finish(self) -> None:

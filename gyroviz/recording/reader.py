@@ -7,9 +7,11 @@ one `RecordingError` naming the file and what is wrong — never silently wrong 
 
 from __future__ import annotations
 
+import io
 import json
 import math
 import os
+import stat
 import struct
 import zlib
 from dataclasses import dataclass, field
@@ -18,13 +20,29 @@ from typing import Any
 
 import numpy as np
 from mcap.exceptions import EndOfFile, InvalidMagic, McapError, RecordLengthLimitExceeded
-from mcap.records import Attachment, Channel, Footer, Message, Metadata, Schema, Statistics
+from mcap.data_stream import ReadDataStream
+from mcap.opcode import Opcode
+from mcap.records import Attachment, Channel, Chunk, DataEnd, Footer, Message, Metadata, Schema, Statistics
 from mcap.stream_reader import CRCValidationError, StreamReader
+
+try:
+    import zstandard
+except ImportError:  # pragma: no cover
+    zstandard = None
+try:
+    import lz4.frame
+except ImportError:  # pragma: no cover
+    lz4 = None
+try:  # ISA-L's CRC-32: the same polynomial, several times faster than zlib's
+    from isal.isal_zlib import crc32
+except ImportError:  # pragma: no cover
+    from zlib import crc32
 
 from gyroviz.core.params import PARAM_NAMES, Params
 from gyroviz.core.simulate import Run, SolverStats
 from gyroviz.errors import GyrovizError, RecordingError
 from gyroviz.recording import layout, schema
+from gyroviz.recording.lock import check_not_live
 
 MAGIC = b"\x89MCAP0\r\n"
 FOOTER_BYTES = 1 + 8 + 8 + 8 + 4
@@ -123,18 +141,32 @@ class Content:
     envelope_channel: Channel | None = None
     scene: Message | None = None
     footer: Footer | None = None
+    promised: dict = field(default_factory=dict)      # channel id -> (topic, schema, crc), from the metadata
+    data_channels: dict = field(default_factory=dict)  # id -> Channel, before DataEnd
+    data_schemas: dict = field(default_factory=dict)
+    summary_channels: dict = field(default_factory=dict)  # their copies in the summary
+    summary_schemas: dict = field(default_factory=dict)
+    data_end: bool = False
     truncated_at: int | None = None                   # byte offset, with tolerate_truncation or salvage
     damage: str = ""                                  # what broke the read off, with salvage
     counts: dict = field(default_factory=dict)        # channel id -> messages read
     statistics: Statistics | None = None              # the summary's
     problem: str = ""
 
+    def topic(self, channel_id: int) -> str | None:
+        """The topic of a channel: as promised by the sealed metadata, else as its record says."""
+        if channel_id in self.promised:
+            return self.promised[channel_id][0]
+        ch = self.channels.get(channel_id)
+        return ch.topic if ch is not None else None
+
     def recording(self, path: Path) -> Recording:
         meta = self.metadata
         params = params_from_metadata(meta, path)
         tau, y = self.samples(path)
-        spp = int(meta.get("solver.samples_per_period") or round(params.drive_period / (tau[1] - tau[0]))) \
-            if len(tau) > 1 else int(meta.get("solver.samples_per_period", 32))
+        spp = samples_per_period(meta, path)
+        if spp is None:
+            spp = round(params.drive_period / (tau[1] - tau[0])) if len(tau) > 1 else 32
         stats = _stats(self.status, meta)
         run = Run(tau, y[0], y[1], y[2], y[3], params, meta.get("model", "cubic"), spp, stats)
         return Recording(path, run, self.envelope_object(params), params, dict(meta), dict(self.status),
@@ -189,8 +221,10 @@ def scan(f, path: Path, *, tolerate_truncation: bool = False, salvage: bool = Fa
     summary is damaged), `Content.truncated_at` and the damage in `Content.damage`.
 
     A file that ends with the MCAP magic was written to its end: a record it cannot read
-    is damage, never truncation. After the footer, the messages read are checked against
-    the summary's counts, since the mcap reader skips a record whose opcode is damaged.
+    is damage, never truncation. After the read, every record gyroviz depends on is checked
+    against what the sealed metadata promises and what the summary and the closing status
+    count (`_verify`), since the mcap reader skips a record whose opcode is damaged and no
+    CRC covers Channel, Schema, Metadata or Attachment records.
     """
     size = os.fstat(f.fileno()).st_size
     if size == 0:
@@ -214,38 +248,106 @@ def scan(f, path: Path, *, tolerate_truncation: bool = False, salvage: bool = Fa
         return content
 
     try:
-        for record in StreamReader(f, validate_crcs=True, record_size_limit=size).records:
-            _take(content, record, path)
-            if not isinstance(record, (Message, Channel, Schema)):  # those come from inside chunks
-                last_good = f.tell()
+        for record in StreamReader(f, validate_crcs=True, record_size_limit=size, emit_chunks=True).records:
+            if isinstance(record, Chunk):
+                for inner in _chunk_records(record):
+                    _take(content, inner, path)
+            else:
+                _take(content, record, path)
+            last_good = f.tell()
     except (EndOfFile, CRCValidationError, InvalidMagic, McapError, struct.error, ValueError,
-            UnicodeDecodeError, RuntimeError, KeyError, IndexError, MemoryError) as exc:
+            UnicodeDecodeError, RuntimeError, KeyError, IndexError, MemoryError, OverflowError,
+            zstandard.ZstdError if zstandard else ValueError, _ChunkError) as exc:
         if isinstance(exc, RecordingError):  # found by _take: a bad metadata CRC, bad protobuf...
             if salvage and str(exc).startswith(f"{path}: is damaged: "):
                 return damaged("damaged: " + str(exc).removeprefix(f"{path}: is damaged: "))
             raise
         # a record longer than what is left of the file: cut off (RecordLengthLimitExceeded)
         at_end = f.tell() >= size or isinstance(exc, (EndOfFile, RecordLengthLimitExceeded))
-        if at_end and content.footer is None and not whole:
+        if at_end and not whole:
             if tolerate_truncation:
                 content.truncated_at = last_good
+                if content.metadata:
+                    try:
+                        _verify(content, path, whole=False)
+                    except RecordingError as bad:
+                        if not salvage:
+                            raise
+                        return damaged(str(bad).removeprefix(f"{path}: is "))
                 return content
             where = (f"it ends after byte {size} without its summary and footer" if last_good >= size
                      else f"it ends inside a record after byte {last_good} of {size}")
             raise RecordingError(f"{path}: is truncated: {where} (a writer that was killed?); "
                                  f"'gyroviz recover {path}' rebuilds what it holds") from None
+        if not content.metadata:
+            raise RecordingError(f"{path}: is not a readable MCAP file: {_describe(exc)} near byte {f.tell()} "
+                                 f"of {size}") from None
         return damaged(f"damaged near byte {f.tell()} of {size}: {_describe(exc)}")
     if content.footer is None:  # pragma: no cover - the reader stops only at a footer
         raise RecordingError(f"{path}: is truncated: no footer")
     try:
         _check_summary_crc(f, content.footer, size, path)
         _check_counts(content, path)
+        if content.metadata:
+            _verify(content, path, whole=True)
     except RecordingError as exc:
+        if not content.metadata and not salvage:
+            raise
         last_good = size
         return damaged(str(exc).removeprefix(f"{path}: is "))
     if not content.metadata:
-        raise RecordingError(f"{path}: is an MCAP file but not a gyroviz recording (no '{layout.META_RUN}' metadata)")
+        raise RecordingError(f"{path}: is an MCAP file but not a gyroviz recording (no sealed "
+                             f"'{layout.META_RUN}' metadata)")
     return content
+
+
+# A chunk may declare any size: a few bytes of zstd can claim gigabytes. gyroviz writes
+# chunks of about 1.6 MB; a larger one is read only up to this bound.
+CHUNK_LIMIT = 256 << 20
+
+
+class _ChunkError(McapError):
+    pass
+
+
+def _chunk_records(chunk: Chunk):
+    """The records of a chunk, decompressed within `CHUNK_LIMIT` and CRC-checked."""
+    want = chunk.uncompressed_size
+    if want > CHUNK_LIMIT:
+        raise _ChunkError(f"a chunk declares {want:,} bytes uncompressed, more than the {CHUNK_LIMIT >> 20} MiB "
+                          "gyroviz reads")
+    if chunk.compression == "":
+        data = chunk.data
+    elif chunk.compression == "zstd" and zstandard is not None:
+        with zstandard.ZstdDecompressor().stream_reader(io.BytesIO(chunk.data)) as r:
+            data = r.read(want + 1)
+    elif chunk.compression == "lz4" and lz4 is not None:
+        with lz4.frame.LZ4FrameFile(io.BytesIO(chunk.data)) as r:
+            data = r.read(want + 1)
+    else:
+        raise _ChunkError(f"a chunk is compressed with {chunk.compression!r}, which this installation cannot read")
+    if len(data) != want:
+        raise _ChunkError(f"a chunk holds {len(data):,} bytes uncompressed but declares {want:,}")
+    if chunk.uncompressed_crc and crc32(data) != chunk.uncompressed_crc:
+        raise CRCValidationError(expected=chunk.uncompressed_crc, actual=crc32(data), record=chunk)
+    stream = ReadDataStream(io.BytesIO(data))
+    while stream.count < want:
+        opcode = stream.read1()
+        length = stream.read8()
+        if length > want - stream.count:
+            raise _ChunkError(f"a record in a chunk declares {length:,} bytes, past the chunk's end")
+        start = stream.count
+        if opcode == Opcode.MESSAGE:
+            yield Message.read(stream, length)
+        elif opcode == Opcode.CHANNEL:
+            yield Channel.read(stream)
+        elif opcode == Opcode.SCHEMA:
+            yield Schema.read(stream)
+        skip = length - (stream.count - start)
+        if skip < 0:
+            raise _ChunkError("a record in a chunk runs past its declared length")
+        if skip:
+            stream.read(skip)
 
 
 def _check_counts(c: Content, path: Path) -> None:
@@ -260,34 +362,105 @@ def _check_counts(c: Content, path: Path) -> None:
                                  f"counts {want} (a record skipped?)")
 
 
+def _verify(c: Content, path: Path, whole: bool) -> None:
+    """Every record gyroviz reads, against the sealed metadata, the summary and the status.
+
+    - the channels and schemas the metadata promises are in the file as promised (a flipped
+      byte in a Channel or Schema record, which no CRC covers, would hide its messages);
+    - the data section's Channel and Schema records equal the summary's copies;
+    - a whole file holds its closing status and its configuration (a record whose opcode or
+      name is damaged is skipped by a reader, not reported);
+    - the samples and the messages per topic read equal what the status counts.
+    """
+    bad = f"{path}: is damaged: "
+    for cid, (topic, name, crc) in c.promised.items():
+        ch = c.data_channels.get(cid)
+        if ch is None:
+            if whole or c.counts.get(cid):
+                raise RecordingError(f"{bad}the channel record of {topic} (id {cid}) is missing")
+            continue
+        sch = c.data_schemas.get(ch.schema_id)
+        if ch.topic != topic or sch is None or sch.name != name:
+            raise RecordingError(f"{bad}the channel record of {topic} (id {cid}) reads as {ch.topic!r} with schema "
+                                 f"{sch.name if sch else ch.schema_id!r}, not {name!r}")
+        if crc is not None and zlib.crc32(sch.data) != crc:
+            raise RecordingError(f"{bad}the schema {name} of {topic} fails its CRC check")
+    for cid, ch in c.data_channels.items():
+        if cid not in c.promised and ch.topic != layout.TOPIC_ENVELOPE:
+            raise RecordingError(f"{bad}a channel record reads {ch.topic!r} (id {cid}), which a gyroviz recording "
+                                 "does not have")
+    for what, data, summary in (("channel", c.data_channels, c.summary_channels),
+                                ("schema", c.data_schemas, c.summary_schemas)):
+        for key, record in summary.items():
+            if data.get(key) != record:
+                raise RecordingError(f"{bad}the {what} record {key} differs from its copy in the summary")
+    if whole:
+        if not c.status:
+            raise RecordingError(f"{bad}its closing '{layout.META_STATUS}' record is missing")
+        if "config_crc32" in c.metadata and c.config_bytes is None:
+            raise RecordingError(f"{bad}its {layout.CONFIG_ATTACHMENT} attachment is missing")
+    if c.status:
+        n = sum(len(b[1].get(2, ())) for b in c.blocks)
+        want = c.status.get("samples")
+        if want is not None and str(n) != want:
+            raise RecordingError(f"{bad}{n} samples could be read, its status counts {want}")
+        counts = c.status.get("messages")
+        if counts is not None:
+            try:
+                counts = json.loads(counts)
+            except ValueError:
+                raise RecordingError(f"{bad}its status' message counts are not valid JSON") from None
+            by_topic = {}
+            for cid, k in c.counts.items():
+                topic = c.topic(cid)
+                by_topic[topic] = by_topic.get(topic, 0) + k
+            for topic, k in counts.items():
+                if by_topic.get(topic, 0) != k:
+                    raise RecordingError(f"{bad}{by_topic.get(topic, 0)} messages on {topic} could be read, "
+                                         f"its status counts {k}")
+
+
 def _take(c: Content, record, path: Path) -> None:
     if isinstance(record, Schema):
+        (c.summary_schemas if c.data_end else c.data_schemas)[record.id] = record
         c.schemas[record.id] = record
     elif isinstance(record, Channel):
+        (c.summary_channels if c.data_end else c.data_channels)[record.id] = record
         c.channels[record.id] = record
-        if record.topic == layout.TOPIC_ENVELOPE:
+        if record.topic == layout.TOPIC_ENVELOPE and record.id not in c.promised:
             c.envelope_channel = record
     elif isinstance(record, Message):
-        channel = c.channels.get(record.channel_id)
-        if channel is None:
+        topic = c.topic(record.channel_id)
+        if topic is None:
             raise RecordingError(f"{path}: is damaged: a message on unknown channel {record.channel_id}")
         c.counts[record.channel_id] = c.counts.get(record.channel_id, 0) + 1
-        if channel.topic == layout.TOPIC_SAMPLES:
-            scalars, arrays = _decode(record.data, path, channel.topic)
+        if not c.metadata:
+            return  # not (yet) a gyroviz recording: counted, not decoded
+        if topic == layout.TOPIC_SAMPLES:
+            scalars, arrays = _decode(record.data, path, topic)
             c.blocks.append((scalars.get(1, 0), arrays, record))
             if any(len(arrays.get(k, ())) != len(arrays.get(2, ())) for k in range(2, 8)):
                 raise RecordingError(f"{path}: is damaged: a sample block with columns of unequal length")
-        elif channel.topic == layout.TOPIC_SCENE:
+        elif topic == layout.TOPIC_SCENE:
             c.scene = record
-        elif channel.topic == layout.TOPIC_ENVELOPE:
-            c.envelope.append(_decode(record.data, path, channel.topic)[1])
+        elif topic == layout.TOPIC_ENVELOPE:
+            c.envelope.append(_decode(record.data, path, topic)[1])
     elif isinstance(record, Metadata):
         if record.name in (layout.META_RUN, layout.META_STATUS):
             meta = dict(record.metadata)
-            if "crc32" in meta and str(layout.seal(meta)) != meta["crc32"]:
+            if "crc32" not in meta:
+                if record.name == layout.META_RUN:
+                    return  # unsealed: not written by gyroviz (or its seal is damaged): foreign
+                raise RecordingError(f"{path}: is damaged: the '{record.name}' metadata has lost its seal (crc32)")
+            if str(layout.seal(meta)) != meta["crc32"]:
                 raise RecordingError(f"{path}: is damaged: the '{record.name}' metadata fails its CRC check")
             meta.pop("crc32", None)
             if record.name == layout.META_RUN:
+                try:
+                    c.promised = layout.parse_promise(meta.get("channels"))
+                except ValueError:
+                    raise RecordingError(f"{path}: is damaged: its channel list {meta.get('channels')!r} "
+                                         "cannot be read") from None
                 c.metadata = meta
             else:
                 c.status = meta
@@ -298,8 +471,10 @@ def _take(c: Content, record, path: Path) -> None:
         c.config_bytes = record.data
         try:
             c.config = json.loads(record.data)
-        except ValueError:
+        except (ValueError, RecursionError):
             raise RecordingError(f"{path}: is damaged: {layout.CONFIG_ATTACHMENT} is not valid JSON") from None
+    elif isinstance(record, DataEnd):
+        c.data_end = True
     elif isinstance(record, Statistics):
         c.statistics = record
     elif isinstance(record, Footer):
@@ -314,9 +489,19 @@ def _decode(data: bytes, path: Path, topic: str):
 
 
 def _check_summary_crc(f, footer: Footer, size: int, path: Path) -> None:
+    """The footer's offsets, checked before use, and the summary CRC."""
+    footer_start = size - len(MAGIC) - FOOTER_BYTES
+    for name in ("summary_start", "summary_offset_start"):
+        at = getattr(footer, name)
+        if at and not 8 <= at <= footer_start:
+            raise RecordingError(f"{path}: is damaged: the footer's {name} {at} points outside the summary "
+                                 f"section (bytes 8..{footer_start})")
+    if footer.summary_offset_start and footer.summary_offset_start < footer.summary_start:
+        raise RecordingError(f"{path}: is damaged: the footer's summary_offset_start {footer.summary_offset_start}"
+                             f" comes before its summary_start {footer.summary_start}")
     if not footer.summary_crc:
         return
-    footer_start = size - len(MAGIC) - (FOOTER_BYTES + 8)
+    # the CRC covers the summary (none: nothing) and the footer up to the CRC itself
     start = footer.summary_start or footer_start
     f.seek(start)
     data = f.read(size - len(MAGIC) - 4 - start)
@@ -338,14 +523,27 @@ class _open:
         self.path = path
 
     def __enter__(self):
-        try:
-            self.f = open(self.path, "rb", buffering=1 << 20)
+        try:  # O_NONBLOCK: opening a FIFO must not wait for a writer
+            fd = os.open(self.path, os.O_RDONLY | os.O_NONBLOCK)
         except FileNotFoundError:
             raise RecordingError(f"{self.path}: does not exist") from None
         except IsADirectoryError:
             raise RecordingError(f"{self.path}: is a directory, not an MCAP recording") from None
         except OSError as exc:
             raise RecordingError(f"{self.path}: cannot be read: {exc.strerror or exc}") from None
+        mode = os.fstat(fd).st_mode
+        if not stat.S_ISREG(mode):
+            os.close(fd)
+            kind = ("a directory" if stat.S_ISDIR(mode) else "a FIFO" if stat.S_ISFIFO(mode)
+                    else "a device" if stat.S_ISCHR(mode) or stat.S_ISBLK(mode) else "not a regular file")
+            raise RecordingError(f"{self.path}: is {kind}, not an MCAP recording (a regular file is needed)")
+        os.set_blocking(fd, True)
+        try:
+            check_not_live(self.path)
+        except RecordingError:
+            os.close(fd)
+            raise
+        self.f = os.fdopen(fd, "rb", buffering=1 << 20)
         return self.f
 
     def __exit__(self, *exc):
@@ -368,6 +566,21 @@ def params_from_metadata(meta: dict, path: Path) -> Params:
         return Params(**values)
     except GyrovizError as exc:
         raise RecordingError(f"{path}: holds parameters gyroviz does not accept: {exc}") from None
+
+
+def samples_per_period(meta: dict, path: Path) -> int | None:
+    """The recorded ``solver.samples_per_period`` (None if not recorded)."""
+    text = meta.get("solver.samples_per_period")
+    if text is None:
+        return None
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 4:
+        raise RecordingError(f"{path}: holds solver settings gyroviz does not accept: samples_per_period={text!r} "
+                             "(an integer >= 4)")
+    return value
 
 
 def _stats(status: dict, meta: dict) -> SolverStats:

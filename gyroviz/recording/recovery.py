@@ -13,6 +13,7 @@ removed only when the new file, read back, holds all of it that could be read (s
 from __future__ import annotations
 
 import datetime as _dt
+import json
 import os
 from pathlib import Path
 
@@ -21,7 +22,7 @@ import numpy as np
 from gyroviz.errors import RecordingError
 from gyroviz.recording import layout
 from gyroviz.recording.mcapfile import create_exclusive
-from gyroviz.recording.reader import _open, load, params_from_metadata, scan
+from gyroviz.recording.reader import _open, load, params_from_metadata, samples_per_period, scan
 from gyroviz.recording.writer import PART, SUFFIX, open_writer, publish
 
 
@@ -73,7 +74,8 @@ def recover(path: str | os.PathLike, out: str | os.PathLike | None = None, *, ke
     gap = sum(1 for start, _, _ in c.blocks if start < n) < len(c.blocks)
     if gap and not c.damage:
         c.damage = f"damaged: sample blocks from {n} on are missing or out of order"
-    if c.status.get("status") in ("complete", "recovered") and not c.damage:
+    # a complete run cut inside its closing records (the status comes before the summary) is recovered
+    if c.status.get("status") in ("complete", "recovered") and not c.damage and c.truncated_at is None:
         raise RecordingError(f"{path}: is a {c.status['status']} recording; there is nothing to recover")
     if n == 0:
         raise RecordingError(f"{path}: holds no complete sample block" + (f" before the damage ({c.damage})"
@@ -82,6 +84,7 @@ def recover(path: str | os.PathLike, out: str | os.PathLike | None = None, *, ke
         raise RecordingError(f"recording {str(final)!r} already exists; recordings are never overwritten "
                              "(give another output with --out)")
     params = params_from_metadata(c.metadata, path)
+    samples_per_period(c.metadata, path)  # refused before anything is written
     how = ((c.damage or f"truncated at byte {c.truncated_at}") if c.truncated_at is not None
            else f"closed with status {c.status.get('status', '?')!r}: {c.status.get('message', '')}")
     tmp = final.with_name(final.name + ".recovering")
@@ -93,7 +96,8 @@ def recover(path: str | os.PathLike, out: str | os.PathLike | None = None, *, ke
     w = None
     try:
         w = open_writer(fd)
-        w.add_metadata(layout.META_RUN, layout.sealed(c.metadata))
+        # the channels this file has (the schemas of this installation)
+        w.add_metadata(layout.META_RUN, layout.sealed({**c.metadata, "channels": layout.promise()}))
         if c.config_bytes is not None:
             w.add_attachment(layout.CONFIG_ATTACHMENT, "application/json", c.config_bytes)
         ch = layout.register(w, exaggerate)
@@ -106,17 +110,24 @@ def recover(path: str | os.PathLike, out: str | os.PathLike | None = None, *, ke
                   "samples": str(n), "tau_last": repr(float(tau[n - 1])),
                   "original_status": c.status.get("status", "damaged" if c.damage else "killed"),
                   "finished": _dt.datetime.now().astimezone().isoformat()}
-        stride = layout.views_stride(tau, c.metadata.get("solver.samples_per_period"), params.drive_period)
+        stride = layout.views_stride(tau, samples_per_period(c.metadata, path), params.drive_period)
         status["stride"] = str(stride)
         layout.write_views(w, ch, tau, y, 0, n, params, stride, exaggerate)
+        status["messages"] = json.dumps(w.counts_by_topic(), sort_keys=True)
         w.add_metadata(layout.META_STATUS, layout.sealed(status))
         w.finish()
         w.close()
         publish(tmp, final)
-    except BaseException:
+    except BaseException as exc:
         if w is not None:
-            w.close()
+            try:
+                w.close()
+            except OSError:
+                pass
         tmp.unlink(missing_ok=True)
+        if isinstance(exc, OSError) and not isinstance(exc, RecordingError):  # a full disk, say
+            raise RecordingError(f"cannot write {str(tmp)!r}: {exc.strerror or exc}; nothing was changed, "
+                                 f"{path} is kept") from None
         raise
     # A damaged file may hold good data past the damage: only a cut-off .part goes.
     if not keep and path.name.endswith(PART) and not c.damage and _holds(final, c, tau, y):
@@ -131,4 +142,8 @@ def _holds(final: Path, c, tau, y) -> bool:
     return (np.array_equal(back.run.tau.view(np.uint64), tau.view(np.uint64))
             and np.array_equal(np.stack([back.run.phi, back.run.dphi, back.run.theta, back.run.dtheta]).view(np.uint64),
                                y.view(np.uint64))
-            and back.metadata == c.metadata and back.config == (c.config or {}))
+            and _without(back.metadata) == _without(c.metadata) and back.config == (c.config or {}))
+
+
+def _without(meta: dict) -> dict:
+    return {k: v for k, v in meta.items() if k != "channels"}

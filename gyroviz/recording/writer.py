@@ -23,13 +23,16 @@ from typing import Any, Mapping
 
 import numpy as np
 from gyroviz.core.params import PARAM_NAMES, Params
-from gyroviz.errors import RecordingError
-from gyroviz.recording import layout, scene
+from gyroviz.errors import ParameterError, RecordingError
+from gyroviz.recording import layout, lock, scene
 from gyroviz.recording.mcapfile import McapWriter, create_exclusive
 
 SUFFIX, PART = ".mcap", ".mcap.part"
 CLOSE_WAIT = 10.0  # seconds closing waits for samples being written on another thread
-_NAME_OK = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._+=-]*$")
+_NAME_OK = re.compile(r"[A-Za-z0-9][A-Za-z0-9._+=-]*")
+# NAME.mcap.part, NAME.rrd.part, NAME-replay.rrd.part, NAME-recovered.mcap.recovering: all
+# within the 255 bytes a file name may have on common filesystems
+MAX_NAME = 200
 
 
 def default_name(preset: str | None, when: _dt.datetime | None = None) -> str:
@@ -38,8 +41,22 @@ def default_name(preset: str | None, when: _dt.datetime | None = None) -> str:
     return f"{preset or 'run'}-{when:%Y%m%d-%H%M%S}"
 
 
-def open_writer(fd: int) -> McapWriter:
-    return McapWriter(fd, library=f"gyroviz {_version()}")
+COMPRESSIONS = ("", "zstd", "lz4")
+
+
+def check_name(name) -> None:
+    """Refuse a recording name that is not a plain, short file stem."""
+    if name is None:
+        return
+    if not (isinstance(name, str) and _NAME_OK.fullmatch(name)):
+        raise RecordingError(f"name={name!r} is not allowed: letters, digits and . _ + = - "
+                             "(starting with a letter or digit), no path separators or spaces")
+    if len(name.encode()) > MAX_NAME:
+        raise RecordingError(f"name of {len(name.encode())} bytes is not allowed: at most {MAX_NAME}")
+
+
+def open_writer(fd: int, compression: str = "") -> McapWriter:
+    return McapWriter(fd, library=f"gyroviz {_version()}", compression=compression)
 
 
 class Recorder:
@@ -70,6 +87,9 @@ class Recorder:
         At most this many decimated samples on /gyroviz/plot and /tf.
     meshes : mapping of str to bytes, optional
         Body name -> GLB bytes; default ``assets/*.glb`` (or placeholder boxes).
+    compression : {"", "zstd", "lz4"}
+        MCAP chunk compression of the sample chunks (default none: see docs/recording.md
+        for what each saves and costs).
 
     Attributes
     ----------
@@ -85,7 +105,7 @@ class Recorder:
                  params: Params, preset: str | None = None, model: str = "cubic",
                  solver: Mapping[str, Any] | None = None, config: Mapping[str, Any] | None = None,
                  exaggerate: float = 1.0, max_frames: int = layout.MAX_FRAMES,
-                 meshes: Mapping[str, bytes] | None = None) -> None:
+                 meshes: Mapping[str, bytes] | None = None, compression: str = "") -> None:
         if not isinstance(params, Params):
             raise RecordingError(f"params={params!r} is not allowed: a gyroviz Params is required")
         if isinstance(exaggerate, bool) or not (isinstance(exaggerate, (int, float)) and math.isfinite(exaggerate)
@@ -93,9 +113,12 @@ class Recorder:
             raise RecordingError(f"exaggerate={exaggerate!r} is not allowed: a finite number > 0")
         if isinstance(max_frames, bool) or not isinstance(max_frames, int) or max_frames < 2:
             raise RecordingError(f"max_frames={max_frames!r} is not allowed: an integer >= 2")
-        if name is not None and not (isinstance(name, str) and _NAME_OK.match(name)):
-            raise RecordingError(f"name={name!r} is not allowed: letters, digits and . _ + = - "
-                                 "(starting with a letter or digit), no path separators")
+        check_name(name)
+        if "tau_end" in (solver or {}):  # before any file exists: a run whose log times overflow is refused
+            layout.check_time_span(solver["tau_end"], params.omega1)
+        if compression not in COMPRESSIONS:
+            raise RecordingError(f"compression={compression!r} is not allowed: one of {', '.join(map(repr, COMPRESSIONS))}")
+        self.compression = compression
         self.out_dir = Path(out_dir)
         self.params, self.preset, self.model = params, preset, model
         self.solver = dict(solver or {})
@@ -151,6 +174,8 @@ class Recorder:
                 self.abort("interrupted", "Ctrl-C")
             elif issubclass(exc_type, SystemExit) and exc.code == 143:  # the command line's SIGTERM
                 self.abort("interrupted", "SIGTERM")
+            elif issubclass(exc_type, ParameterError) and self._written == 0:
+                self.discard()  # refused before its first sample: nothing was recorded
             else:
                 self.abort("failed", f"{exc_type.__name__}: {exc}")
         return False
@@ -164,6 +189,7 @@ class Recorder:
             while True:
                 try:
                     fd = create_exclusive(self.part_path)
+                    lock.hold(fd)  # until the file is closed: readers see it is live
                     break
                 except FileExistsError:
                     if not self._auto_name:
@@ -175,7 +201,7 @@ class Recorder:
                                  f"{exc.strerror or exc}") from None
         w = None
         try:
-            w = open_writer(fd)
+            w = open_writer(fd, self.compression)
             config = json.dumps(self._configuration(), indent=2).encode()
             # The mcap reader skips attachment CRCs: keep one in the sealed metadata.
             w.add_metadata(layout.META_RUN, layout.sealed({**self._metadata(), "config_crc32": str(zlib.crc32(config))}))
@@ -274,6 +300,17 @@ class Recorder:
         publish(self.part_path, self.path)
         return self.path
 
+    def discard(self) -> None:
+        """Close and remove ``NAME.mcap.part`` of a run that was refused before its first
+        sample (its options): nothing was recorded, and the name stays free."""
+        if self._writer is not None and not self.status and self._written == 0:
+            self.status = "discarded"
+            try:
+                self._writer.close()
+            except OSError:
+                pass
+            self.part_path.unlink(missing_ok=True)
+
     def abort(self, status: str = "failed", message: str = "") -> None:
         """Close the file as a valid MCAP with `status`, left at ``NAME.mcap.part``."""
         if self._writer is not None and not self.status:
@@ -309,6 +346,7 @@ class Recorder:
                 info["stride"] = str(self._stride)
             if envelope is not None:
                 layout.write_envelope(w, ch, *envelope, self.params.omega1)
+            info["messages"] = json.dumps(w.counts_by_topic(), sort_keys=True)
             w.add_metadata(layout.META_STATUS, layout.sealed(info))
             w.finish()
         except OSError as exc:
@@ -328,7 +366,8 @@ class Recorder:
     def _metadata(self) -> dict[str, str]:
         meta = {"name": self.name, "created": self.created.isoformat(), "gyroviz_version": _version(),
                 "schema_version": layout.SCHEMA_VERSION, "preset": self.preset or "", "model": self.model,
-                "exaggerate": repr(self.exaggerate), "block_samples": str(layout.BLOCK)}
+                "exaggerate": repr(self.exaggerate), "block_samples": str(layout.BLOCK),
+                "channels": layout.promise()}
         # repr of a float is the shortest string that reads back to the same double
         meta.update({f"params.{k}": repr(getattr(self.params, k)) for k in PARAM_NAMES})
         meta.update({f"solver.{k}": repr(v) for k, v in self.solver.items()})
