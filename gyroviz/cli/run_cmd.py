@@ -60,6 +60,7 @@ def run(args) -> int:
     from gyroviz.recording import Recorder
     from gyroviz.viewer import build_blueprint, log_run, open_sink
     from gyroviz.viewer import log as vlog
+    from gyroviz.viewer.sink import deferred
 
     t_wall = time.perf_counter()
     params = params_from_args(args)
@@ -84,19 +85,25 @@ def run(args) -> int:
     recorder = Recorder(args.out, args.name, params=params, preset=args.preset, model=args.model, solver=solver,
                         config={"command": "run", "preset": args.preset, "config": args.config, "set": args.sets},
                         exaggerate=k)
-    sink = open_sink(args, recorder.name, blueprint=blueprint, recordings_dir=args.out)
+    sink = None if deferred(args) else open_sink(args, recorder.name, blueprint=blueprint, recordings_dir=args.out)
     try:
         with recorder:
             result = simulate(params, tau_end, model=args.model, samples_per_period=args.samples_per_period,
                               rtol=args.rtol, atol=args.atol, callback=recorder.on_samples)
             mcap = recorder.finish(result, envelope)
         _report(result, envelope, mcap)
+        if sink is None:  # no viewer and no --save: the MCAP is enough, `gyroviz view` rebuilds the .rrd
+            print(f"  viewer: none ({'--headless' if args.headless else 'no display'}); show it with: gyroviz view "
+                  f"{mcap}   (rebuilds the viewer file from the recording)")
+            print(f"  done in {time.perf_counter() - t_wall:.1f} s")
+            return 0
         info = log_run(result, envelope, branches, exaggerate=k, exaggerate_turn=kt, analytic=args.analytic,
                        recording=sink.rec, max_points=max_points, max_transforms=max_transforms,
                        name=f"{recorder.name} · {preset.name}", notes=[f"recording: {mcap}", *notes])
         sink.send_blueprint(blueprint)  # active too, for a --connect viewer that has a layout already
     except BaseException:
-        sink.abort()
+        if sink is not None:
+            sink.abort()
         raise
     print(f"  viewer: {info.decimation}; 3D angles ×{k:g}, substrate turn ×{kt:g} (1 = true scale); "
           f"logged in {info.elapsed_s:.1f} s")

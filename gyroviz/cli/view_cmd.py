@@ -6,18 +6,20 @@ import subprocess
 from pathlib import Path
 
 from gyroviz.errors import ParameterError, RecordingError
+from gyroviz.viewer.sink import seconds
 
 
 def register(sub) -> None:
     p = sub.add_parser("view", help="open a saved .rrd file in the Rerun viewer",
                        description="Open a saved .rrd file (from `gyroviz run`) in the native Rerun viewer; "
                                    "without a display, or with --serve, host the web viewer on localhost.")
-    p.add_argument("file", metavar="FILE.rrd", help="the saved viewer file")
+    p.add_argument("file", metavar="FILE.rrd", help="the saved viewer file, or a recording NAME.mcap (its "
+                   "NAME.rrd is rebuilt from it when missing)")
     p.add_argument("--serve", action="store_true", help="host the web viewer instead, until Ctrl-C")
     p.add_argument("--bind", default="127.0.0.1", metavar="ADDR", help="address --serve listens on (default 127.0.0.1)")
     p.add_argument("--web-port", type=int, default=9090, metavar="PORT", help="HTTP port of the web viewer (9090)")
     p.add_argument("--grpc-port", type=int, default=9877, metavar="PORT", help="gRPC port of the data server (9877)")
-    p.add_argument("--serve-for", type=float, default=None, metavar="S",
+    p.add_argument("--serve-for", type=seconds, default=None, metavar="S",
                    help="stop serving after S seconds (default: until Ctrl-C)")
     p.set_defaults(func=run)
 
@@ -26,8 +28,10 @@ def run(args) -> int:
     from gyroviz.viewer.sink import has_display, rerun_executable, start_web_server, stop_process, wait_server
 
     path = Path(args.file)
-    if path.suffix == ".mcap":
-        raise ParameterError(f"{args.file!r} is an MCAP recording; show it with `gyroviz replay {args.file}`")
+    if path.suffix == ".mcap":  # its viewer file, rebuilt from the recording if it is not there
+        from gyroviz.cli.rebuild import rrd_for
+
+        path = rrd_for(path)
     if path.suffix not in (".rrd", ".rbl"):
         raise ParameterError(f"{args.file!r} is not allowed: a saved .rrd file (from gyroviz run) is needed")
     if not path.is_file():

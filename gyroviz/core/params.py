@@ -17,6 +17,10 @@ from gyroviz.errors import ParameterError
 # A nominal drive resonance for the paper's cases, which give none: 3 kHz is typical of
 # torsional MEMS gyroscopes and only sets the physical time axis (t = tau / omega1).
 NOMINAL_OMEGA1 = 2.0 * math.pi * 3000.0
+# omega1 only maps tau to seconds, but recordings stamp every sample with t in integer
+# nanoseconds: far outside MEMS frequencies t overflows them (tiny omega1) or loses its
+# resolution (huge omega1, a sample every few ns).
+OMEGA1_MIN, OMEGA1_MAX = 1.0, 1e12
 
 
 @dataclass(frozen=True)
@@ -42,7 +46,7 @@ class Params:
     phi0, dphi0, theta0, dtheta0 : float
         Initial angles and rates, eq. (11). Default: at rest.
     omega1 : float
-        Drive natural frequency in rad/s; it only maps tau to seconds.
+        Drive natural frequency in rad/s, 1 to 1e12; it only maps tau to seconds.
     """
 
     omega_z: float = 6.64e-5
@@ -76,7 +80,9 @@ class Params:
         _require(self.c2 >= 0, "c2", self.c2, "damping must be >= 0")
         _require(self.w > 0, "w", self.w, "the frequency ratio must be > 0")
         _require(self.sigma > -1, "sigma", self.sigma, "the drive frequency p = 1 + sigma must be > 0, so sigma > -1")
-        _require(self.omega1 > 0, "omega1", self.omega1, "the drive natural frequency must be > 0 rad/s")
+        _require(OMEGA1_MIN <= self.omega1 <= OMEGA1_MAX, "omega1", self.omega1,
+                 f"the drive natural frequency must be {OMEGA1_MIN:g} to {OMEGA1_MAX:g} rad/s (it maps tau to "
+                 "seconds; MEMS devices have 1e3-1e6)")
         _require(self.j4 > -2, "j4", self.j4, "Ix + Jx cos^2(theta) + Jz sin^2(theta) > 0 needs j4 > -2")
         _require(self.mu > 0, "j2", self.j2, f"Jy/I0 = j4/2 - j2 must be > 0 (here {self.mu:g}), so j2 < j4/2")
         # j1..j4 come from six inertias, and (Jz - Jx)/Jy is both 1 - j3 and (j4/2)/(Jy/I0):

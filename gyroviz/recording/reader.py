@@ -164,6 +164,10 @@ class Content:
         meta = self.metadata
         params = params_from_metadata(meta, path)
         tau, y = self.samples(path)
+        if not len(tau):
+            state = self.status.get("status", "unfinished")
+            raise RecordingError(f"{path}: holds no samples (a {state} run that stopped before its first one: "
+                                 f"{self.status.get('message', '')})")
         spp = samples_per_period(meta, path)
         if spp is None:
             spp = round(params.drive_period / (tau[1] - tau[0])) if len(tau) > 1 else 32

@@ -24,6 +24,7 @@ first and ``--serve`` runs the ``rerun`` server itself with ``--bind``.
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import shutil
 import socket
@@ -59,12 +60,23 @@ def add_viewer_args(parser: argparse.ArgumentParser) -> None:
                    help=f"HTTP port of --serve's web viewer (default {DEFAULT_WEB_PORT})")
     g.add_argument("--grpc-port", type=int, default=DEFAULT_SERVE_PORT, metavar="PORT",
                    help=f"gRPC port of --serve's data server (default {DEFAULT_SERVE_PORT})")
-    g.add_argument("--serve-for", type=float, default=None, metavar="S",
+    g.add_argument("--serve-for", type=seconds, default=None, metavar="S",
                    help="with --serve: stop serving after S seconds (default: until Ctrl-C)")
     g.add_argument("--connect", nargs="?", const=True, default=None, metavar="URL",
                    help="stream to a running viewer (default URL rerun+http://127.0.0.1:9876/proxy)")
     g.add_argument("--url", default=None, help=argparse.SUPPRESS)  # rerun's spelling of --connect URL
     g.add_argument("--stdout", action="store_true", help="write the Rerun stream to stdout (pipe into `rerun -`)")
+
+
+def seconds(text: str) -> float:
+    """An argparse type: a finite number of seconds > 0 (``--serve-for``)."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"{text!r} is not allowed: a finite number of seconds > 0")
+    return value
 
 
 def has_display() -> bool:
@@ -140,6 +152,7 @@ class Sink:
     say: Callable[[str], None] = field(default=print, repr=False)
     _part: Path | None = field(default=None, repr=False)
     _server: subprocess.Popen | None = field(default=None, repr=False)
+    _lock_fd: int | None = field(default=None, repr=False)  # holds the .rrd.part's lock: it is live
     _web_url: str | None = field(default=None, repr=False)
     _done: bool = field(default=False, repr=False)
 
@@ -158,6 +171,7 @@ class Sink:
         if self.mode == "save":
             self.rec.flush()
             self.rec.disconnect()
+            self._unlock()
             if self.path.exists():
                 raise RecordingError(f"{self.path} appeared while logging; the data is in {self._part}")
             os.replace(self._part, self.path)
@@ -189,10 +203,16 @@ class Sink:
             self.rec.disconnect()
         except Exception:  # noqa: BLE001 - best effort on the way out
             pass
+        self._unlock()
         if self._part is not None:
             self._part.unlink(missing_ok=True)
         if self._server is not None:
             self._stop_server()
+
+    def _unlock(self) -> None:
+        if self._lock_fd is not None:
+            os.close(self._lock_fd)
+            self._lock_fd = None
 
     def __enter__(self) -> "Sink":
         return self
@@ -233,7 +253,7 @@ def start_web_server(bind: str, grpc_port: int, web_port: int, file: str | Path 
     cmd = [rerun_executable(), *([str(file)] if file is not None else []), "--serve-web", "--bind", bind,
            "--port", str(grpc_port), "--web-viewer-port", str(web_port)]
     server = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                              start_new_session=True)
+                              start_new_session=True, preexec_fn=_die_with_parent())
     host = "127.0.0.1" if bind in ("0.0.0.0", "::") else bind
     deadline = time.monotonic() + 15.0
     while not _port_busy(host, grpc_port):
@@ -243,6 +263,30 @@ def start_web_server(bind: str, grpc_port: int, web_port: int, file: str | Path 
         time.sleep(0.1)
     url = f"rerun+http://{host}:{grpc_port}/proxy"
     return server, url, f"http://{host}:{web_port}/?url={urllib.parse.quote(url, safe='')}"
+
+
+def _die_with_parent():
+    """A `preexec_fn` that has the kernel stop the server when the process that started it
+    dies, even by SIGKILL (Linux ``PR_SET_PDEATHSIG``): a server in its own session would
+    otherwise keep serving and hold its ports. None elsewhere. The library is loaded here,
+    in the parent, so the child between fork and exec makes only the system call."""
+    if sys.platform != "linux":
+        return None
+    import ctypes
+    import signal
+
+    try:
+        prctl = ctypes.CDLL(None, use_errno=True).prctl
+    except (OSError, AttributeError):
+        return None
+    parent, sigterm = os.getpid(), int(signal.SIGTERM)
+
+    def preexec() -> None:  # pragma: no cover - runs in the child
+        prctl(1, sigterm, 0, 0, 0)  # PR_SET_PDEATHSIG
+        if os.getppid() != parent:  # the parent died before the request took effect
+            os._exit(1)
+
+    return preexec
 
 
 def wait_server(server: subprocess.Popen, seconds: float | None, say: Callable[[str], None]) -> None:
@@ -287,6 +331,16 @@ def stop_process(proc: subprocess.Popen) -> None:
         os.killpg(proc.pid, signal.SIGKILL)
     except (ProcessLookupError, PermissionError, AttributeError, OSError):
         pass
+
+
+def deferred(args: argparse.Namespace) -> bool:
+    """True when the viewer flags ask for no live viewer and no file (no display, or
+    ``--headless``, without ``--save``, ``--serve``, ``--connect``, ``--stdout``): then the
+    .rrd is not written, since ``gyroviz view NAME.mcap`` rebuilds it from the recording."""
+    opt = lambda key: getattr(args, key, None)  # noqa: E731
+    if opt("save") is not None or opt("serve") or opt("connect") is not None or opt("url") or opt("stdout"):
+        return False
+    return bool(opt("headless")) or not has_display()
 
 
 def open_sink(args: argparse.Namespace, name: str, *, blueprint=None, recordings_dir: str | Path = "recordings",
@@ -348,19 +402,35 @@ def open_sink(args: argparse.Namespace, name: str, *, blueprint=None, recordings
 
 
 def _open_file(rec, path: Path, blueprint, reason: str, say) -> Sink:
+    from gyroviz.recording.lock import hold
+
     part = path.with_name(path.name + ".part")
     if path.exists():
         raise RecordingError(f"{path} exists; it is never overwritten: choose another --save name or --name")
-    path.parent.mkdir(parents=True, exist_ok=True)
     try:
-        part.touch(exist_ok=False)
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except FileExistsError:
+        raise RecordingError(f"cannot write {path}: {path.parent} is not a folder (a file of that name "
+                             "is in the way)") from None
+    except OSError as exc:
+        raise RecordingError(f"cannot write {path}: cannot create {path.parent}: {exc.strerror or exc}") from None
+    if not path.parent.is_dir():
+        raise RecordingError(f"cannot write {path}: {path.parent} is not a folder")
+    try:
+        fd = os.open(part, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
     except FileExistsError:
         raise RecordingError(f"{part} exists (another run writing it, or an interrupted one); "
                              "delete it or choose another name") from None
     except OSError as exc:
-        raise RecordingError(f"cannot write {path}: {exc.strerror}") from None
-    rec.save(part, default_blueprint=blueprint)
-    return Sink(rec, "save", path=path, reason=reason, say=say, _part=part)
+        raise RecordingError(f"cannot write {path}: {exc.strerror or exc}") from None
+    hold(fd)  # `gyroviz list` and `clean` see the .rrd.part is live
+    try:
+        rec.save(part, default_blueprint=blueprint)
+    except Exception as exc:  # noqa: BLE001 - the SDK's own errors: one line, no partial file left
+        os.close(fd)
+        part.unlink(missing_ok=True)
+        raise RecordingError(f"cannot write {path}: {exc}") from None
+    return Sink(rec, "save", path=path, reason=reason, say=say, _part=part, _lock_fd=fd)
 
 
 def _grpc_url(value: str | None) -> str:
