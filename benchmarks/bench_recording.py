@@ -19,6 +19,7 @@ import time
 from pathlib import Path
 
 REPEAT = int(os.environ.get("REPEAT", 10))  # pairs; the loads are timed LOAD_REPEAT times
+COMPRESSION = os.environ.get("COMPRESSION", "")  # MCAP chunk compression of the recorder: "", "zstd", "lz4"
 LOAD_REPEAT = 5
 
 
@@ -42,7 +43,7 @@ def _record(out: Path, params, tau_end: float, name: str, envelope=None):
     from gyroviz.recording import Recorder
 
     wall0 = time.perf_counter()
-    with Recorder(out, name, params=params, preset="paper",
+    with Recorder(out, name, params=params, preset="paper", compression=COMPRESSION,
                   solver={"tau_end": tau_end, "samples_per_period": 32}) as rec:
         run = simulate(params, tau_end, callback=rec.on_samples)
         w0 = time.perf_counter()
@@ -61,7 +62,7 @@ def _replay(out: Path, run, name: str, envelope) -> float:
 
     y = np.stack([run.phi, run.dphi, run.theta, run.dtheta])
     w0 = time.perf_counter()
-    with Recorder(out, name, params=run.params, preset="paper",
+    with Recorder(out, name, params=run.params, preset="paper", compression=COMPRESSION,
                   solver={"tau_end": float(run.tau[-1]), "samples_per_period": 32}) as rec:
         for s in range(0, len(run), CHUNK):
             rec.on_samples(s, min(s + CHUNK, len(run)), run.tau, y)
@@ -106,7 +107,8 @@ def main() -> None:
         bw = st.median(base_wall)
         extra = st.median([r - b for r, b in zip(rec_wall, base_wall)])
         busy = st.median([r - b for r, b in zip(rec_busy, base_busy)])
-        print(f"write: default run ({n:,} samples, {size / 1e6:.1f} MB), median of {REPEAT} ABBA pairs")
+        print(f"write: default run ({n:,} samples, {size / 1e6:.1f} MB, chunk compression "
+              f"{COMPRESSION or 'none'}), median of {REPEAT} ABBA pairs")
         print(f"  simulate alone       {bw:.3f} s wall")
         print(f"  simulate + record    {st.median(rec_wall):.3f} s wall (ratio of the medians "
               f"{(st.median(rec_wall) / bw - 1) * 100:+.1f} %)")
