@@ -2,9 +2,9 @@
 
 For each moment a fresh run (paper preset, TAU_END, 32 samples per period) is recorded in a
 child process that reports every block of samples the recorder has taken; the child is
-killed with SIGKILL at a fraction of the run's length (the last moment: while `finish`
-writes the closing records), then the `.part` is recovered. Printed: samples computed (the
-last count reported before the kill), samples recovered, samples lost, whether the
+killed with SIGKILL once a fraction of the run's samples were taken (the last moment: while
+`finish` writes the closing records), then the `.part` is recovered. Printed: samples
+computed (those the recorder had taken when the child died: the last count it printed), samples recovered, samples lost, whether the
 recovered samples are bit-exact against a reference run, and whether at most one chunk
 (`layout.CHUNK_SAMPLES`) was lost. Goal: at most one chunk lost at every moment.
 
@@ -20,11 +20,10 @@ import sys
 import tempfile
 import textwrap
 import threading
-import time
 from pathlib import Path
 
-TAU_END = float(os.environ.get("TAU_END", 1.2e6))
-FRACTIONS = (0.02, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.75, 0.9)  # of the run's length; then "finishing"
+TAU_END = float(os.environ.get("TAU_END", "1.2e6"))
+FRACTIONS = (0.01, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.75, 0.9)  # of the run's samples; then "finishing"
 
 CHILD = textwrap.dedent("""
     import sys
@@ -46,33 +45,31 @@ CHILD = textwrap.dedent("""
 """)
 
 
-def one(out: Path, when: float | str, length_s: float) -> dict:
+def one(out: Path, when: float | str, n: int) -> int:
+    """Record in a child, SIGKILL it once `when` x `n` samples were taken (or while it
+    finishes); the samples the recorder had taken when it died."""
     proc = subprocess.Popen([sys.executable, "-c", CHILD, str(out), repr(TAU_END)], stdout=subprocess.PIPE, text=True)
-    state = {"reported": 0, "opened": None, "finishing": threading.Event()}
+    state = {"reported": 0}
+    go = threading.Event()
 
     def read():
         for line in proc.stdout:
             line = line.strip()
-            if line == "open":
-                state["opened"] = time.monotonic()
-            elif line == "finishing":
-                state["finishing"].set()
+            if line == "finishing" and when == "finishing":
+                go.set()
             elif line.isdigit():
                 state["reported"] = int(line)
+                if when != "finishing" and state["reported"] >= when * n:
+                    go.set()
+        go.set()
 
     reader = threading.Thread(target=read, daemon=True)
     reader.start()
-    while state["opened"] is None and proc.poll() is None:
-        time.sleep(0.001)
-    if when == "finishing":
-        state["finishing"].wait(600)
-    else:
-        time.sleep(max(0.0, state["opened"] + when * length_s - time.monotonic()))
-    reported = state["reported"]  # before the kill: every one of these was taken by the recorder
+    go.wait(900)
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
-    reader.join(5)
-    return {"reported": reported}
+    reader.join(10)  # what it printed before it died is still in the pipe: the exact count
+    return state["reported"]
 
 
 def main() -> int:
@@ -84,18 +81,14 @@ def main() -> int:
     from gyroviz.recording import layout, load, recover
 
     params = get_preset("paper").params
-    t0 = time.perf_counter()
     ref = simulate(params, TAU_END)
-    length_s = time.perf_counter() - t0
-    print(f"reference run: {len(ref):,} samples in {length_s:.2f} s; chunk = {layout.CHUNK_SAMPLES:,} samples")
-    # a recorded run takes a little longer than the bare one, plus the child's start-up
-    length_s *= 1.15
+    print(f"reference run: {len(ref):,} samples; chunk = {layout.CHUNK_SAMPLES:,} samples")
     print(f"{'kill at':>12} {'computed':>11} {'recovered':>11} {'lost':>8}  bit-exact  <= 1 chunk")
     ok_all = True
     for when in (*FRACTIONS, "finishing"):
         with tempfile.TemporaryDirectory(prefix="gyroviz-faults-") as d:
             out = Path(d)
-            r = one(out, when, length_s)
+            computed = one(out, when, len(ref))
             part = out / "long.mcap.part"
             try:
                 got = load(recover(part)).run
@@ -107,11 +100,11 @@ def main() -> int:
                 if "nothing to recover" not in str(exc) and "holds no" not in str(exc):
                     print(f"  recover: {exc}")
                     exact = False
-            lost = r["reported"] - n
+            lost = computed - n
             ok = exact and lost < layout.CHUNK_SAMPLES
             ok_all &= ok
             label = when if isinstance(when, str) else f"{when:.0%} of run"
-            print(f"{label:>12} {r['reported']:>11,} {n:>11,} {lost:>8,}  {'yes' if exact else 'NO':>9}  "
+            print(f"{label:>12} {computed:>11,} {n:>11,} {lost:>8,}  {'yes' if exact else 'NO':>9}  "
                   f"{'yes' if ok else 'NO':>9}")
     print(f"goal (at most one chunk lost at every moment, samples bit-exact): {'met' if ok_all else 'NOT met'}")
     return 0 if ok_all else 1

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import argparse
 import errno
-import io
 import json
 import os
 import signal
@@ -21,11 +20,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from mcap.data_stream import RecordBuilder
+from mcap.opcode import Opcode
 from mcap.reader import NonSeekingReader, make_reader
 from mcap.records import (Attachment, AttachmentIndex, Channel, Chunk, ChunkIndex, DataEnd, Footer, Header,
                           Message, MessageIndex, Metadata, MetadataIndex, Schema, Statistics, SummaryOffset)
-from mcap.data_stream import RecordBuilder
-from mcap.opcode import Opcode
 
 from gyroviz.cli import main
 from gyroviz.core.simulate import simulate
@@ -366,7 +365,7 @@ def test_mcap_conformance_files_are_read_correctly_or_refused_in_one_line(tmp_pa
 
 
 def _without_summary(data: bytes) -> bytes:
-    at, footer = footer_of(data)
+    _, footer = footer_of(data)
     head = struct.pack("<BQQQ", Opcode.FOOTER, 20, 0, 0)
     return data[:footer.summary_start] + head + struct.pack("<I", zlib.crc32(head)) + MAGIC
 
@@ -476,7 +475,7 @@ def test_a_zstd_chunk_that_declares_a_huge_size_is_refused_without_the_memory(re
 def test_a_message_declaring_more_than_its_chunk_is_damage(recorded, tmp_path):
     import zstandard
 
-    path, run = recorded
+    path, _ = recorded
     data = _rec(Message(channel_id=1, sequence=0, log_time=0, publish_time=0, data=b"xyz"))
     data = data[:1] + struct.pack("<Q", 2 << 30) + data[9:]  # 2 GiB
     chunk = Chunk(compression="zstd", data=zstandard.ZstdCompressor().compress(data), message_start_time=0,

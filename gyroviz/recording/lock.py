@@ -68,7 +68,7 @@ def writer_of(path: str | os.PathLike) -> int | None | bool:
     return False
 
 
-def check_not_live(path: Path, fd: int | None = None) -> None:
+def check_not_live(path: Path) -> None:
     """Raise `LiveRecordingError` if `path` is still being written."""
     pid = writer_of(path)
     if pid is not False:

@@ -19,8 +19,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from mcap.exceptions import EndOfFile, InvalidMagic, McapError, RecordLengthLimitExceeded
 from mcap.data_stream import ReadDataStream
+from mcap.exceptions import EndOfFile, InvalidMagic, McapError, RecordLengthLimitExceeded
 from mcap.opcode import Opcode
 from mcap.records import Attachment, Channel, Chunk, DataEnd, Footer, Message, Metadata, Schema, Statistics
 from mcap.stream_reader import CRCValidationError, StreamReader
@@ -29,6 +29,7 @@ try:
     import zstandard
 except ImportError:  # pragma: no cover
     zstandard = None
+_ZSTD_ERROR = zstandard.ZstdError if zstandard is not None else ValueError
 try:
     import lz4.frame
 except ImportError:  # pragma: no cover
@@ -261,7 +262,7 @@ def scan(f, path: Path, *, tolerate_truncation: bool = False, salvage: bool = Fa
             last_good = f.tell()
     except (EndOfFile, CRCValidationError, InvalidMagic, McapError, struct.error, ValueError,
             UnicodeDecodeError, RuntimeError, KeyError, IndexError, MemoryError, OverflowError,
-            zstandard.ZstdError if zstandard else ValueError, _ChunkError) as exc:
+            _ZSTD_ERROR, _ChunkError) as exc:
         if isinstance(exc, RecordingError):  # found by _take: a bad metadata CRC, bad protobuf...
             if salvage and str(exc).startswith(f"{path}: is damaged: "):
                 return damaged("damaged: " + str(exc).removeprefix(f"{path}: is damaged: "))

@@ -253,7 +253,7 @@ def start_web_server(bind: str, grpc_port: int, web_port: int, file: str | Path 
     cmd = [rerun_executable(), *([str(file)] if file is not None else []), "--serve-web", "--bind", bind,
            "--port", str(grpc_port), "--web-viewer-port", str(web_port)]
     server = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                              start_new_session=True, preexec_fn=_die_with_parent())
+                              start_new_session=True, preexec_fn=_die_with_parent())  # noqa: PLW1509 - one system call
     host = "127.0.0.1" if bind in ("0.0.0.0", "::") else bind
     deadline = time.monotonic() + 15.0
     while not _port_busy(host, grpc_port):
