@@ -43,6 +43,11 @@ Recording API (the contract `gyroviz run` and `gyroviz simulate --record` use)
 - A process killed outright (SIGKILL, power cut) leaves a truncated ``NAME.mcap.part``;
   `recover` rebuilds a valid ``NAME.mcap`` from it, marked incomplete, holding every
   complete chunk.
+- While the file is open its writer holds an exclusive ``flock`` on it: `list`, `recover`,
+  `load` and `clean` see it is live (and the writer's PID) and leave it alone.
+- A run refused for its options before its first sample (a `ParameterError` from
+  `simulate`) leaves no file; one whose nanosecond log times would overflow is refused by
+  ``Recorder(...)`` itself, before any file exists.
 
 Reading
 -------
@@ -68,6 +73,8 @@ _LAZY = {
     "recover": "gyroviz.recording.recovery",
     "list_recordings": "gyroviz.recording.listing",
     "RecordingInfo": "gyroviz.recording.listing",
+    "export": "gyroviz.recording.export",
+    "plan_clean": "gyroviz.recording.cleaning",
     "compare": "gyroviz.recording.comparison",
     "Comparison": "gyroviz.recording.comparison",
 }
