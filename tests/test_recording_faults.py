@@ -440,6 +440,20 @@ def test_a_fifo_or_a_device_is_refused_at_once(tmp_path):
     assert list_recordings(tmp_path) == []
 
 
+def test_config_files_that_block_run_on_or_nest_deeply_get_one_line(tmp_path):
+    fifo = tmp_path / "params.toml"
+    os.mkfifo(fifo)
+    deep = tmp_path / "deep.toml"
+    deep.write_text("x = " + "[" * 5000 + "]" * 5000 + "\n")
+    big = tmp_path / "big.toml"
+    big.write_text("# padding\n" * 200_000)
+    for target, says in ((fifo, "is a FIFO"), ("/dev/zero", "is a device"), (deep, "nests too deeply"),
+                         (big, "larger than 1 MiB")):
+        out = subprocess.run([sys.executable, "-m", "gyroviz", "simulate", "--config", str(target)],
+                             capture_output=True, text=True, timeout=60)
+        assert out.returncode == 2 and says in out.stderr and len(out.stderr.strip().splitlines()) == 1, out
+
+
 # 8. zstd bombs -----------------------------------------------------------------------------------------------------
 BOMB = textwrap.dedent("""
     import sys
