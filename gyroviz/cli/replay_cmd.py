@@ -13,10 +13,12 @@ def register(sub) -> None:
     p.add_argument("file", metavar="FILE.mcap", help="the recording")
     g = p.add_argument_group("view")
     g.add_argument("--exaggerate", default="auto", metavar="K",
-                   help="factor on phi and theta in the 3D view; 1 = true scale (default auto)")
+                   help="factor on phi and theta in the 3D view; 1 = true scale (default: the factor "
+                        "the recording was made with)")
     g.add_argument("--exaggerate-turn", default="auto", metavar="K",
                    help="factor on the substrate turn Omega_z t in the 3D view (default auto)")
-    g.add_argument("--analytic", action="store_true", help="overlay the analytic solution (30)-(31)")
+    g.add_argument("--analytic", action="store_true",
+                   help="add a panel with the error of the analytic solution (30)-(31) against the run")
     g.add_argument("--no-response", action="store_true", help="skip the frequency-response curves")
     g.add_argument("--out", default="recordings", metavar="DIR", help="folder of the automatic .rrd (default recordings)")
     from gyroviz.viewer.sink import add_viewer_args
@@ -34,7 +36,9 @@ def slow_envelope(recording):
 def run(args) -> int:
     from gyroviz.cli.run_cmd import _response
     from gyroviz.recording import load
-    from gyroviz.viewer import build_blueprint, log_run, open_sink
+    from gyroviz.viewer import open_sink
+    from gyroviz.viewer.log import parse_factor
+    from gyroviz.viewer.show import recorded_exaggeration, show_run
 
     rec = load(args.file)
     run_ = rec.run
@@ -45,12 +49,12 @@ def run(args) -> int:
     envelope = slow_envelope(rec)
     notes = [f"replayed from {args.file} ({state})"]
     branches = None if args.no_response else _response(p, envelope, notes)
+    for option in ("exaggerate", "exaggerate_turn"):  # refuse a bad factor before any work
+        parse_factor(getattr(args, option), 1.0, "--" + option.replace("_", "-"))
+    exaggerate = recorded_exaggeration(rec.metadata, args.exaggerate)
     with open_sink(args, f"{rec.name}-replay", recordings_dir=args.out) as sink:
-        info = log_run(run_, envelope, branches, exaggerate=args.exaggerate, exaggerate_turn=args.exaggerate_turn,
-                       analytic=args.analytic, recording=sink.rec, name=f"{rec.name} · replay", notes=notes)
-        sink.send_blueprint(build_blueprint(exaggerate=info.exaggerate, exaggerate_turn=info.exaggerate_turn,
-                                            response_plot=branches is not None, residuals=envelope is not None,
-                                            size=info.size, drive_period_s=p.drive_period / p.omega1))
+        info = show_run(sink, run_, envelope, branches, exaggerate=exaggerate, exaggerate_turn=args.exaggerate_turn,
+                        analytic=args.analytic, name=f"{rec.name} · replay", notes=notes)
         print(f"  viewer: {info.decimation}; 3D angles ×{info.exaggerate:g} (1 = true scale); "
               f"logged in {info.elapsed_s:.1f} s")
     return 0

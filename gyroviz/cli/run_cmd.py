@@ -2,7 +2,7 @@
 
 With no arguments: the paper preset from rest until steady state; the viewer is spawned if
 there is a display, else the run is saved to recordings/NAME.rrd and the command that opens
-it is printed. Every run is recorded to OUT/NAME.mcap (issue 6).
+it is printed. Every run is recorded to OUT/NAME.mcap.
 """
 
 from __future__ import annotations
@@ -34,7 +34,8 @@ def register(sub) -> None:
                    help="factor on the substrate turn Omega_z t in the 3D view (default auto: 1 if the "
                         "run turns a quarter turn or more)")
     g.add_argument("--analytic", action="store_true",
-                   help="overlay the analytic solution (30)-(31) on phi and theta (full resolution)")
+                   help="add a panel with the error of the analytic solution (30)-(31) against the run "
+                        "(its maximum over each drive period)")
     g.add_argument("--max-points", type=int, default=None, metavar="N",
                    help="plotted points per series before min/max decimation (default 400000)")
     g.add_argument("--max-transforms", type=int, default=None, metavar="N",
@@ -58,8 +59,9 @@ def _positive(name: str, value):
 def run(args) -> int:
     from gyroviz.core.simulate import simulate
     from gyroviz.recording import Recorder
-    from gyroviz.viewer import build_blueprint, log_run, open_sink
+    from gyroviz.viewer import open_sink
     from gyroviz.viewer import log as vlog
+    from gyroviz.viewer.show import show_run
 
     t_wall = time.perf_counter()
     params = params_from_args(args)
@@ -76,25 +78,22 @@ def run(args) -> int:
     envelope, notes = _slow_flow(params, tau_end)
     k, kt = _exaggeration(args, params, tau_end, envelope)
     branches = _response(params, envelope, notes)
-    blueprint = build_blueprint(exaggerate=k, exaggerate_turn=kt, response_plot=branches is not None,
-                                residuals=envelope is not None, size=vlog.scene_size(),
-                                drive_period_s=params.drive_period / params.omega1)
 
     solver = {"tau_end": tau_end, "samples_per_period": args.samples_per_period, "rtol": args.rtol, "atol": args.atol}
     recorder = Recorder(args.out, args.name, params=params, preset=args.preset, model=args.model, solver=solver,
                         config={"command": "run", "preset": args.preset, "config": args.config, "set": args.sets},
                         exaggerate=k)
-    sink = open_sink(args, recorder.name, blueprint=blueprint, recordings_dir=args.out)
+    # the layout follows the logged data (units, ranges), so it is sent after logging
+    sink = open_sink(args, recorder.name, recordings_dir=args.out)
     try:
         with recorder:
             result = simulate(params, tau_end, model=args.model, samples_per_period=args.samples_per_period,
                               rtol=args.rtol, atol=args.atol, callback=recorder.on_samples)
             mcap = recorder.finish(result, envelope)
         _report(result, envelope, mcap)
-        info = log_run(result, envelope, branches, exaggerate=k, exaggerate_turn=kt, analytic=args.analytic,
-                       recording=sink.rec, max_points=max_points, max_transforms=max_transforms,
-                       name=f"{recorder.name} · {preset.name}", notes=[f"recording: {mcap}", *notes])
-        sink.send_blueprint(blueprint)  # active too, for a --connect viewer that has a layout already
+        info = show_run(sink, result, envelope, branches, exaggerate=k, exaggerate_turn=kt, analytic=args.analytic,
+                        max_points=max_points, max_transforms=max_transforms,
+                        name=f"{recorder.name} · {preset.name}", notes=[f"recording: {mcap}", *notes])
     except BaseException:
         sink.abort()
         raise
@@ -131,11 +130,11 @@ def _response(params, envelope, notes: list):
     if not params.f0 > 0:
         notes.append("frequency response not shown: no drive (f0 = 0), the motion is a free decay")
         return None
+    from gyroviz.core.detuning import detuning_window
     from gyroviz.core.response import frequency_response
-    from gyroviz.viewer.response import sigma_range
 
     peak = float(np.max(envelope.a1)) if envelope is not None else 0.0
-    lo, hi = sigma_range(params, peak)
+    lo, hi = detuning_window(params, peak)
     try:
         return frequency_response(params, np.linspace(lo, hi, 401))
     except GyrovizError as exc:
@@ -144,7 +143,8 @@ def _response(params, envelope, notes: list):
 
 
 def _report(result, envelope, mcap) -> None:
-    from gyroviz.viewer.summary import beat, peak_envelope, seconds
+    from gyroviz.core.beat import run_beat
+    from gyroviz.viewer.summary import seconds
 
     p = result.params
     s = result.stats
@@ -158,7 +158,7 @@ def _report(result, envelope, mcap) -> None:
                 else f"settles at t = {settle / p.omega1:.3g} s")
         slow = (f"; slow flow {envelope.a1[-1]:.4g}, {envelope.a2[-1]:.4g}" if envelope is not None else "")
         print(f"  end state: a1 = {ss.a1:.4g} rad, a2 = {ss.a2:.4g} rad{slow} ({when})")
-    b = beat(*peak_envelope(result), p)
+    b = run_beat(result)
     measured = (f"{seconds(b.measured_s)} measured" if math.isfinite(b.measured_tau)
                 else "not measurable (fewer than two envelope maxima)")
     print(f"  beat period: {measured}, {seconds(b.predicted_s)} predicted (2pi/omega_z); "

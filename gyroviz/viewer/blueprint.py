@@ -1,6 +1,13 @@
 """The default layout, built in code, in three columns: the 3D device large; the angles with
-their envelopes, the energies and the residuals (with the energy parts and rates in tabs),
-stacked so their time axes line up; the frequency response and the summary.
+their envelopes and, under them, the energies (with the residuals, the error of the analytic
+solution, the energy parts and the rates in tabs), stacked so their time axes line up; the
+frequency response and the summary.
+
+Every time-series panel has a fixed y range in the unit its values were logged in
+(`gyroviz.viewer.plots.Scales`): phi and theta share one, and the tick labels of the stacked
+panels are equally wide, so the panels share one left margin. Legends are off: each title
+says what its colours are, so no legend box covers the data (the hover label still names
+every series).
 """
 
 from __future__ import annotations
@@ -9,12 +16,32 @@ from typing import Sequence
 
 from gyroviz.viewer import entities as E
 from gyroviz.viewer import response
+from gyroviz.viewer.plots import Scales
+
+
+def panel_titles(scales: Scales | None) -> dict[str, str]:
+    """Title of each time-series panel (entity folder -> title), with its unit."""
+    def unit(s, default):
+        return default if scales is None else s.unit
+
+    a = unit(scales and scales.angle, "rad")
+    return {
+        E.PHI: f"φ drive angle ({a}) · white ±a₁ slow-flow envelope",
+        E.THETA: f"θ sense angle ({a}) · white ±a₂ slow-flow envelope",
+        E.ENERGY: f"energy ({unit(scales and scales.energy, 'I₀ω₁²')}) · drive blue ↔ sense orange",
+        E.RESIDUAL: "log₁₀ max|Δ| per period: residual of (30)-(31) · Δ₁ blue, Δ₂ orange",
+        E.ERROR: f"|analytic (30)-(31) − run| ({unit(scales and scales.error, 'rad')}), max per period · "
+                 "φ blue, θ orange",
+        E.ENERGY_PARTS: f"kinetic T, potential V ({unit(scales and scales.energy, 'I₀ω₁²')}) · dark T, light V",
+        E.RATES: f"rates dφ/dτ blue, dθ/dτ orange ({unit(scales and scales.rates, 'rad per unit τ')})",
+    }
 
 
 def build_blueprint(*, prefixes: Sequence[str] = ("/",), exaggerate: float | None = None,
                     exaggerate_turn: float | None = None, response_plot: bool = True,
-                    residuals: bool = True, drive_period_s: float | None = None, size: float = 1.4,
-                    time_panel: str = "collapsed"):
+                    residuals: bool = True, analytic: bool = False, scales: Scales | None = None,
+                    drive_period_s: float | None = None, size: float = 1.4, time_panel: str = "collapsed",
+                    legend: str | None = None):
     """The default `rerun.blueprint.Blueprint` of one run (or of several, for `compare`).
 
     Parameters
@@ -23,14 +50,20 @@ def build_blueprint(*, prefixes: Sequence[str] = ("/",), exaggerate: float | Non
         Entity-path prefix of each run; each gets its own 3D view, the plots overlay them.
     exaggerate, exaggerate_turn : float, optional
         Shown in the 3D view's title.
-    response_plot, residuals : bool
-        Include the frequency-response and residual views.
+    response_plot, residuals, analytic : bool
+        Include the frequency-response, residual and analytic-error views.
+    scales : gyroviz.viewer.plots.Scales, optional
+        Units and y ranges of the panels (`LogInfo.scales`); without them the panels scale
+        themselves and the titles say the units of the run's arrays.
     drive_period_s : float, optional
         One drive period in seconds: sets the playback speed so that a period lasts ~2 s.
     size : float
         Size of the device in scene units (mm, `LogInfo.size`), to place the camera.
     time_panel : {"collapsed", "expanded", "hidden"}
         State of the time panel.
+    legend : {"LeftTop", "RightTop", "LeftBottom", "RightBottom"}, optional
+        Show the plot legends in that corner (e.g. to tell the runs of a compare apart);
+        default off, the titles name the colours.
     """
     import rerun.blueprint as rrb
 
@@ -50,16 +83,25 @@ def build_blueprint(*, prefixes: Sequence[str] = ("/",), exaggerate: float | Non
                for p in prefixes]
     three_d = views3d[0] if len(views3d) == 1 else rrb.Vertical(*views3d)
 
-    def plot(name: str, path: str, legend=True):
-        return rrb.TimeSeriesView(name=name, origin="/", contents=under(path),
-                                  plot_legend=rrb.PlotLegend(corner="RightTop", visible=legend))
+    titles = panel_titles(scales)
+    ranges = {} if scales is None else {
+        E.PHI: scales.angle.range, E.THETA: scales.angle.range, E.ENERGY: scales.energy.range,
+        E.ENERGY_PARTS: scales.energy.range, E.RATES: scales.rates.range, E.RESIDUAL: scales.residual,
+        E.ERROR: scales.error.range}
 
-    angles = [plot("φ drive angle (rad) · ±a₁ envelope", E.PHI), plot("θ sense angle (rad) · ±a₂ envelope", E.THETA)]
-    energy = plot("energy (I0 ω1²): drive ↔ sense exchange", E.ENERGY)
-    lower = rrb.Tabs(*([plot("residuals of (30)-(31) in (9)-(10): log₁₀ max|Δ| per period", E.RESIDUAL)]
-                       if residuals else []),
-                     plot("kinetic T and potential V energy", E.ENERGY_PARTS),
-                     plot("rates dφ/dτ, dθ/dτ", E.RATES))
+    def plot(path: str):
+        r = ranges.get(path)
+        return rrb.TimeSeriesView(
+            name=titles[path], origin="/", contents=under(path),
+            axis_y=rrb.ScalarAxis(range=r, zoom_lock=False) if r is not None else None,
+            plot_legend=rrb.PlotLegend(corner=legend or "LeftTop", visible=legend is not None))
+
+    tabs = [plot(E.ENERGY)]
+    if residuals:
+        tabs.append(plot(E.RESIDUAL))
+    if analytic:
+        tabs.append(plot(E.ERROR))
+    tabs += [plot(E.ENERGY_PARTS), plot(E.RATES)]
     side = []
     if response_plot:
         x_range, y_range = response.bounds()
@@ -71,9 +113,9 @@ def build_blueprint(*, prefixes: Sequence[str] = ("/",), exaggerate: float | Non
     texts = [rrb.TextDocumentView(name="summary & parameters" if len(prefixes) == 1 else f"summary {p.rsplit('/', 1)[-1]}",
                                   origin=E.join(p, E.SUMMARY)) for p in prefixes]
     side.append(texts[0] if len(texts) == 1 else rrb.Tabs(*texts))
-    # columns in the order of the issue: the 3D view large, the angles with their envelopes,
-    # energies, residuals (time axes stacked), then the response and the parameters
-    plots = rrb.Vertical(*angles, energy, lower, row_shares=[1, 1, 1, 1])
+    # three rows of equal height: phi and theta on one scale, then the energies and the rest in
+    # tabs; equal heights and equally wide tick labels give one left margin
+    plots = rrb.Vertical(plot(E.PHI), plot(E.THETA), rrb.Tabs(*tabs), row_shares=[1, 1, 1])
     right = rrb.Vertical(*side, row_shares=[1, 1][: len(side)])
     speed = None if not drive_period_s else 0.5 * drive_period_s
     return rrb.Blueprint(
@@ -83,3 +125,12 @@ def build_blueprint(*, prefixes: Sequence[str] = ("/",), exaggerate: float | Non
         rrb.BlueprintPanel(state="collapsed"),
         collapse_panels=False,
     )
+
+
+def blueprint_for(info, params, *, response_plot: bool, prefixes: Sequence[str] = ("/",),
+                  time_panel: str = "collapsed", legend: str | None = None):
+    """`build_blueprint` for what `log_run` wrote (`LogInfo`) for a run with `params`."""
+    return build_blueprint(prefixes=prefixes, exaggerate=info.exaggerate, exaggerate_turn=info.exaggerate_turn,
+                           response_plot=response_plot, residuals=info.residuals, analytic=info.analytic,
+                           scales=info.scales, size=info.size, drive_period_s=params.drive_period / params.omega1,
+                           time_panel=time_panel, legend=legend)

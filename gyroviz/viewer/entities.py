@@ -9,12 +9,13 @@ Tree (right-handed world, z up)::
             ├── mesh
             └── plate           Transform3D: theta about the gimbal's y (x K), axes
                 └── mesh
-    plots/phi/{phi, envelope, analytic}      drive angle, slow-flow envelope +-a1, eq. (30)
-    plots/theta/{theta, envelope, analytic}  sense angle, +-a2, eq. (31)
+    plots/phi/{phi, envelope}                drive angle, slow-flow envelope +-a1 (scaled, see LogInfo.scales)
+    plots/theta/{theta, envelope}            sense angle, +-a2
     plots/rates/{dphi, dtheta}
     plots/energy/{drive, sense}              mode energies T+V: the exchange
     plots/energy_parts/{kin_drive, pot_drive, kin_sense, pot_sense}
     plots/residual/{delta1, delta2}          log10 of max |Delta| per drive period
+    plots/error/{phi, theta}                 max |phi_(30) - phi|, |theta_(31) - theta| per period (--analytic)
     response/...                frequency-response branches (2D view), operating point
     summary                     markdown: parameters and run summary
 
@@ -40,10 +41,12 @@ RATES = f"{PLOTS}/rates"
 ENERGY = f"{PLOTS}/energy"
 ENERGY_PARTS = f"{PLOTS}/energy_parts"
 RESIDUAL = f"{PLOTS}/residual"
+ERROR = f"{PLOTS}/error"
 RESPONSE = "response"
 SUMMARY = "summary"
 
-# plotted series: entity -> (label, unit)
+# plotted series: entity -> (label, unit of the run's arrays; the logged values are scaled to the
+# panel's unit, `gyroviz.viewer.plots.Scales`)
 SERIES = {
     f"{PHI}/phi": ("φ", "rad"),
     f"{THETA}/theta": ("θ", "rad"),
@@ -58,8 +61,14 @@ SERIES = {
     f"{RESIDUAL}/delta1": ("log₁₀ max|Δ₁| per period", ""),
     f"{RESIDUAL}/delta2": ("log₁₀ max|Δ₂| per period", ""),
 }
-ENVELOPES = {f"{PHI}/envelope": ("+a₁", "−a₁"), f"{THETA}/envelope": ("+a₂", "−a₂")}
-ANALYTIC = {f"{PHI}/analytic": "φ eq. (30)", f"{THETA}/analytic": "θ eq. (31)"}
+# the error of the analytic solution (30)-(31), with --analytic: entity -> (label, unit)
+ERRORS = {
+    f"{ERROR}/phi": ("max |φ₍₃₀₎ − φ| per period", "rad"),
+    f"{ERROR}/theta": ("max |θ₍₃₁₎ − θ| per period", "rad"),
+}
+# envelope entity -> (legend name, what it is). +a and -a share the one name, so they share one
+# legend entry and one hover label
+ENVELOPES = {f"{PHI}/envelope": ("±a₁", "envelope of φ"), f"{THETA}/envelope": ("±a₂", "envelope of θ")}
 
 TIMELINE_T = "t"          # duration timeline: physical seconds, t = tau / omega1
 TIMELINE_SAMPLE = "sample"  # sequence timeline: output sample index

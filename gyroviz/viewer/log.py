@@ -1,9 +1,11 @@
 """`log_run`: one Run (and its envelope and response branches) into Rerun, in bulk.
 
+`log_run` calls one logger per entity family: the 3D motion (`_log_motion`), the time series
+(`gyroviz.viewer.plots`: angles, envelopes, energies, rates, residuals, analytic error), the
+frequency response (`gyroviz.viewer.response`) and the summary (`gyroviz.viewer.summary`).
+Analysis comes from `gyroviz.core` (beat period, residuals); the loggers only draw it.
 Every per-sample quantity goes through `rr.send_columns` (one call per entity), never a
 per-sample `rr.log` loop; the static parts (meshes, axes, styles, summary) are logged once.
-The entity tree is in `gyroviz.viewer.entities`, the decimation rule in
-`gyroviz.viewer.decimate`.
 """
 
 from __future__ import annotations
@@ -17,7 +19,9 @@ import numpy as np
 
 from gyroviz.errors import ParameterError
 from gyroviz.viewer import entities as E
-from gyroviz.viewer.decimate import bucket_size, minmax_indices, stride
+from gyroviz.viewer import plots
+from gyroviz.viewer.decimate import bucket_size, stride
+from gyroviz.viewer.plots import Scales, choose_scales
 from gyroviz.viewer.scene import device_meshes
 
 MAX_POINTS = 400_000       # per plotted series, before min/max decimation
@@ -25,7 +29,6 @@ MAX_TRANSFORMS = 1_000_000  # 3D poses per body, before striding
 TARGET_ANGLE = 0.35        # rad: the automatic exaggeration aims the peak angle at about 20 degrees
 MM = 1e3                   # scene units per metre: the 3D view is in millimetres
 TURN_STEP = 0.005          # rad: the substrate pose is logged about every TURN_STEP of its turn
-ENVELOPE_COLOR = (255, 255, 255)  # over the blue and orange bands, and thick: the paper's Fig. 3 line
 TARGET_TURN = math.pi / 2  # rad: ... and the substrate's total turn at a quarter turn or more
 
 
@@ -49,6 +52,12 @@ class LogInfo:
         Where the meshes came from.
     size : float
         Largest extent of the device in scene units (mm), to place a camera.
+    scales : gyroviz.viewer.plots.Scales
+        The unit and y range of every time-series panel (for the blueprint).
+    analytic : bool
+        The error of the analytic solution was logged (its panel exists).
+    residuals : bool
+        The residuals of (30)-(31) were logged.
     """
 
     exaggerate: float
@@ -59,6 +68,9 @@ class LogInfo:
     elapsed_s: float = 0.0
     mesh_source: str = ""
     size: float = 1.4
+    scales: Scales | None = None
+    analytic: bool = False
+    residuals: bool = False
 
     @property
     def decimation(self) -> str:
@@ -116,7 +128,7 @@ def _rgb(c, scale: float = 1.0, alpha: int | None = None):
 def log_run(run, envelope=None, branches=None, *, exaggerate="auto", exaggerate_turn="auto", analytic: bool = False,
             recording=None, prefix: str = "/", max_points: int = MAX_POINTS,
             max_transforms: int = MAX_TRANSFORMS, name: str | None = None, notes=(), scene: bool = True,
-            steady=None, styles=None) -> LogInfo:
+            steady=None, styles=None, scales: Scales | None = None, check=None, beat=None) -> LogInfo:
     """Log a run into a Rerun recording: 3D motion, time series, envelopes, response, summary.
 
     Parameters
@@ -135,11 +147,12 @@ def log_run(run, envelope=None, branches=None, *, exaggerate="auto", exaggerate_
         Factor on the substrate turn Omega_z t in the 3D view; "auto": 1 if the run turns
         a quarter turn or more, else enough to turn about that far.
     analytic : bool
-        Also draw the analytic solution (30)-(31) over phi and theta (needs the envelope).
+        Also draw the error of the analytic solution (30)-(31) against the run (needs the
+        envelope): its per-period maximum, in its own panel.
     recording : rerun.RecordingStream, optional
         Where to log (default: the global recording).
     prefix : str
-        Entity-path prefix, e.g. "/a" and "/b" to put two runs in one recording.
+        Entity-path prefix, e.g. "/runs/A" and "/runs/B" to put two runs in one recording.
     max_points, max_transforms : int
         Decimation budgets (see `gyroviz.viewer.decimate`).
     name : str, optional
@@ -152,14 +165,26 @@ def log_run(run, envelope=None, branches=None, *, exaggerate="auto", exaggerate_
         ``run.steady_state(...)`` if already computed (it is shown in the summary).
     styles : mapping of str to (rgb, str), optional
         Series path -> colour and legend name, replacing the defaults: `compare` tells its
-        two runs apart so. Paths are the keys of `gyroviz.viewer.entities.SERIES` and
-        `ENVELOPES`; for an envelope the name goes in brackets after "+a1", "-a1".
+        runs apart so. Paths are the keys of `gyroviz.viewer.entities.SERIES`, `ERRORS` and
+        `ENVELOPES` (every series, energy part, residual and envelope); for an envelope the
+        name goes in brackets after "±a₁".
+    scales : gyroviz.viewer.plots.Scales, optional
+        Panel units and ranges; default `choose_scales` of this run. Runs shown in the same
+        plots must share one (`choose_scales([run_a, run_b, ...])`).
+    check : gyroviz.core.residual.PeriodCheck, optional
+        The residuals and errors of (30)-(31) over drive periods; computed from `envelope`
+        (`period_check`) when not given.
+    beat : gyroviz.core.beat.Beat, optional
+        The beat period for the summary; measured from the run (`run_beat`) when not given.
 
     Returns
     -------
     LogInfo
     """
     import rerun as rr
+
+    from gyroviz.core.beat import run_beat
+    from gyroviz.core.residual import period_check
 
     t_start = time.perf_counter()
     rec = recording
@@ -168,6 +193,7 @@ def log_run(run, envelope=None, branches=None, *, exaggerate="auto", exaggerate_
     n = len(run)
     if n < 2:
         raise ParameterError(f"run with {n} samples is not allowed: at least 2 are needed to draw it")
+    styles = _check_styles(styles)
     k_auto, kt_auto = auto_exaggeration(run)
     k = parse_factor(exaggerate, k_auto, "exaggerate")
     kt = parse_factor(exaggerate_turn, kt_auto, "exaggerate_turn")
@@ -176,8 +202,67 @@ def log_run(run, envelope=None, branches=None, *, exaggerate="auto", exaggerate_
 
     meshes, mesh_source = device_meshes()
     colors = {"gimbal": (66, 135, 245), "plate": (245, 166, 35), **{b: m.color for b, m in meshes.items()}}
-    cd, cs = colors["gimbal"], colors["plate"]
     size = scene_size()
+    s = _log_motion(rr, rec, P, run, t, meshes, size, k, kt, scene, max_transforms, points)
+
+    if check is None and envelope is not None:
+        check = period_check(run, envelope, budget=max(max_points // 8, 2))
+    if scales is None:
+        scales = choose_scales([run], [envelope], [check])
+    out = plots.SeriesLog(rr, rec, prefix, t, styles, points)
+    plots.log_angles(out, run, scales.angle, colors, max_points)
+    env_tau, env_a1, env_a2, env_label = _envelope(run, envelope)
+    env_index = plots.log_envelopes(out, env_tau, env_a1, env_a2, env_label, scales.angle, params,
+                                    run.samples_per_period, max_points)
+    plots.log_energies(out, run, scales.energy, colors, max_points)
+    plots.log_rates(out, run, scales.rates, colors, max_points)
+    if check is not None:
+        plots.log_residuals(out, check, colors)
+        if analytic:
+            plots.log_errors(out, check, scales.error, colors)
+
+    if branches is not None:
+        from gyroviz.viewer.response import log_response
+
+        es = stride(len(env_tau), max_points)
+        log_response(rr, rec, P(E.RESPONSE), branches, sigma_run=params.sigma, colors=colors,
+                     env_t=env_index, env_a1=np.asarray(env_a1)[::es], env_a2=np.asarray(env_a2)[::es])
+        points[E.RESPONSE] = len(np.asarray(branches.sigma))
+
+    from gyroviz.viewer.summary import markdown
+
+    steady = run.end_state() if steady is None else steady
+    info = LogInfo(k, kt, s, bucket_size(n, max_points), points, 0.0, mesh_source, size, scales,
+                   analytic and check is not None, check is not None)
+    text = markdown(run, beat_info=run_beat(run) if beat is None else beat, steady=steady, slow=envelope,
+                    exaggerate=k, exaggerate_turn=kt, decimation=info.decimation, name=name,
+                    notes=[*notes, f"meshes: {mesh_source}"])
+    rr.log(P(E.SUMMARY), rr.TextDocument(text, media_type=rr.MediaType.MARKDOWN), static=True, recording=rec)
+    return dataclasses.replace(info, elapsed_s=time.perf_counter() - t_start)
+
+
+def _check_styles(styles) -> dict:
+    styles = dict(styles or {})
+    known = [*E.SERIES, *E.ERRORS, *E.ENVELOPES]
+    unknown = sorted(set(styles) - set(known))
+    if unknown:
+        raise ParameterError(f"styles for {', '.join(unknown)} are not allowed: the series are {', '.join(known)}")
+    return styles
+
+
+def _envelope(run, envelope):
+    """(tau, a1, a2, label) drawn over the angles: the slow flow, else the run's harmonic fit."""
+    if envelope is not None:
+        return envelope.tau, envelope.a1, envelope.a2, "slow flow"
+    h = run.envelope()
+    return h.tau, h.a1, h.a2, "harmonic fit of the run"
+
+
+def _log_motion(rr, rec, P, run, t, meshes, size: float, k: float, kt: float, scene: bool, max_transforms: int,
+                points: dict) -> int:
+    """The 3D block: static scene and the poses of substrate, gimbal and plate; returns the stride."""
+    params = run.params
+    n = len(run)
     if scene:
         _log_scene(rr, rec, P, meshes, size, k, kt)
 
@@ -196,113 +281,7 @@ def log_run(run, envelope=None, branches=None, *, exaggerate="auto", exaggerate_
         rr.send_columns(P(E.BODIES[body]), indexes=_index(rr, t, idx),
                         columns=rr.Transform3D.columns(quaternion=q), recording=rec)
         points[E.BODIES[body]] = len(idx)
-
-    # plotted series: full resolution, or min/max per bucket ------------------------------------
-    energy = run.energy
-    series = {
-        f"{E.PHI}/phi": (run.phi, cd, 1.2),
-        f"{E.THETA}/theta": (run.theta, cs, 1.2),
-        f"{E.RATES}/dphi": (run.dphi, cd, 1.0),
-        f"{E.RATES}/dtheta": (run.dtheta, cs, 1.0),
-        f"{E.ENERGY}/drive": (energy.kin_drive + energy.pot_drive, cd, 2.0),
-        f"{E.ENERGY}/sense": (energy.kin_sense + energy.pot_sense, cs, 2.0),
-        f"{E.ENERGY_PARTS}/kin_drive": (energy.kin_drive, _rgb(cd, 0.6), 1.0),
-        f"{E.ENERGY_PARTS}/pot_drive": (energy.pot_drive, _rgb(cd, 1.4), 1.0),
-        f"{E.ENERGY_PARTS}/kin_sense": (energy.kin_sense, _rgb(cs, 0.6), 1.0),
-        f"{E.ENERGY_PARTS}/pot_sense": (energy.pot_sense, _rgb(cs, 1.4), 1.0),
-    }
-    # The analytic solution (30)-(31) costs ~2 us a sample: at full resolution only when the
-    # overlay is asked for. Its residuals are shown as their per-drive-period max |Delta| on a
-    # log scale (as the paper's Fig. 4 reads: how many orders below the motion), from every
-    # k-th period evaluated whole.
-    solution = _analytic(run, envelope, np.arange(n)) if (analytic and envelope is not None) else None
-    if solution is not None:
-        series[f"{E.PHI}/analytic"] = (solution.phi, (255, 255, 255, 150), 0.8)
-        series[f"{E.THETA}/analytic"] = (solution.theta, (255, 255, 255, 150), 0.8)
-    residual = _residual_envelope(run, envelope, solution, max(max_points // 8, 2)) if envelope is not None else None
-    names = {**{p_: v[0] for p_, v in E.SERIES.items()}, **E.ANALYTIC}
-    styles = dict(styles or {})
-    unknown = sorted(set(styles) - set(E.SERIES) - set(E.ENVELOPES) - set(E.ANALYTIC))
-    if unknown:
-        raise ParameterError(f"styles for {', '.join(unknown)} are not allowed: the series are "
-                             f"{', '.join([*E.SERIES, *E.ENVELOPES, *E.ANALYTIC])}")
-    for path, (x, color, width) in series.items():
-        color, label = styles.get(path, (color, names[path]))
-        c = _rgb(color, alpha=color[3] if len(color) > 3 else None)
-        rr.log(P(path), rr.SeriesLines(colors=c, widths=width, names=label, aggregation_policy="MinMax"),
-               static=True, recording=rec)
-        keep = minmax_indices(np.asarray(x), max_points)
-        rr.send_columns(P(path), indexes=_index(rr, t, keep), columns=rr.Scalars.columns(scalars=x[keep]),
-                        recording=rec)
-        points[path] = len(keep)
-    if residual is not None:
-        at, logs = residual
-        for (path, color), y in zip(((f"{E.RESIDUAL}/delta1", cd), (f"{E.RESIDUAL}/delta2", cs)), logs):
-            ok = np.isfinite(y)  # from rest, Delta is exactly 0 at tau = 0
-            rr.log(P(path), rr.SeriesLines(colors=_rgb(color), widths=1.5, names=names[path]), static=True,
-                   recording=rec)
-            rr.send_columns(P(path), indexes=_index(rr, t, at[ok]), columns=rr.Scalars.columns(scalars=y[ok]),
-                            recording=rec)
-            points[path] = int(ok.sum())
-
-    # envelopes +-a over phi and theta: the slow flow, else the run's per-period harmonic fit
-    if envelope is not None:
-        env_tau, env_a1, env_a2, env_label = envelope.tau, envelope.a1, envelope.a2, "slow flow"
-    else:
-        h = run.envelope()
-        env_tau, env_a1, env_a2, env_label = h.tau, h.a1, h.a2, "harmonic fit of the run"
-    es = stride(len(env_tau), max_points)
-    env_tau, env_a1, env_a2 = (np.asarray(v)[::es] for v in (env_tau, env_a1, env_a2))
-    env_index = [rr.TimeColumn(E.TIMELINE_T, duration=env_tau / params.omega1),
-                 rr.TimeColumn(E.TIMELINE_SAMPLE, sequence=np.round(env_tau / dtau).astype(np.int64))]
-    for (path, labels), a in zip(E.ENVELOPES.items(), (env_a1, env_a2)):
-        color, label = styles.get(path, (ENVELOPE_COLOR, env_label))
-        rr.log(P(path), rr.SeriesLines(colors=[_rgb(color)] * 2, widths=[3.5, 3.5],
-                                       names=[f"{lab} ({label})" for lab in labels]), static=True, recording=rec)
-        if len(a):
-            rr.send_columns(P(path), indexes=env_index, columns=rr.Scalars.columns(scalars=np.column_stack([a, -a])),
-                            recording=rec)
-        points[path] = len(a)
-
-    # frequency response ------------------------------------------------------------------------
-    steady = run.end_state() if steady is None else steady
-    if branches is not None:
-        from gyroviz.viewer.response import log_response
-
-        log_response(rr, rec, P(E.RESPONSE), branches, sigma_run=params.sigma, colors=colors,
-                     env_t=env_index, env_a1=env_a1, env_a2=env_a2,
-                     steady=None if steady is None else (steady.a1, steady.a2))
-        points[E.RESPONSE] = len(np.asarray(branches.sigma))
-
-    # summary -----------------------------------------------------------------------------------
-    from gyroviz.viewer.summary import beat, markdown, peak_envelope
-
-    info = LogInfo(k, kt, s, bucket_size(n, max_points), points, 0.0, mesh_source, size)
-    text = markdown(run, beat_info=beat(*peak_envelope(run), params), steady=steady, slow=envelope,
-                    exaggerate=k, exaggerate_turn=kt, decimation=info.decimation, name=name,
-                    notes=[*notes, f"meshes: {mesh_source}"])
-    rr.log(P(E.SUMMARY), rr.TextDocument(text, media_type=rr.MediaType.MARKDOWN), static=True, recording=rec)
-    return dataclasses.replace(info, elapsed_s=time.perf_counter() - t_start)
-
-
-def _residual_envelope(run, envelope, solution, budget: int):
-    """(sample index at mid-period, (log10 max|Delta1|, log10 max|Delta2|)) over whole drive
-    periods: every period when `solution` is the full-resolution one, else every k-th period,
-    evaluated at all its samples, within about `budget` samples. None without a whole period."""
-    spp = run.samples_per_period
-    periods = (len(run) - 1) // spp
-    if periods < 1:
-        return None
-    k = 1 if solution is not None else stride(periods * spp, budget)
-    idx = (np.arange(0, periods, k) * spp)[:, None] + np.arange(spp)
-    sol = solution if solution is not None else _analytic(run, envelope, idx.ravel())
-    if sol is None:
-        return None
-    full = solution is not None
-    with np.errstate(divide="ignore"):
-        logs = tuple(np.log10(np.abs(d[idx] if full else d.reshape(idx.shape)).max(axis=1))
-                     for d in sol.residuals())
-    return idx[:, spp // 2], logs
+    return s
 
 
 def _axis_quat(angle: np.ndarray, axis: int) -> np.ndarray:
@@ -333,14 +312,3 @@ def _log_scene(rr, rec, P, meshes, size: float, k: float, kt: float) -> None:
     rr.log(P(E.LABEL), rr.Points3D([[-0.2 * size, -0.45 * size, -0.1 * size]], radii=0.0, show_labels=True,
                                    labels=[f"φ, θ ×{k:g}   Ω_z·t ×{kt:g}   (1 = true scale)"],
                                    colors=(230, 230, 230)), static=True, recording=rec)
-
-
-
-
-def _analytic(run, envelope, grid: np.ndarray):
-    """`AnalyticSolution` of eqs. (30)-(31) at run.tau[grid]; None if the module is missing."""
-    try:
-        from gyroviz.core.analytic import analytic_solution
-    except ImportError:
-        return None
-    return analytic_solution(envelope, tau=run.tau[grid])

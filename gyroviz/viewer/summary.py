@@ -1,103 +1,13 @@
-"""The run summary: beat period (measured and predicted), steady state, parameters, as markdown."""
+"""The run summary as markdown: end state, beat period (measured and predicted), parameters.
+
+The beat itself is measured in `gyroviz.core.beat`; this module only writes it out.
+"""
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
-import numpy as np
-
-
-@dataclass(frozen=True)
-class Beat:
-    """Drive<->sense energy exchange seen in the envelope a1(tau).
-
-    Attributes
-    ----------
-    measured_tau : float
-        Median spacing of successive maxima of a1 (nan if fewer than two clear maxima).
-    predicted_tau : float
-        2 pi / omega_z: the beat of the linear normal modes sqrt(1 + omega_z^2/4) +- omega_z/2.
-    exchanges : int
-        Number of clear maxima of a2: energy handed from the drive to the sense mode.
-    omega1 : float
-        To turn tau into seconds (t = tau / omega1).
-    """
-
-    measured_tau: float
-    predicted_tau: float
-    exchanges: int
-    omega1: float
-
-    @property
-    def measured_s(self) -> float:
-        return self.measured_tau / self.omega1
-
-    @property
-    def predicted_s(self) -> float:
-        return self.predicted_tau / self.omega1
-
-
-def _maxima(tau: np.ndarray, a: np.ndarray, drop: float = 0.05) -> np.ndarray:
-    """tau of the clear maxima of `a`: each one rises and then falls by more than `drop` times
-    the range of `a` (a zigzag filter, so ripple and noise do not count)."""
-    if len(a) < 3 or not np.ptp(a) > 0:
-        return np.empty(0)
-    delta = drop * float(np.ptp(a))
-    peaks, rising = [], False
-    lo = hi = float(a[0])
-    ihi = 0
-    for i, v in enumerate(a.tolist()):
-        if v > hi:
-            hi, ihi = v, i
-        if v < lo:
-            lo = v
-        if not rising and v - lo > delta:
-            rising, hi, ihi = True, v, i
-        elif rising and hi - v > delta:
-            peaks.append(ihi)
-            rising, lo = False, v
-    return _refine(np.asarray(tau, float), np.asarray(a, float), np.asarray(peaks, dtype=int))
-
-
-def _refine(tau: np.ndarray, a: np.ndarray, peaks: np.ndarray) -> np.ndarray:
-    """Each maximum as the vertex of a least-squares parabola over +-15 % of the peak spacing,
-    so a ripple on the envelope (e.g. the per-period maxima of a sampled sine) does not move it."""
-    if len(peaks) == 0:
-        return np.empty(0)
-    gaps = np.diff(peaks)
-    out = []
-    for j, i in enumerate(peaks):
-        near = [g for g in (gaps[j - 1] if j > 0 else None, gaps[j] if j < len(gaps) else None) if g]
-        w = max(2, int(0.15 * (min(near) if near else len(a) / 10)))
-        lo, hi = max(0, i - w), min(len(a), i + w + 1)
-        x = tau[lo:hi] - tau[i]
-        if hi - lo < 5:
-            out.append(tau[i])
-            continue
-        c2, c1, _ = np.polyfit(x, a[lo:hi], 2)
-        shift = -c1 / (2 * c2) if c2 < 0 else 0.0
-        out.append(tau[i] + float(np.clip(shift, x[0], x[-1])))
-    return np.asarray(out)
-
-
-def peak_envelope(run) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(tau, max |phi|, max |theta|) over each drive period of a run: its measured envelope."""
-    spp = run.samples_per_period
-    m = (len(run) - 1) // spp
-    if m < 1:
-        return np.empty(0), np.empty(0), np.empty(0)
-    tau = run.tau[: m * spp].reshape(m, spp)[:, spp // 2]
-    return (tau, np.abs(run.phi[: m * spp]).reshape(m, spp).max(axis=1),
-            np.abs(run.theta[: m * spp]).reshape(m, spp).max(axis=1))
-
-
-def beat(tau: np.ndarray, a1: np.ndarray, a2: np.ndarray, params) -> Beat:
-    """Measure the beat period from an envelope (per-period a1, a2 on a uniform tau grid)."""
-    peaks = _maxima(np.asarray(tau), np.asarray(a1))
-    measured = float(np.median(np.diff(peaks))) if len(peaks) >= 2 else math.nan
-    predicted = 2 * math.pi / params.omega_z if params.omega_z else math.inf
-    return Beat(measured, predicted, int(len(_maxima(np.asarray(tau), np.asarray(a2)))), params.omega1)
+from gyroviz.core.beat import Beat
 
 
 def _g(x: float, fmt: str = ".4g") -> str:

@@ -1,0 +1,304 @@
+"""The time-series panels: units and fixed y ranges that read at a glance, and one logger per family.
+
+Units and ranges (`choose_scales`)
+----------------------------------
+Rerun's plots label their y ticks at powers of ten only (1, 10, 100 ... of the logged unit),
+and only where the ticks are at least 20 px apart. Angles of a few mrad logged in radians
+therefore show a single "0". So every panel is logged in a unit chosen from the run and gets
+a fixed y range (a blueprint `ScalarAxis`) in which its ticks carry numbers:
+
+- angles (phi, theta, their envelopes, the rates per unit tau) in mrad, or urad or rad, the
+  unit in which the peak reads 1 ... 1000; one range +-R for phi and theta, R the first of
+  1, 1.5, 2, 2.5 x 10^k (or 10^(k+1)) above 1.05 x the peak, so that one power of ten spans at
+  least 1/5 of the panel and is labelled. phi and theta share it: a 7x smaller theta looks 7x
+  smaller.
+- energies in units of 10^k I0 omega1^2, the range [0, R] with R between 1 and 5.6 ticks of
+  10^(g-1), where g is the number of characters of the widest angle label ("-10": 3). The
+  stacked panels then have tick labels of the same width ("100" is as wide as "-10"), the
+  same left margin, and one time cursor is one vertical line.
+- the error of the analytic solution like the energies, in mrad/urad/nrad or 10^k rad.
+
+Plotted numbers are the run's own values times a power of ten: never exaggerated.
+
+Resolution per panel
+--------------------
+phi and theta are drawn up to `max_points` samples (min/max buckets above, every extreme
+kept); the energies, their parts and the rates change within a drive period only by a ripple,
+so they keep the minimum and maximum of each period-long bucket; residuals and the analytic
+error are per-period maxima from `gyroviz.core.residual`; envelopes one point per period.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Iterable, Sequence
+
+import numpy as np
+
+from gyroviz.viewer import entities as E
+from gyroviz.viewer.decimate import minmax_indices, stride
+
+HEADROOM = 1.05   # the range ends this much above the peak
+PAD = 1.03        # and the label at the range's end sits this far inside it, so it is not clipped
+MIN_TICKS, MAX_TICKS = 1.0, 5.6  # labelled ticks of a [0, R] panel: a tick of 1/5.6 of ~170 px is 30 px
+ENVELOPE_COLOR = (255, 255, 255)  # over the blue and orange bands, and thick: the paper's Fig. 3 line
+SUPERSCRIPT = str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹")
+ANGLE_UNITS = (("rad", 1.0), ("mrad", 1e3), ("µrad", 1e6), ("nrad", 1e9), ("prad", 1e12))
+
+
+@dataclass(frozen=True)
+class Scale:
+    """How one panel's values are logged: value x `factor`, in `unit`, shown over `range`.
+
+    Attributes
+    ----------
+    factor : float
+        Logged value = factor x the run's value (a power of ten).
+    unit : str
+        The unit of the logged values, for the panel title ("mrad", "10⁻⁸ I₀ω₁²").
+    range : tuple of float
+        (min, max) of the panel's y axis, in logged units.
+    """
+
+    factor: float
+    unit: str
+    range: tuple[float, float]
+
+    def __call__(self, x):
+        return np.asarray(x, dtype=float) * self.factor
+
+
+@dataclass(frozen=True)
+class Scales:
+    """The units and y ranges of every time-series panel of a run (or of runs shown together).
+
+    Attributes
+    ----------
+    angle : Scale
+        phi, theta and their envelopes: one unit and one range for both.
+    rates : Scale
+        dphi/dtau, dtheta/dtau, in the angle unit per unit tau.
+    energy : Scale
+        Mode energies and their kinetic and potential parts.
+    residual : tuple of float
+        y range of the log10 residual panel.
+    error : Scale
+        Error of the analytic solution (30)-(31) against the run.
+    """
+
+    angle: Scale
+    rates: Scale
+    energy: Scale
+    residual: tuple[float, float] = (-16.0, -8.0)
+    error: Scale = field(default_factory=lambda: Scale(1e6, "µrad", (0.0, 1.0)))
+
+
+def superscript(k: int) -> str:
+    """10 to the k as text: 10⁻⁸."""
+    return "10" + str(k).translate(SUPERSCRIPT)
+
+
+def symmetric_range(v: float) -> float:
+    """R >= v among 1, 1.5, 2, 2.5, 10 x 10^k: a power of ten spans at least 1/5 of [-R, R]."""
+    k = math.floor(math.log10(v))
+    return next(m * 10.0 ** k for m in (1, 1.5, 2, 2.5, 10) if m * 10.0 ** k >= v * (1 - 1e-12))
+
+
+def label_glyphs(r: float) -> int:
+    """Characters of the widest tick label of [-r, r]: the minus and the digits of its largest
+    labelled power-of-ten multiple ("-10" for r = 15)."""
+    step = 10.0 ** math.floor(math.log10(r))
+    return 1 + len(str(int(round(step * math.floor(r / step + 1e-9)))))
+
+
+def angle_scale(peak: float) -> Scale:
+    """The angle unit in which `peak` (rad) reads 1 ... 1000, and the range +-R around it."""
+    peak = peak if peak > 0 and math.isfinite(peak) else 1e-3
+    unit, factor = next(((u, f) for u, f in ANGLE_UNITS if peak * f >= 1.0), ANGLE_UNITS[-1])
+    r = symmetric_range(HEADROOM * peak * factor)
+    if r >= 1000 and factor > 1:  # e.g. 900 mrad: 1 rad reads better than 1000 mrad
+        unit, factor = next((u, f) for u, f in ANGLE_UNITS if f == factor / 1000)
+        r = symmetric_range(HEADROOM * peak * factor)
+    return Scale(factor, unit, (-PAD * r, PAD * r))
+
+
+def positive_scale(peak: float, glyphs: int, unit: str, names: dict[int, str] | None = None) -> Scale:
+    """A [0, R] panel in units of 10^k `unit` whose widest tick label has `glyphs` digits.
+
+    The ticks are multiples of 10^(glyphs-1); R is between 1 and 5.6 of them and at least
+    1.05 x the peak: k is the one power of ten for which that holds. `names` gives the name of a
+    unit 10^k (e.g. {-6: "µrad"}); others read "10ᵏ unit".
+    """
+    peak = peak if peak > 0 and math.isfinite(peak) else 1.0
+    tick = 10.0 ** (glyphs - 1)
+    v = HEADROOM * peak
+    k = math.floor(math.log10(v / (MAX_TICKS / 10 * tick)))
+    r = max(v / 10.0 ** k, MIN_TICKS * tick)
+    name = (names or {}).get(k) or (unit if k == 0 else f"{superscript(k)} {unit}")
+    return Scale(10.0 ** -k, name, (-0.02 * r, PAD * r))
+
+
+def choose_scales(runs: Sequence, envelopes: Iterable = (), checks: Iterable = ()) -> Scales:
+    """The panel units and ranges for `runs` shown together (one run, or all runs of a compare).
+
+    Parameters
+    ----------
+    runs : sequence of gyroviz.Run
+    envelopes : iterable of Envelope or None
+        Slow-flow envelopes drawn over the angles (their peaks count too).
+    checks : iterable of PeriodCheck or None
+        `gyroviz.core.residual.period_check` results: the residual and analytic-error ranges.
+    """
+    peak = max(max(float(np.max(np.abs(r.phi))), float(np.max(np.abs(r.theta)))) for r in runs)
+    for env in envelopes:
+        if env is not None and len(env.a1):
+            peak = max(peak, float(np.max(env.a1)), float(np.max(env.a2)))
+    angle = angle_scale(peak)
+    glyphs = label_glyphs(angle.range[1] / PAD)
+    rate_peak = max(max(float(np.max(np.abs(r.dphi))), float(np.max(np.abs(r.dtheta)))) for r in runs)
+    rate_r = symmetric_range(HEADROOM * rate_peak * angle.factor) if rate_peak > 0 else angle.range[1] / PAD
+    rates = Scale(angle.factor, f"{angle.unit} per unit τ", (-PAD * rate_r, PAD * rate_r))
+    e_peak = 0.0
+    for r in runs:
+        e = r.energy
+        e_peak = max(e_peak, float(np.max(e.kin_drive + e.pot_drive)), float(np.max(e.kin_sense + e.pot_sense)))
+    energy = positive_scale(e_peak, glyphs, "I₀ω₁²")
+    checks = [c for c in checks if c is not None and len(c)]
+    residual: tuple[float, float] = (-16.0, -8.0)
+    error = Scale(1e6, "µrad", (0.0, 1.0))
+    if checks:
+        with np.errstate(divide="ignore"):
+            logs = np.concatenate([np.log10(np.concatenate([c.delta1, c.delta2])) for c in checks])
+        logs = logs[np.isfinite(logs)]
+        if len(logs):
+            residual = (math.floor(logs.min()) - 0.5, math.ceil(logs.max()) + 0.5)
+        err = max(max(float(np.max(c.error_phi)), float(np.max(c.error_theta))) for c in checks)
+        error = positive_scale(err, glyphs, "rad", {0: "rad", -3: "mrad", -6: "µrad", -9: "nrad", -12: "prad"})
+    return Scales(angle, rates, energy, residual, error)
+
+
+@dataclass
+class SeriesLog:
+    """Where series go: the recording, the entity prefix, the run's time axis and the styles.
+
+    `styles` (series path -> (rgb, legend name)) replaces the default colour and name of a
+    series; `points` collects the logged sample count per path.
+    """
+
+    rr: object
+    rec: object
+    prefix: str
+    t: np.ndarray
+    styles: dict
+    points: dict = field(default_factory=dict)
+
+    def path(self, path: str) -> str:
+        return E.join(self.prefix, path)
+
+    def style(self, path: str, color, width: float, name: str | Sequence[str], *, minmax: bool = True,
+              count: int = 1) -> None:
+        """The static SeriesLines of `path` (styled once: a second static style can lose to the first)."""
+        rr = self.rr
+        color, name = self.styles.get(path, (color, name))
+        c = _rgb(color, alpha=color[3] if len(color) > 3 else None)
+        names = [name] * count if isinstance(name, str) else list(name)
+        rr.log(self.path(path), rr.SeriesLines(colors=[c] * count, widths=[width] * count, names=names,
+                                               aggregation_policy="MinMax" if minmax else None),
+               static=True, recording=self.rec)
+
+    def samples(self, path: str, x: np.ndarray, keep: np.ndarray) -> None:
+        """The run's samples `keep` of `x` (already scaled) on both timelines."""
+        rr = self.rr
+        rr.send_columns(self.path(path), indexes=[rr.TimeColumn(E.TIMELINE_T, duration=self.t[keep]),
+                                                  rr.TimeColumn(E.TIMELINE_SAMPLE, sequence=keep)],
+                        columns=rr.Scalars.columns(scalars=x[keep]), recording=self.rec)
+        self.points[path] = len(keep)
+
+
+def _rgb(c, scale: float = 1.0, alpha: int | None = None):
+    out = tuple(int(min(255, max(0, round(v * scale)))) for v in c[:3])
+    return out + ((alpha,) if alpha is not None else ())
+
+
+def per_period_budget(n: int, samples_per_period: int) -> int:
+    """A min/max budget that makes each bucket about one drive period long."""
+    return 2 * math.ceil(n / samples_per_period) + 4
+
+
+def log_angles(out: SeriesLog, run, scale: Scale, colors: dict, max_points: int) -> None:
+    """phi and theta, in the angle unit, up to `max_points` samples (min/max buckets above)."""
+    for path, x, color in ((f"{E.PHI}/phi", run.phi, colors["gimbal"]), (f"{E.THETA}/theta", run.theta, colors["plate"])):
+        out.style(path, color, 1.2, E.SERIES[path][0])
+        out.samples(path, scale(x), minmax_indices(np.asarray(x), max_points))
+
+
+def log_rates(out: SeriesLog, run, scale: Scale, colors: dict, max_points: int) -> None:
+    """dphi/dtau and dtheta/dtau: the min and max of each period-long bucket."""
+    budget = min(max_points, per_period_budget(len(run), run.samples_per_period))
+    for path, x, color in ((f"{E.RATES}/dphi", run.dphi, colors["gimbal"]),
+                           (f"{E.RATES}/dtheta", run.dtheta, colors["plate"])):
+        out.style(path, color, 1.0, E.SERIES[path][0])
+        out.samples(path, scale(x), minmax_indices(np.asarray(x), budget))
+
+
+def log_energies(out: SeriesLog, run, scale: Scale, colors: dict, max_points: int) -> None:
+    """T1+V1 and T2+V2 (the exchange), and T1, V1, T2, V2 in their tab: min/max per period."""
+    e = run.energy
+    cd, cs = colors["gimbal"], colors["plate"]
+    budget = min(max_points, per_period_budget(len(run), run.samples_per_period))
+    series = ((f"{E.ENERGY}/drive", e.kin_drive + e.pot_drive, cd, 2.0),
+              (f"{E.ENERGY}/sense", e.kin_sense + e.pot_sense, cs, 2.0),
+              (f"{E.ENERGY_PARTS}/kin_drive", e.kin_drive, _rgb(cd, 0.6), 1.0),
+              (f"{E.ENERGY_PARTS}/pot_drive", e.pot_drive, _rgb(cd, 1.4), 1.0),
+              (f"{E.ENERGY_PARTS}/kin_sense", e.kin_sense, _rgb(cs, 0.6), 1.0),
+              (f"{E.ENERGY_PARTS}/pot_sense", e.pot_sense, _rgb(cs, 1.4), 1.0))
+    for path, x, color, width in series:
+        out.style(path, color, width, E.SERIES[path][0])
+        out.samples(path, scale(x), minmax_indices(np.asarray(x), budget))
+
+
+def log_envelopes(out: SeriesLog, tau: np.ndarray, a1: np.ndarray, a2: np.ndarray, label: str, scale: Scale,
+                  params, samples_per_period: int, max_points: int) -> list:
+    """+-a1 over phi and +-a2 over theta, one legend entry each; returns the time index used."""
+    rr = out.rr
+    es = stride(len(tau), max_points)
+    tau, a1, a2 = (np.asarray(v)[::es] for v in (tau, a1, a2))
+    dtau = params.drive_period / samples_per_period
+    index = [rr.TimeColumn(E.TIMELINE_T, duration=tau / params.omega1),
+             rr.TimeColumn(E.TIMELINE_SAMPLE, sequence=np.round(tau / dtau).astype(np.int64))]
+    for (path, (name, _)), a in zip(E.ENVELOPES.items(), (a1, a2)):
+        out.style(path, ENVELOPE_COLOR, 3.5, f"{name} ({label})", minmax=False, count=2)
+        if len(a):
+            rr.send_columns(out.path(path), indexes=index,
+                            columns=rr.Scalars.columns(scalars=scale(np.column_stack([a, -a]))), recording=out.rec)
+        out.points[path] = len(a)
+    return index
+
+
+def log_residuals(out: SeriesLog, check, colors: dict) -> None:
+    """log10 max |Delta1|, |Delta2| per checked drive period (from rest, Delta = 0 in the first
+    period, which a log scale cannot show: that point is left out)."""
+    for path, d, color in ((f"{E.RESIDUAL}/delta1", check.delta1, colors["gimbal"]),
+                           (f"{E.RESIDUAL}/delta2", check.delta2, colors["plate"])):
+        with np.errstate(divide="ignore"):
+            y = np.log10(d)
+        ok = np.isfinite(y)
+        out.style(path, color, 1.5, E.SERIES[path][0], minmax=False)
+        _send_at(out, path, check.sample[ok], y[ok])
+
+
+def log_errors(out: SeriesLog, check, scale: Scale, colors: dict) -> None:
+    """max |phi_(30) - phi|, |theta_(31) - theta| per checked drive period, in the error unit."""
+    for path, e, color in ((f"{E.ERROR}/phi", check.error_phi, colors["gimbal"]),
+                           (f"{E.ERROR}/theta", check.error_theta, colors["plate"])):
+        out.style(path, color, 1.5, E.ERRORS[path][0], minmax=False)
+        _send_at(out, path, check.sample, scale(e))
+
+
+def _send_at(out: SeriesLog, path: str, sample: np.ndarray, y: np.ndarray) -> None:
+    rr = out.rr
+    rr.send_columns(out.path(path), indexes=[rr.TimeColumn(E.TIMELINE_T, duration=out.t[sample]),
+                                             rr.TimeColumn(E.TIMELINE_SAMPLE, sequence=sample)],
+                    columns=rr.Scalars.columns(scalars=y), recording=out.rec)
+    out.points[path] = len(sample)
