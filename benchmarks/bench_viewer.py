@@ -24,7 +24,7 @@ def _setup(preset: str):
     from gyroviz.core.simulate import simulate
     from gyroviz.core.slowflow import slow_flow
     from gyroviz.presets import get_preset
-    from gyroviz.viewer.response import sigma_range
+    from gyroviz.core.detuning import detuning_window
 
     pr = get_preset(preset)
     params = pr.params
@@ -32,7 +32,7 @@ def _setup(preset: str):
     env = slow_flow(params, tau=np.arange(0.0, pr.tau_end, params.drive_period))
     branches = None
     if params.f0 > 0:
-        lo, hi = sigma_range(params, float(env.a1.max()))
+        lo, hi = detuning_window(params, float(env.a1.max()))
         branches = frequency_response(params, np.linspace(lo, hi, 401))
     return run, env, branches
 

@@ -84,3 +84,59 @@ def test_view_refuses_what_it_cannot_open(no_display, capsys):
     (no_display / "a.mcap").write_bytes(b"")
     assert main(["view", "a.mcap"]) != 0
     assert "gyroviz replay" in capsys.readouterr().err
+
+
+def _gimbal_angles(rrd):
+    """(sample index, rotation angle about x) of the logged gimbal poses."""
+    import numpy as np
+    import pyarrow as pa
+    from rerun.chunk import RrdReader
+
+    from gyroviz.viewer import entities as E
+
+    batches = [ch.to_record_batch() for ch in RrdReader(rrd).store().stream()
+               if ch.entity_path == "/" + E.GIMBAL and not ch.is_static]
+    table = pa.concat_tables([pa.Table.from_batches([b]) for b in batches])
+    order = np.argsort(table.column("sample").to_numpy(), kind="stable")
+    q = np.asarray(table.column("Transform3D:quaternion").combine_chunks().flatten().flatten().to_numpy(
+        zero_copy_only=False), float).reshape(-1, 4)[order]
+    return table.column("sample").to_numpy()[order], 2 * np.arctan2(q[:, 0], q[:, 3])
+
+
+def test_replay_keeps_the_recorded_exaggeration(no_display, capsys):
+    """A run recorded at x7 replays at x7 (the factor in its metadata), unless another is asked for."""
+    import numpy as np
+
+    from gyroviz.cli import main
+    from gyroviz.recording import load
+
+    assert main(["run", "--tau-end", "2000", "--name", "k7", "--out", "recs", "--exaggerate", "7",
+                 "--save", "live.rrd"]) == 0
+    phi = load(no_display / "recs" / "k7.mcap").run.phi
+    for extra, k in (([], 7.0), (["--exaggerate", "3"], 3.0)):
+        out = no_display / f"replay{k:g}.rrd"
+        assert main(["replay", "recs/k7.mcap", "--save", str(out), *extra]) == 0
+        assert f"3D angles ×{k:g}" in capsys.readouterr().out
+        idx, angle = _gimbal_angles(out)
+        assert np.allclose(angle, k * phi[idx], atol=1e-6)  # float32 quaternions
+    live_idx, live = _gimbal_angles(no_display / "live.rrd")
+    idx, replayed = _gimbal_angles(no_display / "replay7.rrd")
+    assert np.array_equal(live_idx, idx) and np.allclose(live, replayed, atol=1e-7)
+
+
+def test_analytic_panel_costs_little(no_display, capsys):
+    """--analytic adds the error panel from per-period checks: the plotted point count grows by
+    two series of one point per checked period, not by two full-resolution curves."""
+    from rerun.chunk import RrdReader
+
+    from gyroviz.cli import main
+    from gyroviz.viewer import entities as E
+
+    assert main(["run", "--tau-end", "3000", "--out", "recs", "--analytic", "--save", "a.rrd"]) == 0
+    rows = {}
+    for ch in RrdReader(no_display / "a.rrd").store().stream():
+        if not ch.is_static:
+            rows[ch.entity_path] = rows.get(ch.entity_path, 0) + ch.num_rows
+    n_phi = rows["/" + E.PHI + "/phi"]
+    for path in E.ERRORS:
+        assert 0 < rows["/" + path] <= n_phi / 16 + 2  # one per drive period (32 samples each) at most

@@ -17,10 +17,12 @@ from gyroviz.errors import ParameterError, RecordingError  # noqa: E402
 from gyroviz.presets import get_preset  # noqa: E402
 from gyroviz.viewer import build_blueprint, log_run, open_sink  # noqa: E402
 from gyroviz.viewer import entities as E  # noqa: E402
+from gyroviz.viewer.blueprint import blueprint_for  # noqa: E402
 from gyroviz.viewer.decimate import minmax_indices  # noqa: E402
 from gyroviz.viewer.log import nice_factor  # noqa: E402
 from gyroviz.viewer.sink import add_viewer_args, has_display  # noqa: E402
-from gyroviz.viewer.summary import beat, peak_envelope  # noqa: E402
+
+UNITS = {"rad": 1.0, "mrad": 1e3, "µrad": 1e6, "nrad": 1e9}  # independent of the code under test
 
 K = 7.0  # an exaggeration that is not the automatic one, so a missing factor shows
 
@@ -49,6 +51,43 @@ def _values(batches, name="Scalars:scalars"):
     return np.asarray(col.flatten().to_numpy(zero_copy_only=False))[order]
 
 
+def _samples(batches):
+    _, order, table = _column(batches, "sample")
+    return table.column("sample").to_numpy()[order]
+
+
+def _views(path):
+    """The time-series and 2D views of the saved blueprint: {name: {"range", "legend", "query"}}."""
+    reader = RrdReader(path)
+    store = reader.store(store=reader.blueprints()[-1])
+    views: dict = {}
+    for ch in store.stream():
+        parts = ch.entity_path.strip("/").split("/")
+        if parts[0] != "view":
+            continue
+        row = ch.to_record_batch().to_pylist()[-1]
+        v = views.setdefault(parts[1], {})
+        for key, value in row.items():
+            if ":" in key:
+                name = key.split(":", 1)[1]
+                v[name] = value[0] if isinstance(value, list) and len(value) == 1 and name != "query" else value
+    return {v["display_name"]: v for v in views.values() if "display_name" in v}
+
+
+def _view(views, folder):
+    """The one view whose contents are `folder`/**."""
+    (v,) = [v for v in views.values() if any(f"{folder}/**" in q for q in (v.get("query") or []))]
+    return v
+
+
+def _widest_label(lo, hi):
+    """Characters of the widest tick label of [lo, hi]: the multiples of the largest power of
+    ten that has a non-zero multiple inside."""
+    step = 10.0 ** math.floor(math.log10(max(abs(lo), abs(hi))))
+    ticks = [k * step for k in range(math.ceil(lo / step), math.floor(hi / step) + 1)]
+    return max(len(("−" if t < 0 else "") + str(int(round(abs(t))))) for t in ticks)
+
+
 @pytest.fixture(scope="module")
 def logged(tmp_path_factory):
     from gyroviz.core.response import frequency_response
@@ -62,7 +101,7 @@ def logged(tmp_path_factory):
     rec = rr.RecordingStream("gyroviz-test", recording_id="t")
     rec.save(path)
     info = log_run(run, env, branches, exaggerate=K, exaggerate_turn=3.0, recording=rec, name="test")
-    rec.send_blueprint(build_blueprint(exaggerate=info.exaggerate, exaggerate_turn=info.exaggerate_turn))
+    rec.send_blueprint(blueprint_for(info, params, response_plot=True))
     rec.flush()
     rec.disconnect()
     return run, info, _read(path), path
@@ -83,7 +122,7 @@ def test_entity_tree(logged):
 def test_sample_counts_and_timelines(logged):
     run, info, data, _ = logged
     n = len(run)
-    for path in (E.GIMBAL, E.PLATE, f"{E.PHI}/phi", f"{E.THETA}/theta", f"{E.ENERGY}/drive"):
+    for path in (E.GIMBAL, E.PLATE, f"{E.PHI}/phi", f"{E.THETA}/theta"):
         _, order, table = _column(data["/" + path]["temporal"], "sample")
         assert table.num_rows == n, path
         assert np.array_equal(table.column("sample").to_numpy()[order], np.arange(n))
@@ -92,12 +131,63 @@ def test_sample_counts_and_timelines(logged):
     assert info.transform_stride == 1 and info.bucket == 1
 
 
-def test_logged_angles_equal_the_run(logged):
-    run, _, data, _ = logged
-    assert np.array_equal(_values(data["/" + E.PHI + "/phi"]["temporal"]), run.phi)
-    assert np.array_equal(_values(data["/" + E.THETA + "/theta"]["temporal"]), run.theta)
+def test_logged_angles_are_the_run_in_a_unit_that_reads(logged):
+    """phi and theta are logged as the run's values times the factor of the unit named in the
+    titles (the unit in which the range's end reads 1 ... 1000), never exaggerated."""
+    run, info, data, path = logged
+    angle = info.scales.angle
+    factor = UNITS[angle.unit]
+    peak = max(np.abs(run.phi).max(), np.abs(run.theta).max())
+    assert 1 <= angle.range[1] < 1000 and peak * factor < angle.range[1]
+    assert np.array_equal(_values(data["/" + E.PHI + "/phi"]["temporal"]), run.phi * factor)
+    assert np.array_equal(_values(data["/" + E.THETA + "/theta"]["temporal"]), run.theta * factor)
+    views = _views(path)
+    assert f"({angle.unit})" in [n for n in views if "φ drive" in n][0]
+
+
+def test_energies_are_per_period_extremes_in_their_unit(logged):
+    """The mode energies change within a drive period only by a ripple: each period-long bucket
+    keeps its min and max, real samples, times 10^-k of the unit in the title."""
+    run, info, data, _ = logged
     e = run.energy
-    assert np.array_equal(_values(data["/" + E.ENERGY + "/sense"]["temporal"]), e.kin_sense + e.pot_sense)
+    unit = info.scales.energy.unit
+    k = int(unit.split(" ")[0].replace("10", "", 1).translate(str.maketrans("⁻⁰¹²³⁴⁵⁶⁷⁸⁹", "-0123456789")))
+    for name, x in (("sense", e.kin_sense + e.pot_sense), ("drive", e.kin_drive + e.pot_drive)):
+        batches = data["/" + E.ENERGY + "/" + name]["temporal"]
+        idx = _samples(batches)
+        assert np.allclose(_values(batches), x[idx] * 10.0 ** -k, rtol=1e-12, atol=0)
+        periods = math.ceil(len(run) / run.samples_per_period)
+        assert len(idx) <= 2 * periods + 6
+        assert x.max() in x[idx] and x.min() in x[idx]
+
+
+def test_phi_and_theta_share_one_labelled_range_legends_off(logged):
+    """The saved blueprint: phi and theta on the same fixed y range, which holds the data and
+    has a labelled power-of-ten tick at least every sixth of the panel; every legend is off
+    (the titles name the colours), so none covers data."""
+    run, info, _, path = logged
+    views = _views(path)
+    phi, theta = _view(views, E.PHI), _view(views, E.THETA)
+    assert phi["range"] == theta["range"]
+    lo, hi = phi["range"]
+    factor = UNITS[info.scales.angle.unit]
+    peak = factor * max(np.abs(run.phi).max(), np.abs(run.theta).max())
+    assert lo == -hi and peak < hi < 10.5 * peak
+    assert hi / 10 ** math.floor(math.log10(hi)) <= 3.1  # at most 6 steps of a power of ten over [-R, R]
+    plots = [v for v in views.values() if v.get("class_identifier") == "TimeSeries"]
+    assert len(plots) >= 6
+    assert all(v["visible"] is False for v in plots), "every time-series legend is off"
+    assert all(v.get("range") for v in plots), "every time series has a fixed y range"
+
+
+def test_stacked_panels_have_equally_wide_tick_labels(logged):
+    """One left margin: the widest tick label of the energy panel under phi and theta has as
+    many characters as theirs ("100" and "-10"), so the time cursor is one vertical line."""
+    _, _, _, path = logged
+    views = _views(path)
+    phi, energy = _view(views, E.PHI), _view(views, E.ENERGY)
+    assert _widest_label(*energy["range"]) == _widest_label(*phi["range"])
+    assert energy["range"][0] <= 0 < energy["range"][1]
 
 
 def test_quaternions_equal_the_kinematics(logged):
@@ -121,7 +211,11 @@ def test_envelope_is_the_slow_flow(logged):
     col, order, _ = _column(data["/" + E.PHI + "/envelope"]["temporal"], "Scalars:scalars")
     values = np.array(col.to_pylist(), float)[order]
     env = slow_flow(run.params, tau=np.arange(0.0, 1500.0, run.params.drive_period))
-    assert np.allclose(values[:, 0], env.a1) and np.allclose(values[:, 1], -env.a1)
+    f = UNITS[logged[1].scales.angle.unit]
+    assert np.allclose(values[:, 0], f * env.a1) and np.allclose(values[:, 1], -f * env.a1)
+    # +a1 and -a1 share one name: one legend entry, one hover label
+    names = data["/" + E.PHI + "/envelope"]["static"][0].column("SeriesLines:names").to_pylist()[0]
+    assert len(names) == 2 and len(set(names)) == 1
 
 
 def test_blueprint_and_summary_are_saved(logged):
@@ -156,7 +250,7 @@ def test_long_run_decimation_logs_real_samples(tmp_path):
     _, order, table = _column(data["/" + E.PHI + "/phi"]["temporal"], "sample")
     idx = table.column("sample").to_numpy()[order]
     assert len(idx) <= 2000 and info.bucket > 1
-    assert np.array_equal(_values(data["/" + E.PHI + "/phi"]["temporal"]), run.phi[idx])
+    assert np.array_equal(_values(data["/" + E.PHI + "/phi"]["temporal"]), run.phi[idx] * UNITS[info.scales.angle.unit])
     assert run.phi.max() in run.phi[idx] and run.phi.min() in run.phi[idx]
     _, _, poses = _column(data["/" + E.GIMBAL]["temporal"], "sample")
     assert poses.num_rows == math.ceil(len(run) / info.transform_stride) <= 5000
@@ -177,7 +271,9 @@ def test_beat_period_matches_the_normal_modes():
     form). With alpha = 1 the amplitude-dependent shift shortens the early beats by ~2 %."""
     params = get_preset("beating").params.replace(alpha1=0.0, alpha2=0.0)
     run = simulate(params, 2.3 * 2 * math.pi / params.omega_z, samples_per_period=8)
-    b = beat(*peak_envelope(run), params)
+    from gyroviz.core.beat import run_beat
+
+    b = run_beat(run)
     assert b.predicted_tau == pytest.approx(2 * math.pi / params.omega_z)
     assert b.measured_tau == pytest.approx(b.predicted_tau, rel=2e-3)
     assert b.exchanges >= 2
@@ -254,7 +350,11 @@ def test_residuals_are_the_per_period_maximum_on_a_log_scale(logged):
     assert 10 ** _values(batches).max() < 1e-3 * run.params.f0
 
 
-def test_analytic_overlay_is_logged_at_full_resolution(tmp_path):
+def test_analytic_error_panel_is_the_per_period_distance(tmp_path):
+    """--analytic logs max |phi_(30) - phi| and |theta_(31) - theta| over each drive period, in
+    the unit of its panel, against eqs. (30)-(31) evaluated independently at every sample; one
+    point per period (not a full-resolution curve hidden under the band)."""
+    from gyroviz.core.analytic import analytic_solution
     from gyroviz.core.slowflow import slow_flow
 
     params = get_preset("paper").params
@@ -263,10 +363,60 @@ def test_analytic_overlay_is_logged_at_full_resolution(tmp_path):
     rec = rr.RecordingStream("gyroviz-test", recording_id="a")
     rec.save(tmp_path / "a.rrd")
     info = log_run(run, env, analytic=True, recording=rec)
+    rec.send_blueprint(build_blueprint(analytic=True, scales=info.scales))
     rec.flush()
     rec.disconnect()
     data = _read(tmp_path / "a.rrd")
-    for path in E.ANALYTIC:
-        assert info.points[path] == len(run)
-    phi_a = _values(data["/" + E.PHI + "/analytic"]["temporal"])
-    assert np.max(np.abs(phi_a - run.phi)) < 0.05 * np.max(np.abs(run.phi))  # eq. (30) follows the motion
+    sol = analytic_solution(env, tau=run.tau)
+    spp, m = run.samples_per_period, (len(run) - 1) // run.samples_per_period
+    unit = info.scales.error.unit
+    factor = UNITS.get(unit) or 10.0 ** -int(unit.split(" ")[0][2:].translate(str.maketrans("⁻⁰¹²³⁴⁵⁶⁷⁸⁹", "-0123456789")))
+    for key, x, xa in (("phi", run.phi, sol.phi), ("theta", run.theta, sol.theta)):
+        batches = data["/" + E.ERROR + "/" + key]["temporal"]
+        expected = np.abs(xa - x)[: m * spp].reshape(m, spp).max(axis=1)
+        assert np.array_equal(_samples(batches), np.arange(m) * spp + spp // 2)
+        # the slow flow is integrated on a different grid there: agreement to 1e-6 of a 2e-7 error
+        assert np.allclose(_values(batches), factor * expected, rtol=1e-6, atol=0)
+    lo, hi = _view(_views(tmp_path / "a.rrd"), E.ERROR)["range"]
+    assert lo <= 0 and factor * expected.max() < hi
+
+
+def test_response_legend_names_every_drawn_thing_outside_the_curves(logged):
+    """Every family drawn in the response view has a legend label, the labels sit under the
+    x axis (outside the plot box, so off the curves), and folds, Hopf points and the operating
+    point have distinct colours."""
+    from gyroviz.viewer.response import H
+
+    _, _, data, _ = logged
+    root = "/" + E.RESPONSE
+    legend = data[f"{root}/legend"]["static"][0].to_pylist()[0]
+    labels = legend["Points2D:labels"]
+    assert all(y > H for _, y in legend["Points2D:positions"])
+    drawn = {p.removeprefix(root + "/") for p in data if p.startswith(root + "/")} - {"grid", "axes", "ticks",
+                                                                                     "legend"}
+    words = {"a1/stable": "a₁", "a2/stable": "a₂", "a1/unstable": "dotted", "a2/unstable": "dotted",
+             "folds": "fold", "hopf": "Hopf", "operating": "now", "sigma": "σ"}
+    assert drawn <= set(words), drawn
+    for entity in drawn:
+        assert any(words[entity] in label for label in labels), entity
+    colours = legend["Points2D:colors"]  # packed RGBA
+    marks = [colours[i] for i, lab in enumerate(labels) if any(w in lab for w in ("fold", "Hopf", "now"))]
+    assert len(marks) == 3 and len(set(marks)) == 3
+    now = data[f"{root}/operating"]["static"][0].to_pylist()[0]["Points2D:colors"]
+    assert set(now) == {marks[2]}, "the operating point has the colour its legend entry says"
+
+
+def test_detuning_window_holds_the_resonance():
+    """The response drawn over the window: its peak inside, and fallen well below it at both ends."""
+    from gyroviz.core.detuning import detuning_window
+    from gyroviz.core.response import frequency_response
+
+    params = get_preset("paper").params
+    lo, hi = detuning_window(params, 5e-3)
+    assert lo < params.sigma < hi
+    b = frequency_response(params, np.linspace(lo, hi, 161))
+    a1 = np.asarray(b.a1)
+    sig = np.asarray(b.sigma)
+    peak = a1.max()
+    assert lo < sig[np.argmax(a1)] < hi
+    assert a1[sig <= sig.min() + 1e-12].max() < 0.5 * peak and a1[sig >= sig.max() - 1e-12].max() < 0.5 * peak

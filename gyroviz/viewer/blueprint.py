@@ -41,7 +41,7 @@ def build_blueprint(*, prefixes: Sequence[str] = ("/",), exaggerate: float | Non
                     exaggerate_turn: float | None = None, response_plot: bool = True,
                     residuals: bool = True, analytic: bool = False, scales: Scales | None = None,
                     drive_period_s: float | None = None, size: float = 1.4, time_panel: str = "collapsed",
-                    legend: str | None = None):
+                    legend: str | None = None, tab: str | None = None):
     """The default `rerun.blueprint.Blueprint` of one run (or of several, for `compare`).
 
     Parameters
@@ -64,6 +64,10 @@ def build_blueprint(*, prefixes: Sequence[str] = ("/",), exaggerate: float | Non
     legend : {"LeftTop", "RightTop", "LeftBottom", "RightBottom"}, optional
         Show the plot legends in that corner (e.g. to tell the runs of a compare apart);
         default off, the titles name the colours.
+    tab : str, optional
+        The entity folder of the lower panel shown first (`entities.ENERGY`, `RESIDUAL`,
+        `ERROR`, `ENERGY_PARTS`, `RATES`); default the analytic error when it is drawn (it was
+        asked for), else the energies.
     """
     import rerun.blueprint as rrb
 
@@ -96,12 +100,12 @@ def build_blueprint(*, prefixes: Sequence[str] = ("/",), exaggerate: float | Non
             axis_y=rrb.ScalarAxis(range=r, zoom_lock=False) if r is not None else None,
             plot_legend=rrb.PlotLegend(corner=legend or "LeftTop", visible=legend is not None))
 
-    tabs = [plot(E.ENERGY)]
-    if residuals:
-        tabs.append(plot(E.RESIDUAL))
-    if analytic:
-        tabs.append(plot(E.ERROR))
-    tabs += [plot(E.ENERGY_PARTS), plot(E.RATES)]
+    lower = [E.ENERGY, *([E.RESIDUAL] if residuals else []), *([E.ERROR] if analytic else []), E.ENERGY_PARTS,
+             E.RATES]
+    first = tab or (E.ERROR if analytic else E.ENERGY)
+    # the shown tab goes first: the tab bar is narrower than the titles, and only the first is in view
+    lower = [first] + [p for p in lower if p != first] if first in lower else lower
+    tabs = rrb.Tabs(*(plot(path) for path in lower), active_tab=0)
     side = []
     if response_plot:
         x_range, y_range = response.bounds()
@@ -115,7 +119,7 @@ def build_blueprint(*, prefixes: Sequence[str] = ("/",), exaggerate: float | Non
     side.append(texts[0] if len(texts) == 1 else rrb.Tabs(*texts))
     # three rows of equal height: phi and theta on one scale, then the energies and the rest in
     # tabs; equal heights and equally wide tick labels give one left margin
-    plots = rrb.Vertical(plot(E.PHI), plot(E.THETA), rrb.Tabs(*tabs), row_shares=[1, 1, 1])
+    plots = rrb.Vertical(plot(E.PHI), plot(E.THETA), tabs, row_shares=[1, 1, 1])
     right = rrb.Vertical(*side, row_shares=[1, 1][: len(side)])
     speed = None if not drive_period_s else 0.5 * drive_period_s
     return rrb.Blueprint(
@@ -128,9 +132,9 @@ def build_blueprint(*, prefixes: Sequence[str] = ("/",), exaggerate: float | Non
 
 
 def blueprint_for(info, params, *, response_plot: bool, prefixes: Sequence[str] = ("/",),
-                  time_panel: str = "collapsed", legend: str | None = None):
+                  time_panel: str = "collapsed", legend: str | None = None, tab: str | None = None):
     """`build_blueprint` for what `log_run` wrote (`LogInfo`) for a run with `params`."""
     return build_blueprint(prefixes=prefixes, exaggerate=info.exaggerate, exaggerate_turn=info.exaggerate_turn,
                            response_plot=response_plot, residuals=info.residuals, analytic=info.analytic,
                            scales=info.scales, size=info.size, drive_period_s=params.drive_period / params.omega1,
-                           time_panel=time_panel, legend=legend)
+                           time_panel=time_panel, legend=legend, tab=tab)

@@ -9,8 +9,8 @@ a fixed y range (a blueprint `ScalarAxis`) in which its ticks carry numbers:
 
 - angles (phi, theta, their envelopes, the rates per unit tau) in mrad, or urad or rad, the
   unit in which the peak reads 1 ... 1000; one range +-R for phi and theta, R the first of
-  1, 1.5, 2, 2.5 x 10^k (or 10^(k+1)) above 1.05 x the peak, so that one power of ten spans at
-  least 1/5 of the panel and is labelled. phi and theta share it: a 7x smaller theta looks 7x
+  1, 1.5, 2, 2.5, 3 x 10^k (or 10^(k+1)) above 1.05 x the peak, so that one power of ten spans
+  at least 1/6 of the panel and is labelled. phi and theta share it: a 7x smaller theta looks 7x
   smaller.
 - energies in units of 10^k I0 omega1^2, the range [0, R] with R between 1 and 5.6 ticks of
   10^(g-1), where g is the number of characters of the widest angle label ("-10": 3). The
@@ -100,9 +100,10 @@ def superscript(k: int) -> str:
 
 
 def symmetric_range(v: float) -> float:
-    """R >= v among 1, 1.5, 2, 2.5, 10 x 10^k: a power of ten spans at least 1/5 of [-R, R]."""
+    """R >= v among 1, 1.5, 2, 2.5, 3, 10 x 10^k: a power of ten spans at least 1/6 of [-R, R]
+    (28 px of a 170 px panel, the 1280x720 layout: its label shows)."""
     k = math.floor(math.log10(v))
-    return next(m * 10.0 ** k for m in (1, 1.5, 2, 2.5, 10) if m * 10.0 ** k >= v * (1 - 1e-12))
+    return next(m * 10.0 ** k for m in (1, 1.5, 2, 2.5, 3, 10) if m * 10.0 ** k >= v * (1 - 1e-12))
 
 
 def label_glyphs(r: float) -> int:
@@ -197,10 +198,12 @@ class SeriesLog:
         return E.join(self.prefix, path)
 
     def style(self, path: str, color, width: float, name: str | Sequence[str], *, minmax: bool = True,
-              count: int = 1) -> None:
-        """The static SeriesLines of `path` (styled once: a second static style can lose to the first)."""
+              count: int = 1, styled: bool = True) -> None:
+        """The static SeriesLines of `path` (styled once: a second static style can lose to the
+        first); `styled`: `styles` may replace the colour and name."""
         rr = self.rr
-        color, name = self.styles.get(path, (color, name))
+        if styled:
+            color, name = self.styles.get(path, (color, name))
         c = _rgb(color, alpha=color[3] if len(color) > 3 else None)
         names = [name] * count if isinstance(name, str) else list(name)
         rr.log(self.path(path), rr.SeriesLines(colors=[c] * count, widths=[width] * count, names=names,
@@ -268,7 +271,8 @@ def log_envelopes(out: SeriesLog, tau: np.ndarray, a1: np.ndarray, a2: np.ndarra
     index = [rr.TimeColumn(E.TIMELINE_T, duration=tau / params.omega1),
              rr.TimeColumn(E.TIMELINE_SAMPLE, sequence=np.round(tau / dtau).astype(np.int64))]
     for (path, (name, _)), a in zip(E.ENVELOPES.items(), (a1, a2)):
-        out.style(path, ENVELOPE_COLOR, 3.5, f"{name} ({label})", minmax=False, count=2)
+        color, what = out.styles.get(path, (ENVELOPE_COLOR, label))  # a styled name goes in the brackets
+        out.style(path, color, 3.5, f"{name} ({what})", minmax=False, count=2, styled=False)
         if len(a):
             rr.send_columns(out.path(path), indexes=index,
                             columns=rr.Scalars.columns(scalars=scale(np.column_stack([a, -a]))), recording=out.rec)
