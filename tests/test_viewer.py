@@ -381,29 +381,46 @@ def test_analytic_error_panel_is_the_per_period_distance(tmp_path):
     assert lo <= 0 and factor * expected.max() < hi
 
 
-def test_response_legend_names_every_drawn_thing_outside_the_curves(logged):
-    """Every family drawn in the response view has a legend label, the labels sit under the
-    x axis (outside the plot box, so off the curves), and folds, Hopf points and the operating
-    point have distinct colours."""
-    from gyroviz.viewer.response import H
+@pytest.mark.parametrize("preset", ["paper", "paper-small-damping"])
+def test_response_legend_names_every_drawn_thing_outside_the_curves(preset, tmp_path):
+    """Every family drawn in the response view has a legend label and no label names a thing
+    not drawn; the labels sit under the x axis (outside the plot box, off the curves); folds,
+    Hopf points and the operating point have distinct colours, those of their labels."""
+    from gyroviz.core.detuning import detuning_window
+    from gyroviz.core.response import frequency_response
+    from gyroviz.viewer.response import H, log_response
 
-    _, _, data, _ = logged
-    root = "/" + E.RESPONSE
-    legend = data[f"{root}/legend"]["static"][0].to_pylist()[0]
+    params = get_preset(preset).params
+    branches = frequency_response(params, np.linspace(*detuning_window(params, 5e-3), 61))
+    path = tmp_path / "r.rrd"
+    rec = rr.RecordingStream("gyroviz-test", recording_id="r")
+    rec.save(path)
+    env_t = [rr.TimeColumn(E.TIMELINE_T, duration=[0.0, 1.0])]
+    log_response(rr, rec, "/response", branches, sigma_run=params.sigma,
+                 colors={"gimbal": (66, 135, 245), "plate": (245, 166, 35)}, env_t=env_t,
+                 env_a1=np.array([1e-3, 2e-3]), env_a2=np.array([1e-3, 2e-3]))
+    rec.flush()
+    rec.disconnect()
+    data = _read(path)
+    legend = data["/response/legend"]["static"][0].to_pylist()[0]
     labels = legend["Points2D:labels"]
     assert all(y > H for _, y in legend["Points2D:positions"])
-    drawn = {p.removeprefix(root + "/") for p in data if p.startswith(root + "/")} - {"grid", "axes", "ticks",
-                                                                                     "legend"}
+    drawn = {p.removeprefix("/response/") for p in data if p.startswith("/response/")} - {"grid", "axes", "ticks",
+                                                                                         "legend"}
     words = {"a1/stable": "a₁", "a2/stable": "a₂", "a1/unstable": "dotted", "a2/unstable": "dotted",
              "folds": "fold", "hopf": "Hopf", "operating": "now", "sigma": "σ"}
     assert drawn <= set(words), drawn
-    for entity in drawn:
-        assert any(words[entity] in label for label in labels), entity
-    colours = legend["Points2D:colors"]  # packed RGBA
-    marks = [colours[i] for i, lab in enumerate(labels) if any(w in lab for w in ("fold", "Hopf", "now"))]
-    assert len(marks) == 3 and len(set(marks)) == 3
-    now = data[f"{root}/operating"]["static"][0].to_pylist()[0]["Points2D:colors"]
-    assert set(now) == {marks[2]}, "the operating point has the colour its legend entry says"
+    assert {w for e, w in words.items() if e in drawn} == {w for w in words.values() if any(w in lab for lab in labels)}
+    colours = dict(zip(labels, legend["Points2D:colors"]))  # packed RGBA
+    marks = {e: next(c for lab, c in colours.items() if words[e] in lab) for e in ("folds", "hopf", "operating")
+             if e in drawn}
+    assert len(set(marks.values())) == len(marks)
+    for entity, colour in marks.items():
+        row = data[f"/response/{entity}"]["static"][0].to_pylist()[0]
+        key = next(k for k in row if k.endswith(":colors"))
+        assert set(row[key]) == {colour}, entity
+    if preset == "paper-small-damping":
+        assert {"folds", "hopf"} <= drawn  # the multi-valued response: jumps and Hopf points
 
 
 def test_detuning_window_holds_the_resonance():

@@ -70,9 +70,10 @@ def log_response(rr, rec, root: str, branches, *, sigma_run: float, colors: dict
     X = lambda s: W * (np.asarray(s) - s0) / (s1 - s0)  # noqa: E731
     Y = lambda a: H * (1.0 - np.asarray(a) / amax)  # noqa: E731
     _log_axes(rr, rec, root, s0, s1, amax, X, Y)
-    _log_branches(rr, rec, root, branches, (s0, s1), colors, X, Y)
+    unstable = _log_branches(rr, rec, root, branches, (s0, s1), colors, X, Y)
     _log_special_points(rr, rec, root, branches, X, Y)
-    _log_legend(rr, rec, root, colors)
+    _log_legend(rr, rec, root, colors, {what for what in ("folds", "hopf") if len(_special(branches, what))}
+                | ({"unstable"} if unstable else set()))
     xs = float(X(sigma_run))
     rr.log(f"{root}/sigma", rr.LineStrips2D([[[xs, 0.0], [xs, H]]], colors=SIGMA_COLOR, radii=-0.7, draw_order=2),
            static=True, recording=rec)
@@ -107,9 +108,10 @@ def _log_axes(rr, rec, root, s0, s1, amax, X, Y) -> None:
                                         radii=0.0, colors=GREY, show_labels=True), static=True, recording=rec)
 
 
-def _log_branches(rr, rec, root, branches, window, colors, X, Y) -> None:
+def _log_branches(rr, rec, root, branches, window, colors, X, Y) -> bool:
     """The traced curves (ordered along their arclength) when given, else the flat steady
-    states grouped by branch id: solid where stable, dotted where unstable."""
+    states grouped by branch id: solid where stable, dotted where unstable (True if any)."""
+    any_unstable = False
     sig = np.asarray(branches.sigma, float)
     stable = np.asarray(branches.stable, bool)
     ids = np.asarray(getattr(branches, "branch", np.zeros(len(sig), int)))
@@ -127,8 +129,10 @@ def _log_branches(rr, rec, root, branches, window, colors, X, Y) -> None:
         rr.log(f"{root}/{key}/stable", rr.LineStrips2D(strips, colors=color, radii=-1.5, draw_order=3),
                static=True, recording=rec)
         if dots:
+            any_unstable = True
             rr.log(f"{root}/{key}/unstable", rr.Points2D(np.concatenate(dots), colors=color, radii=-1.3, draw_order=3),
                    static=True, recording=rec)
+    return any_unstable
 
 
 def _marker(x: float, y: float, shape: str) -> list[list[float]]:
@@ -139,10 +143,15 @@ def _marker(x: float, y: float, shape: str) -> list[list[float]]:
     return [[x - m, y - m], [x + m, y - m], [x + m, y + m], [x - m, y + m], [x - m, y - m]]
 
 
+def _special(branches, what: str) -> np.ndarray:
+    """The folds or Hopf points of `branches` as (k, 3): sigma, a1, a2."""
+    return np.asarray(getattr(branches, what, np.empty((0, 3))), float).reshape(-1, 3)
+
+
 def _log_special_points(rr, rec, root, branches, X, Y) -> None:
     """Folds (where the response jumps) as yellow diamonds, Hopf points as red squares."""
     for what, color, shape in (("folds", FOLD_COLOR, "diamond"), ("hopf", HOPF_COLOR, "square")):
-        f = np.asarray(getattr(branches, what, np.empty((0, 3))), float).reshape(-1, 3)
+        f = _special(branches, what)
         if len(f):
             xs = np.concatenate([X(f[:, 0]), X(f[:, 0])])
             ys = np.concatenate([Y(f[:, 1]), Y(f[:, 2])])
@@ -150,14 +159,17 @@ def _log_special_points(rr, rec, root, branches, X, Y) -> None:
                                                      radii=-1.6, draw_order=4), static=True, recording=rec)
 
 
-def _log_legend(rr, rec, root, colors) -> None:
+def _log_legend(rr, rec, root, colors, special: set) -> None:
     """One coloured label per drawn thing, in three rows under the x axis (a label is centred
-    on its point, so the rows hold few, short entries that cannot run into each other)."""
+    on its point, so the rows hold few, short entries that cannot run into each other); the
+    unstable branches, folds and Hopf points only when there are some."""
     one, two, three = LEGEND_ROWS
+    marks = [*([("◇ fold (jump)", FOLD_COLOR)] if "folds" in special else []),
+             *([("□ Hopf", HOPF_COLOR)] if "hopf" in special else []),
+             ("● now", NOW_COLOR), ("| run's σ", SIGMA_COLOR[:3])]
     entries = [(0.25 * W, one, "a₁ drive φ", colors["gimbal"]), (0.75 * W, one, "a₂ sense θ", colors["plate"]),
-               (0.5 * W, two, "solid: stable · dotted: unstable", GREY),
-               (0.12 * W, three, "◇ fold", FOLD_COLOR), (0.37 * W, three, "□ Hopf", HOPF_COLOR),
-               (0.62 * W, three, "● now", NOW_COLOR), (0.87 * W, three, "| run's σ", SIGMA_COLOR[:3])]
+               (0.5 * W, two, "solid: stable · dotted: unstable" if "unstable" in special else "solid: stable", GREY)]
+    entries += [((i + 0.5) / len(marks) * W, three, label, color) for i, (label, color) in enumerate(marks)]
     rr.log(f"{root}/legend", rr.Points2D([[x, y] for x, y, *_ in entries], labels=[e[2] for e in entries],
                                          colors=[e[3] for e in entries], radii=0.0, show_labels=True),
            static=True, recording=rec)
