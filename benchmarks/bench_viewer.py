@@ -20,11 +20,11 @@ import numpy as np
 
 
 def _setup(preset: str):
+    from gyroviz.core.detuning import detuning_window
     from gyroviz.core.response import frequency_response
     from gyroviz.core.simulate import simulate
     from gyroviz.core.slowflow import slow_flow
     from gyroviz.presets import get_preset
-    from gyroviz.core.detuning import detuning_window
 
     pr = get_preset(preset)
     params = pr.params

@@ -66,7 +66,7 @@ def measure_beat(tau: np.ndarray, a1: np.ndarray, a2: np.ndarray, params: Params
     peaks = maxima(np.asarray(tau, float), np.asarray(a1, float))
     measured = float(np.median(np.diff(peaks))) if len(peaks) >= 2 else math.nan
     predicted = 2 * math.pi / params.omega_z if params.omega_z else math.inf
-    return Beat(measured, predicted, int(len(maxima(np.asarray(tau, float), np.asarray(a2, float)))),
+    return Beat(measured, predicted, len(maxima(np.asarray(tau, float), np.asarray(a2, float))),
                 params.omega1)
 
 
@@ -87,8 +87,7 @@ def maxima(tau: np.ndarray, a: np.ndarray, drop: float = 0.05) -> np.ndarray:
     for i, v in enumerate(a.tolist()):
         if v > hi:
             hi, ihi = v, i
-        if v < lo:
-            lo = v
+        lo = min(lo, v)
         if not rising and v - lo > delta:
             rising, hi, ihi = True, v, i
         elif rising and hi - v > delta:

@@ -12,7 +12,7 @@ every series).
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 from gyroviz.viewer import entities as E
 from gyroviz.viewer import response

@@ -31,8 +31,8 @@ error are per-period maxima from `gyroviz.core.residual`; envelopes one point pe
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
-from typing import Iterable, Sequence
 
 import numpy as np
 

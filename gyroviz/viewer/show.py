@@ -7,7 +7,7 @@ sends the layout built for exactly what was logged (units, y ranges, which panel
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 from gyroviz.viewer.blueprint import blueprint_for
 from gyroviz.viewer.log import MAX_POINTS, MAX_TRANSFORMS, LogInfo, log_run
