@@ -13,6 +13,7 @@ every series).
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 from gyroviz.viewer import entities as E
 from gyroviz.viewer import response
@@ -98,7 +99,7 @@ def build_blueprint(*, prefixes: Sequence[str] = ("/",), exaggerate: float | Non
         return rrb.TimeSeriesView(
             name=titles[path], origin="/", contents=under(path),
             axis_y=rrb.ScalarAxis(range=r, zoom_lock=False) if r is not None else None,
-            plot_legend=rrb.PlotLegend(corner=legend or "LeftTop", visible=legend is not None))
+            plot_legend=rrb.PlotLegend(corner=legend or "LeftTop", visible=legend is not None))  # type: ignore[arg-type]
 
     lower = [E.ENERGY, *([E.RESIDUAL] if residuals else []), *([E.ERROR] if analytic else []), E.ENERGY_PARTS,
              E.RATES]
@@ -106,7 +107,7 @@ def build_blueprint(*, prefixes: Sequence[str] = ("/",), exaggerate: float | Non
     # the shown tab goes first: the tab bar is narrower than the titles, and only the first is in view
     lower = [first] + [p for p in lower if p != first] if first in lower else lower
     tabs = rrb.Tabs(*(plot(path) for path in lower), active_tab=0)
-    side = []
+    side: list[Any] = []
     if response_plot:
         x_range, y_range = response.bounds()
         side.append(rrb.Spatial2DView(name="frequency response a(σ) · operating point", origin="/",

@@ -33,6 +33,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -187,8 +188,8 @@ class SeriesLog:
     series; `points` collects the logged sample count per path.
     """
 
-    rr: object
-    rec: object
+    rr: Any  # the rerun module, imported by the caller
+    rec: Any
     prefix: str
     t: np.ndarray
     styles: dict

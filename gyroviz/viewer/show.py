@@ -36,6 +36,8 @@ def recorded_exaggeration(metadata: dict, requested="auto"):
     if requested not in (None, "auto"):
         return requested
     value = metadata.get("exaggerate")
+    if value is None:
+        return "auto"
     try:
         k = float(value)
     except (TypeError, ValueError):
