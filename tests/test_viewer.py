@@ -437,3 +437,29 @@ def test_detuning_window_holds_the_resonance():
     peak = a1.max()
     assert lo < sig[np.argmax(a1)] < hi
     assert a1[sig <= sig.min() + 1e-12].max() < 0.5 * peak and a1[sig >= sig.max() - 1e-12].max() < 0.5 * peak
+
+
+def test_styles_reach_every_series_envelope_and_energy_part(tmp_path):
+    """`styles` (as compare gives each run its own) sets the colour and legend name of every
+    plotted series: angles, rates, energies and their parts, residuals, analytic error and
+    envelopes (whose name goes in brackets after ±a)."""
+    from gyroviz.core.slowflow import slow_flow
+
+    params = get_preset("paper").params
+    run = simulate(params, 600.0, samples_per_period=16)
+    env = slow_flow(params, tau=np.arange(0.0, 600.0, params.drive_period))
+    paths = [*E.SERIES, *E.ERRORS, *E.ENVELOPES]
+    styles = {p: ((10 + i, 200, 30), f"run X {i}") for i, p in enumerate(paths)}
+    rec = rr.RecordingStream("gyroviz-test", recording_id="s")
+    rec.save(tmp_path / "s.rrd")
+    log_run(run, env, analytic=True, recording=rec, prefix="/runs/X", styles=styles)
+    rec.flush()
+    rec.disconnect()
+    data = _read(tmp_path / "s.rrd")
+    for path, ((r, g, b), name) in styles.items():
+        (batch,) = data[f"/runs/X/{path}"]["static"]
+        row = batch.to_pylist()[0]
+        packed = (r << 24) | (g << 16) | (b << 8) | 255
+        assert set(row["SeriesLines:colors"]) == {packed}, path
+        expected = f"{E.ENVELOPES[path][0]} ({name})" if path in E.ENVELOPES else name
+        assert set(row["SeriesLines:names"]) == {expected}, path
