@@ -463,3 +463,28 @@ def test_styles_reach_every_series_envelope_and_energy_part(tmp_path):
         assert set(row["SeriesLines:colors"]) == {packed}, path
         expected = f"{E.ENVELOPES[path][0]} ({name})" if path in E.ENVELOPES else name
         assert set(row["SeriesLines:names"]) == {expected}, path
+
+
+def test_show_runs_puts_runs_on_one_scale(tmp_path):
+    """Two runs of different amplitude shown together are logged in one unit, with one range
+    in the layout, each under its prefix (the overlay compares like with like)."""
+    import types
+
+    from gyroviz.viewer.show import Shown, show_runs
+
+    params = get_preset("paper").params
+    a = simulate(params, 600.0, samples_per_period=16)
+    b = simulate(params.replace(f0=params.f0 * 40), 600.0, samples_per_period=16)
+    rec = rr.RecordingStream("gyroviz-test", recording_id="m")
+    rec.save(tmp_path / "m.rrd")
+    sink = types.SimpleNamespace(rec=rec, send_blueprint=lambda bp: rec.send_blueprint(bp))
+    infos, _ = show_runs(sink, [Shown("/runs/A", a), Shown("/runs/B", b)])
+    rec.flush()
+    rec.disconnect()
+    assert infos["/runs/A"].scales == infos["/runs/B"].scales
+    factor = UNITS[infos["/runs/A"].scales.angle.unit]
+    data = _read(tmp_path / "m.rrd")
+    for prefix, run in (("/runs/A", a), ("/runs/B", b)):
+        assert np.array_equal(_values(data[f"{prefix}/{E.PHI}/phi"]["temporal"]), run.phi * factor)
+    lo, hi = _view(_views(tmp_path / "m.rrd"), E.PHI)["range"]
+    assert hi > factor * np.abs(b.phi).max() > 10 * factor * np.abs(a.phi).max()

@@ -3,11 +3,14 @@
 `show_run` computes what the plots show from `gyroviz.core` (the residuals and the error of
 the analytic solution over drive periods, the beat period), logs the run with `log_run` and
 sends the layout built for exactly what was logged (units, y ranges, which panels exist).
+`show_runs` does the same for several runs in one recording (`compare`): one set of units
+and ranges for all, one exaggeration, each run under its own prefix and styles.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass, field
 
 from gyroviz.viewer.blueprint import blueprint_for
 from gyroviz.viewer.log import MAX_POINTS, MAX_TRANSFORMS, LogInfo, log_run
@@ -43,3 +46,63 @@ def recorded_exaggeration(metadata: dict, requested="auto"):
     except (TypeError, ValueError):
         return "auto"
     return k if k > 0 else "auto"
+
+
+@dataclass(frozen=True)
+class Shown:
+    """One run of `show_runs`: where it goes and how it is told apart.
+
+    Attributes
+    ----------
+    prefix : str
+        Entity-path prefix ("/runs/A").
+    run : gyroviz.Run
+    envelope : Envelope, optional
+        Its slow flow (drawn over the angles; the residuals need it).
+    styles : dict, optional
+        Series path -> (rgb, legend name), as `log_run` takes them.
+    name : str, optional
+        Title of its summary.
+    notes : sequence of str
+        Extra summary lines.
+    """
+
+    prefix: str
+    run: object
+    envelope: object = None
+    styles: dict | None = None
+    name: str | None = None
+    notes: Sequence[str] = field(default_factory=tuple)
+
+
+def show_runs(sink, shown: Sequence[Shown], *, exaggerate="auto", analytic: bool = False,
+              legend: str | None = "LeftTop", send: bool = True):
+    """Log several runs into `sink` on one set of units and ranges; returns (infos, blueprint).
+
+    The exaggeration is one factor for all ("auto": the smallest automatic one, so the 3D views
+    compare like with like). The blueprint has one 3D view per run and plots overlaying them,
+    legends in `legend` (None: off); it is sent unless `send` is False (e.g. to add views).
+    """
+    from gyroviz.core.beat import run_beat
+    from gyroviz.core.residual import period_check
+    from gyroviz.viewer.blueprint import build_blueprint
+    from gyroviz.viewer.log import auto_exaggeration
+    from gyroviz.viewer.plots import choose_scales
+
+    checks = [period_check(s.run, s.envelope, budget=MAX_POINTS // 8) if s.envelope is not None else None
+              for s in shown]
+    scales = choose_scales([s.run for s in shown], [s.envelope for s in shown], checks)
+    k = exaggerate if exaggerate not in (None, "auto") else min(auto_exaggeration(s.run)[0] for s in shown)
+    infos = {s.prefix: log_run(s.run, s.envelope, exaggerate=k, analytic=analytic, recording=sink.rec,
+                               prefix=s.prefix, name=s.name, notes=s.notes, styles=s.styles, scales=scales,
+                               check=c, beat=run_beat(s.run))
+             for s, c in zip(shown, checks)}
+    first = next(iter(infos.values()))
+    p = shown[0].run.params
+    blueprint = build_blueprint(prefixes=[s.prefix for s in shown], exaggerate=first.exaggerate,
+                                response_plot=False, residuals=all(c is not None for c in checks),
+                                analytic=analytic and all(c is not None for c in checks), scales=scales,
+                                size=first.size, drive_period_s=p.drive_period / p.omega1, legend=legend)
+    if send:
+        sink.send_blueprint(blueprint)
+    return infos, blueprint
