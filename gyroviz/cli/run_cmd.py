@@ -90,9 +90,9 @@ def run(args) -> int:
             result = simulate(params, tau_end, model=args.model, samples_per_period=args.samples_per_period,
                               rtol=args.rtol, atol=args.atol, callback=recorder.on_samples)
             mcap = recorder.finish(result, envelope)
-        _report(result, envelope, mcap)
+        steady, beat = _report(result, envelope, mcap)
         info = show_run(sink, result, envelope, branches, exaggerate=k, exaggerate_turn=kt, analytic=args.analytic,
-                        max_points=max_points, max_transforms=max_transforms,
+                        max_points=max_points, max_transforms=max_transforms, steady=steady, beat=beat,
                         name=f"{recorder.name} · {preset.name}", notes=[f"recording: {mcap}", *notes])
     except BaseException:
         sink.abort()
@@ -142,7 +142,9 @@ def _response(params, envelope, notes: list):
         return None
 
 
-def _report(result, envelope, mcap) -> None:
+def _report(result, envelope, mcap):
+    """Print what was simulated and recorded; returns the end state and the beat (computed
+    once, shown here and in the viewer's summary)."""
     from gyroviz.core.beat import run_beat
     from gyroviz.viewer.summary import seconds
 
@@ -164,3 +166,4 @@ def _report(result, envelope, mcap) -> None:
     print(f"  beat period: {measured}, {seconds(b.predicted_s)} predicted (2pi/omega_z); "
           f"{b.exchanges} drive->sense exchange{'s' if b.exchanges != 1 else ''} seen")
     print(f"  recorded {mcap} ({mcap.stat().st_size / 1e6:.1f} MB)")
+    return ss, b

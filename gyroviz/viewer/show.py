@@ -18,10 +18,12 @@ from gyroviz.viewer.log import MAX_POINTS, MAX_TRANSFORMS, LogInfo, log_run
 
 def show_run(sink, run, envelope=None, branches=None, *, exaggerate="auto", exaggerate_turn="auto",
              analytic: bool = False, name: str | None = None, notes: Sequence[str] = (),
-             max_points: int = MAX_POINTS, max_transforms: int = MAX_TRANSFORMS, steady=None) -> LogInfo:
+             max_points: int = MAX_POINTS, max_transforms: int = MAX_TRANSFORMS, steady=None,
+             beat=None) -> LogInfo:
     """Log `run` into `sink` (`gyroviz.viewer.open_sink`) and make its layout the active one.
 
-    Parameters are those of `log_run`; `sink.rec` is the recording. Returns its `LogInfo`.
+    Parameters are those of `log_run`; `sink.rec` is the recording; `steady` and `beat` when
+    the caller has them already. Returns its `LogInfo`.
     """
     from gyroviz.core.beat import run_beat
     from gyroviz.core.residual import period_check
@@ -29,7 +31,8 @@ def show_run(sink, run, envelope=None, branches=None, *, exaggerate="auto", exag
     check = period_check(run, envelope, budget=max(max_points // 8, 2)) if envelope is not None else None
     info = log_run(run, envelope, branches, exaggerate=exaggerate, exaggerate_turn=exaggerate_turn,
                    analytic=analytic, recording=sink.rec, max_points=max_points, max_transforms=max_transforms,
-                   name=name, notes=notes, steady=steady, check=check, beat=run_beat(run))
+                   name=name, notes=notes, steady=steady, check=check,
+                   beat=run_beat(run) if beat is None else beat)
     sink.send_blueprint(blueprint_for(info, run.params, response_plot=branches is not None))
     return info
 
