@@ -21,7 +21,8 @@ from gyroviz.viewer.plots import Scales
 
 
 def panel_titles(scales: Scales | None) -> dict[str, str]:
-    """Title of each time-series panel (entity folder -> title), with its unit."""
+    """Title of each time-series panel (entity folder -> title), with its unit: at most ~48
+    characters, what the first tab of a tab group shows at 1280x720."""
     def unit(s, default):
         return default if scales is None else s.unit
 
@@ -30,10 +31,9 @@ def panel_titles(scales: Scales | None) -> dict[str, str]:
         E.PHI: f"φ drive angle ({a}) · white ±a₁ slow-flow envelope",
         E.THETA: f"θ sense angle ({a}) · white ±a₂ slow-flow envelope",
         E.ENERGY: f"energy ({unit(scales and scales.energy, 'I₀ω₁²')}) · drive blue ↔ sense orange",
-        E.RESIDUAL: "log₁₀ max|Δ| per period: residual of (30)-(31) · Δ₁ blue, Δ₂ orange",
-        E.ERROR: f"|analytic (30)-(31) − run| ({unit(scales and scales.error, 'rad')}), max per period · "
-                 "φ blue, θ orange",
-        E.ENERGY_PARTS: f"kinetic T, potential V ({unit(scales and scales.energy, 'I₀ω₁²')}) · dark T, light V",
+        E.RESIDUAL: "log₁₀ residual of (30)-(31) · Δ₁ blue, Δ₂ orange",
+        E.ERROR: f"analytic − run ({unit(scales and scales.error, 'rad')}) · φ blue, θ orange",
+        E.ENERGY_PARTS: f"T, V ({unit(scales and scales.energy, 'I₀ω₁²')}) · dark kinetic, light potential",
         E.RATES: f"rates dφ/dτ blue, dθ/dτ orange ({unit(scales and scales.rates, 'rad per unit τ')})",
     }
 
