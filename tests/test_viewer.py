@@ -488,3 +488,32 @@ def test_show_runs_puts_runs_on_one_scale(tmp_path):
         assert np.array_equal(_values(data[f"{prefix}/{E.PHI}/phi"]["temporal"]), run.phi * factor)
     lo, hi = _view(_views(tmp_path / "m.rrd"), E.PHI)["range"]
     assert hi > factor * np.abs(b.phi).max() > 10 * factor * np.abs(a.phi).max()
+
+
+@pytest.mark.parametrize("peak", [3e-6, 4.7e-5, 2.4e-4, 1e-3, 2.9e-3, 5.5e-3, 9.9e-3, 0.031, 0.4])
+def test_angle_ranges_have_labelled_ticks(peak):
+    """For any peak, the range holds it with at most 10x to spare, and its power-of-ten ticks
+    cut [-R, R] into 2 to 6 steps: at least -s, 0, s carry a number, each step is at least 1/6 of
+    the panel (28 px of the 170 px panels at 1280x720: Rerun labels ticks 20 px apart)."""
+    from gyroviz.viewer.plots import angle_scale
+
+    s = angle_scale(peak)
+    lo, hi = s.range
+    assert s.factor in UNITS.values() and UNITS[s.unit] == s.factor
+    assert lo == -hi and peak * s.factor * 1.05 <= hi <= 10.5 * peak * s.factor
+    step = 10.0 ** math.floor(math.log10(hi))
+    assert 2 <= math.floor(2 * hi / step + 1e-9) <= 6
+
+
+@pytest.mark.parametrize("glyphs", [2, 3, 4])
+@pytest.mark.parametrize("peak", [1.3e-9, 7.7e-6, 1.2e-5, 0.5, 42.0])
+def test_positive_ranges_match_the_label_width(peak, glyphs):
+    """An energy-type range [0, R] holds the peak, shows 1 to 5.6 ticks of 10^(g-1), and its
+    widest label has the asked number of characters."""
+    from gyroviz.viewer.plots import positive_scale
+
+    s = positive_scale(peak, glyphs, "u")
+    lo, hi = s.range
+    assert lo <= 0 < peak * s.factor * 1.05 <= hi
+    assert 1 <= hi / 10 ** (glyphs - 1) < 5.6 * 1.031
+    assert _widest_label(lo, hi) == glyphs
