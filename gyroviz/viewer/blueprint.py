@@ -13,35 +13,38 @@ every series).
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, Literal
 
 from gyroviz.viewer import entities as E
 from gyroviz.viewer import response
 from gyroviz.viewer.plots import Scales
 
+PanelState = Literal["collapsed", "expanded", "hidden"]
+
 
 def panel_titles(scales: Scales | None) -> dict[str, str]:
     """Title of each time-series panel (entity folder -> title), with its unit: at most ~48
-    characters, what the first tab of a tab group shows at 1280x720."""
-    def unit(s, default):
-        return default if scales is None else s.unit
+    characters, what the first tab of a tab group shows at 1280x720. Without `scales` the
+    titles name no unit (the runs logged may not share one)."""
+    def u(scale) -> str:
+        return "" if scales is None else f" ({scale.unit})"
 
-    a = unit(scales and scales.angle, "rad")
+    s = scales
     return {
-        E.PHI: f"φ drive angle ({a}) · white ±a₁ slow-flow envelope",
-        E.THETA: f"θ sense angle ({a}) · white ±a₂ slow-flow envelope",
-        E.ENERGY: f"energy ({unit(scales and scales.energy, 'I₀ω₁²')}) · drive blue ↔ sense orange",
+        E.PHI: f"φ drive angle{u(s and s.angle)} · white ±a₁ slow-flow envelope",
+        E.THETA: f"θ sense angle{u(s and s.angle)} · white ±a₂ slow-flow envelope",
+        E.ENERGY: f"energy{u(s and s.energy)} · drive blue ↔ sense orange",
         E.RESIDUAL: "log₁₀ residual of (30)-(31) · Δ₁ blue, Δ₂ orange",
-        E.ERROR: f"analytic − run ({unit(scales and scales.error, 'rad')}) · φ blue, θ orange",
-        E.ENERGY_PARTS: f"T, V ({unit(scales and scales.energy, 'I₀ω₁²')}) · dark kinetic, light potential",
-        E.RATES: f"rates dφ/dτ blue, dθ/dτ orange ({unit(scales and scales.rates, 'rad per unit τ')})",
+        E.ERROR: f"analytic − run{u(s and s.error)} · φ blue, θ orange",
+        E.ENERGY_PARTS: f"T, V{u(s and s.energy)} · dark kinetic, light potential",
+        E.RATES: f"rates dφ/dτ blue, dθ/dτ orange{u(s and s.rates)}",
     }
 
 
 def build_blueprint(*, prefixes: Sequence[str] = ("/",), exaggerate: float | None = None,
                     exaggerate_turn: float | None = None, response_plot: bool = True,
                     residuals: bool = True, analytic: bool = False, scales: Scales | None = None,
-                    drive_period_s: float | None = None, size: float = 1.4, time_panel: str = "collapsed",
+                    drive_period_s: float | None = None, size: float = 1.4, time_panel: PanelState = "collapsed",
                     legend: str | None = None, tab: str | None = None):
     """The default `rerun.blueprint.Blueprint` of one run (or of several, for `compare`).
 
@@ -133,7 +136,7 @@ def build_blueprint(*, prefixes: Sequence[str] = ("/",), exaggerate: float | Non
 
 
 def blueprint_for(info, params, *, response_plot: bool, prefixes: Sequence[str] = ("/",),
-                  time_panel: str = "collapsed", legend: str | None = None, tab: str | None = None):
+                  time_panel: PanelState = "collapsed", legend: str | None = None, tab: str | None = None):
     """`build_blueprint` for what `log_run` wrote (`LogInfo`) for a run with `params`."""
     return build_blueprint(prefixes=prefixes, exaggerate=info.exaggerate, exaggerate_turn=info.exaggerate_turn,
                            response_plot=response_plot, residuals=info.residuals, analytic=info.analytic,

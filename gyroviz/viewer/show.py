@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 from gyroviz.viewer.blueprint import blueprint_for
 from gyroviz.viewer.log import MAX_POINTS, MAX_TRANSFORMS, LogInfo, log_run
@@ -71,8 +72,8 @@ class Shown:
     """
 
     prefix: str
-    run: object
-    envelope: object = None
+    run: Any
+    envelope: Any = None
     styles: dict | None = None
     name: str | None = None
     notes: Sequence[str] = field(default_factory=tuple)
