@@ -143,6 +143,7 @@ def _capacitance(rects, gap, phi, theta, n=400):
     return EPSILON_0 * total
 
 
+@pytest.mark.slow
 def test_electrostatic_springs_match_the_exact_capacitance():
     g = G.Geometry()
     from gyroviz.geometry.device import drive_electrodes, sense_electrodes
@@ -160,6 +161,7 @@ def test_electrostatic_springs_match_the_exact_capacitance():
         assert -4 * c[4] / h**4 == pytest.approx(k_cub, rel=1e-3)
 
 
+@pytest.mark.slow
 def test_drive_torque_matches_energy_derivative():
     g = G.Geometry()
     from gyroviz.geometry.device import drive_electrodes

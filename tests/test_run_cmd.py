@@ -96,6 +96,7 @@ def _gimbal_angles(rrd):
 
     batches = [ch.to_record_batch() for ch in RrdReader(rrd).store().stream()
                if ch.entity_path == "/" + E.GIMBAL and not ch.is_static]
+    batches = [b for b in batches if "sample" in b.schema.names]  # the strobe poses are chunks of their own
     table = pa.concat_tables([pa.Table.from_batches([b]) for b in batches])
     order = np.argsort(table.column("sample").to_numpy(), kind="stable")
     q = np.asarray(table.column("Transform3D:quaternion").combine_chunks().flatten().flatten().to_numpy(

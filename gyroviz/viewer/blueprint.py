@@ -60,7 +60,8 @@ def build_blueprint(*, prefixes: Sequence[str] = ("/",), exaggerate: float | Non
         Units and y ranges of the panels (`LogInfo.scales`); without them the panels scale
         themselves and the titles say the units of the run's arrays.
     drive_period_s : float, optional
-        One drive period in seconds: sets the playback speed so that a period lasts ~2 s.
+        Not used any more (the time panel plays the strobe timeline at
+        `gyroviz.viewer.motion.PLAYBACK_SPEED`); kept so that callers need not change.
     size : float
         Size of the device in scene units (mm, `LogInfo.size`), to place the camera.
     time_panel : {"collapsed", "expanded", "hidden"}
@@ -125,10 +126,10 @@ def build_blueprint(*, prefixes: Sequence[str] = ("/",), exaggerate: float | Non
     # tabs; equal heights and equally wide tick labels give one left margin
     plots = rrb.Vertical(plot(E.PHI), plot(E.THETA), tabs, row_shares=[1, 1, 1])
     right = rrb.Vertical(*side, row_shares=[1, 1][: len(side)])
-    speed = None if not drive_period_s else 0.5 * drive_period_s
+    from gyroviz.viewer.motion import PLAYBACK_SPEED, TIMELINE_STROBE
     return rrb.Blueprint(
         rrb.Horizontal(three_d, plots, right, column_shares=[5, 4, 3]),
-        rrb.TimePanel(timeline=E.TIMELINE_T, playback_speed=speed, play_state="paused", state=time_panel),
+        rrb.TimePanel(timeline=TIMELINE_STROBE, playback_speed=PLAYBACK_SPEED, play_state="paused", state=time_panel),
         rrb.SelectionPanel(state="collapsed"),
         rrb.BlueprintPanel(state="collapsed"),
         collapse_panels=False,

@@ -1,6 +1,6 @@
 """`log_run`: one Run (and its envelope and response branches) into Rerun, in bulk.
 
-`log_run` calls one logger per entity family: the 3D motion (`_log_motion`), the time series
+`log_run` calls one logger per entity family: the 3D motion (`gyroviz.viewer.motion`), the time series
 (`gyroviz.viewer.plots`: angles, envelopes, energies, rates, residuals, analytic error), the
 frequency response (`gyroviz.viewer.response`) and the summary (`gyroviz.viewer.summary`).
 Analysis comes from `gyroviz.core` (beat period, residuals); the loggers only draw it.
@@ -11,7 +11,6 @@ per-sample `rr.log` loop; the static parts (meshes, axes, styles, summary) are l
 from __future__ import annotations
 
 import dataclasses
-import math
 import time
 from dataclasses import dataclass, field
 
@@ -21,15 +20,20 @@ from gyroviz.errors import ParameterError
 from gyroviz.viewer import entities as E
 from gyroviz.viewer import plots
 from gyroviz.viewer.decimate import bucket_size, stride
+from gyroviz.viewer.motion import (  # noqa: F401 (re-exported: the CLI and compare use them from here)
+    MAX_TRANSFORMS,
+    TIMELINE_STROBE,
+    auto_exaggeration,
+    auto_factors,
+    log_motion,
+    nice_factor,
+    parse_factor,
+    scene_size,
+    time_columns,
+)
 from gyroviz.viewer.plots import Scales, choose_scales
-from gyroviz.viewer.scene import device_meshes
 
 MAX_POINTS = 400_000       # per plotted series, before min/max decimation
-MAX_TRANSFORMS = 1_000_000  # 3D poses per body, before striding
-TARGET_ANGLE = 0.35        # rad: the automatic exaggeration aims the peak angle at about 20 degrees
-MM = 1e3                   # scene units per metre: the 3D view is in millimetres
-TURN_STEP = 0.005          # rad: the substrate pose is logged about every TURN_STEP of its turn
-TARGET_TURN = math.pi / 2  # rad: ... and the substrate's total turn at a quarter turn or more
 
 
 @dataclass(frozen=True)
@@ -58,6 +62,8 @@ class LogInfo:
         The error of the analytic solution was logged (its panel exists).
     residuals : bool
         The residuals of (30)-(31) were logged.
+    motion : gyroviz.viewer.motion.Motion
+        The 3D drawing (factors, gap, strobe).
     """
 
     exaggerate: float
@@ -71,6 +77,7 @@ class LogInfo:
     scales: Scales | None = None
     analytic: bool = False
     residuals: bool = False
+    motion: object = None
 
     @property
     def decimation(self) -> str:
@@ -79,50 +86,6 @@ class LogInfo:
         series = ("plotted series at full resolution" if self.bucket == 1 else
                   f"plotted series as min/max of every {self.bucket} samples (envelope exact)")
         return f"3D: {pose}; {series}"
-
-
-def nice_factor(raw: float) -> float:
-    """The largest of 1, 2, 5 x 10^k not above `raw`, and at least 1."""
-    if not math.isfinite(raw) or raw <= 1:
-        return 1.0
-    mag = 10.0 ** math.floor(math.log10(raw))
-    return max(m * mag for m in (1, 2, 5) if m * mag <= raw * (1 + 1e-12))
-
-
-def auto_factors(peak: float, turn: float) -> tuple[float, float]:
-    """Default factors for a peak |phi|, |theta| and a total substrate turn |Omega_z| tau (rad):
-    the peak angle near 0.35 rad, the turn at least pi/2 (1-2-5 values, never below 1)."""
-    return (nice_factor(TARGET_ANGLE / peak) if peak > 0 else 1.0,
-            nice_factor(TARGET_TURN / turn) if turn > 0 else 1.0)
-
-
-def auto_exaggeration(run) -> tuple[float, float]:
-    """`auto_factors` of a run."""
-    peak = float(max(np.max(np.abs(run.phi)), np.max(np.abs(run.theta))))
-    return auto_factors(peak, abs(run.params.omega_z) * float(run.tau[-1]))
-
-
-def scene_size() -> float:
-    """Largest extent of the device in scene units (mm): where the blueprint puts the camera."""
-    return max((m.size for m in device_meshes()[0].values()), default=1e-3) * MM
-
-
-def parse_factor(value, default: float, what: str) -> float:
-    """An exaggeration option: 'auto' (or None) gives `default`, else a number > 0."""
-    if value is None or value == "auto":
-        return default
-    try:
-        k = float(value)
-    except (TypeError, ValueError):
-        raise ParameterError(f"{what}={value!r} is not allowed: a number > 0 or 'auto'") from None
-    if not (math.isfinite(k) and k > 0):
-        raise ParameterError(f"{what}={value!r} is not allowed: a number > 0 (1 = true scale) or 'auto'")
-    return k
-
-
-def _rgb(c, scale: float = 1.0, alpha: int | None = None):
-    out = tuple(int(min(255, max(0, round(v * scale)))) for v in c[:3])
-    return out + ((alpha,) if alpha is not None else ())
 
 
 def log_run(run, envelope=None, branches=None, *, exaggerate="auto", exaggerate_turn="auto", analytic: bool = False,
@@ -194,16 +157,12 @@ def log_run(run, envelope=None, branches=None, *, exaggerate="auto", exaggerate_
     if n < 2:
         raise ParameterError(f"run with {n} samples is not allowed: at least 2 are needed to draw it")
     styles = _check_styles(styles)
-    k_auto, kt_auto = auto_exaggeration(run)
-    k = parse_factor(exaggerate, k_auto, "exaggerate")
-    kt = parse_factor(exaggerate_turn, kt_auto, "exaggerate_turn")
     t = run.tau / params.omega1
-    points: dict[str, int] = {}
-
-    meshes, mesh_source = device_meshes()
-    colors = {"gimbal": (66, 135, 245), "plate": (245, 166, 35), **{b: m.color for b, m in meshes.items()}}
-    size = scene_size()
-    s = _log_motion(rr, rec, P, run, t, meshes, size, k, kt, scene, max_transforms, points)
+    motion = log_motion(rr, rec, P, run, exaggerate=exaggerate, exaggerate_turn=exaggerate_turn,
+                        max_transforms=max_transforms, scene=scene)
+    k, kt, s, colors, mesh_source, size = (motion.exaggerate, motion.exaggerate_turn, motion.transform_stride,
+                                           motion.colors, motion.mesh_source, motion.size)
+    points: dict[str, int] = dict(motion.points)
 
     if check is None and envelope is not None:
         check = period_check(run, envelope, budget=max(max_points // 8, 2))
@@ -236,9 +195,9 @@ def log_run(run, envelope=None, branches=None, *, exaggerate="auto", exaggerate_
                    analytic and check is not None, check is not None)
     text = markdown(run, beat_info=run_beat(run) if beat is None else beat, steady=steady, slow=envelope,
                     exaggerate=k, exaggerate_turn=kt, decimation=info.decimation, name=name,
-                    notes=[*notes, f"meshes: {mesh_source}"])
+                    notes=[*notes, *motion.notes, f"meshes: {mesh_source}"])
     rr.log(P(E.SUMMARY), rr.TextDocument(text, media_type=rr.MediaType.MARKDOWN), static=True, recording=rec)
-    return dataclasses.replace(info, elapsed_s=time.perf_counter() - t_start)
+    return dataclasses.replace(info, elapsed_s=time.perf_counter() - t_start, motion=motion)
 
 
 def _check_styles(styles) -> dict:
@@ -256,59 +215,3 @@ def _envelope(run, envelope):
         return envelope.tau, envelope.a1, envelope.a2, "slow flow"
     h = run.envelope()
     return h.tau, h.a1, h.a2, "harmonic fit of the run"
-
-
-def _log_motion(rr, rec, P, run, t, meshes, size: float, k: float, kt: float, scene: bool, max_transforms: int,
-                points: dict) -> int:
-    """The 3D block: static scene and the poses of substrate, gimbal and plate; returns the stride."""
-    params = run.params
-    n = len(run)
-    if scene:
-        _log_scene(rr, rec, P, meshes, size, k, kt)
-
-    # 3D poses: gimbal and plate every s-th sample; the slow substrate turn needs fewer
-    s = stride(n, max_transforms)
-    dtau = params.drive_period / run.samples_per_period
-    turn_per_sample = abs(kt * params.omega_z) * dtau
-    s_sub = max(s, s * int(TURN_STEP / (turn_per_sample * s))) if turn_per_sample > 0 else n
-    sel = np.arange(0, n, s)
-    sub = np.arange(0, n, s_sub)
-    # the local rotations of the scene graph (gyroviz.core.kinematics.orientations: substrate
-    # about z, gimbal about x, plate about the gimbal's y), without the world products
-    for body, idx, q in (("substrate", sub, _axis_quat(kt * params.omega_z * run.tau[sub], 2)),
-                         ("gimbal", sel, _axis_quat(k * run.phi[sel], 0)),
-                         ("plate", sel, _axis_quat(k * run.theta[sel], 1))):
-        rr.send_columns(P(E.BODIES[body]), indexes=_index(rr, t, idx),
-                        columns=rr.Transform3D.columns(quaternion=q), recording=rec)
-        points[E.BODIES[body]] = len(idx)
-    return s
-
-
-def _axis_quat(angle: np.ndarray, axis: int) -> np.ndarray:
-    """(x, y, z, w) quaternions of rotations by `angle` about coordinate `axis`."""
-    q = np.zeros((len(angle), 4))
-    q[:, axis] = np.sin(0.5 * angle)
-    q[:, 3] = np.cos(0.5 * angle)
-    return q
-
-
-def _index(rr, t: np.ndarray, idx: np.ndarray) -> list:
-    """Both timelines of the samples `idx`: t (physical seconds) and sample."""
-    return [rr.TimeColumn(E.TIMELINE_T, duration=t[idx]), rr.TimeColumn(E.TIMELINE_SAMPLE, sequence=idx)]
-
-
-def _log_scene(rr, rec, P, meshes, size: float, k: float, kt: float) -> None:
-    rr.log(P(E.WORLD), rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True, recording=rec)
-    for body, path in E.MESHES.items():
-        m = meshes.get(body)
-        if m is not None:
-            rr.log(P(path), rr.Mesh3D(vertex_positions=m.positions * MM, vertex_normals=m.normals,
-                                      vertex_colors=m.vertex_colors,
-                                      albedo_factor=None if m.vertex_colors is not None else _rgb(m.color)),
-                   static=True, recording=rec)
-    for body, path in E.BODIES.items():
-        length = {"substrate": 0.45, "gimbal": 0.38, "plate": 0.3}[body] * size
-        rr.log(P(path), rr.TransformAxes3D(length, show_frame=False), static=True, recording=rec)
-    rr.log(P(E.LABEL), rr.Points3D([[-0.2 * size, -0.45 * size, -0.1 * size]], radii=0.0, show_labels=True,
-                                   labels=[f"φ, θ ×{k:g}   Ω_z·t ×{kt:g}   (1 = true scale)"],
-                                   colors=(230, 230, 230)), static=True, recording=rec)

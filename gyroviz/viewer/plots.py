@@ -39,6 +39,7 @@ import numpy as np
 
 from gyroviz.viewer import entities as E
 from gyroviz.viewer.decimate import minmax_indices, stride
+from gyroviz.viewer.motion import TIMELINE_STROBE, time_columns
 
 HEADROOM = 1.05   # the range ends this much above the peak
 PAD = 1.03        # and the label at the range's end sits this far inside it, so it is not clipped
@@ -212,10 +213,9 @@ class SeriesLog:
                static=True, recording=self.rec)
 
     def samples(self, path: str, x: np.ndarray, keep: np.ndarray) -> None:
-        """The run's samples `keep` of `x` (already scaled) on both timelines."""
+        """The run's samples `keep` of `x` (already scaled) on every timeline (t, sample, strobe)."""
         rr = self.rr
-        rr.send_columns(self.path(path), indexes=[rr.TimeColumn(E.TIMELINE_T, duration=self.t[keep]),
-                                                  rr.TimeColumn(E.TIMELINE_SAMPLE, sequence=keep)],
+        rr.send_columns(self.path(path), indexes=time_columns(rr, self.t, keep),
                         columns=rr.Scalars.columns(scalars=x[keep]), recording=self.rec)
         self.points[path] = len(keep)
 
@@ -270,7 +270,8 @@ def log_envelopes(out: SeriesLog, tau: np.ndarray, a1: np.ndarray, a2: np.ndarra
     tau, a1, a2 = (np.asarray(v)[::es] for v in (tau, a1, a2))
     dtau = params.drive_period / samples_per_period
     index = [rr.TimeColumn(E.TIMELINE_T, duration=tau / params.omega1),
-             rr.TimeColumn(E.TIMELINE_SAMPLE, sequence=np.round(tau / dtau).astype(np.int64))]
+             rr.TimeColumn(E.TIMELINE_SAMPLE, sequence=np.round(tau / dtau).astype(np.int64)),
+             rr.TimeColumn(TIMELINE_STROBE, duration=tau / params.omega1)]
     for (path, (name, _)), a in zip(E.ENVELOPES.items(), (a1, a2)):
         color, what = out.styles.get(path, (ENVELOPE_COLOR, label))  # a styled name goes in the brackets
         out.style(path, color, 3.5, f"{name} ({what})", minmax=False, count=2, styled=False)
@@ -303,7 +304,6 @@ def log_errors(out: SeriesLog, check, scale: Scale, colors: dict) -> None:
 
 def _send_at(out: SeriesLog, path: str, sample: np.ndarray, y: np.ndarray) -> None:
     rr = out.rr
-    rr.send_columns(out.path(path), indexes=[rr.TimeColumn(E.TIMELINE_T, duration=out.t[sample]),
-                                             rr.TimeColumn(E.TIMELINE_SAMPLE, sequence=sample)],
-                    columns=rr.Scalars.columns(scalars=y), recording=out.rec)
+    rr.send_columns(out.path(path), indexes=time_columns(rr, out.t, sample), columns=rr.Scalars.columns(scalars=y),
+                    recording=out.rec)
     out.points[path] = len(sample)
