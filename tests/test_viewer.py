@@ -518,3 +518,38 @@ def test_positive_ranges_match_the_label_width(peak, glyphs):
     assert lo <= 0 < peak * s.factor * 1.05 <= hi
     assert 1 <= hi / 10 ** (glyphs - 1) < 5.6 * 1.031
     assert _widest_label(lo, hi) == glyphs
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("size", [(1280, 720), (1600, 900)])
+def test_time_cursor_is_one_vertical_line_in_a_snapshot(tmp_path, size):
+    """In the real viewer, the time cursor of phi, theta and the energy panel under them sits
+    in the same pixel column: the stacked panels share one left margin."""
+    import imageio.v3 as iio
+
+    from gyroviz.core.slowflow import slow_flow
+    from gyroviz.viewer.show import show_run
+    from gyroviz.viewer.snapshot import snapshot, vulkan_available
+
+    ok, where = vulkan_available()
+    if not ok:
+        pytest.skip(f"no Vulkan driver in {where}")
+    params = get_preset("beating").params
+    run = simulate(params, 30000.0, samples_per_period=16)
+    env = slow_flow(params, tau=np.arange(0.0, 30000.0, params.drive_period))
+    rec = rr.RecordingStream("gyroviz-test", recording_id="c")
+    rec.save(tmp_path / "c.rrd")
+    show_run(argparse.Namespace(rec=rec, send_blueprint=lambda bp: rec.send_blueprint(bp)), run, env)
+    rec.flush()
+    rec.disconnect()
+    png = snapshot(tmp_path / "c.rrd", tmp_path / "c.png", time_s=0.6 * run.t[-1], size=size)
+    im = iio.imread(png)[..., :3].astype(int)
+    w, h = im.shape[1], im.shape[0]
+    grey = (np.ptp(im, axis=2) < 10) & (im[..., 0] > 150)  # the light grey cursor
+    x0, x1 = int(0.45 * w), int(0.74 * w)  # the plot column of the default layout (5:4:3)
+    columns = []
+    for top, bottom in ((0.1, 0.32), (0.41, 0.63), (0.71, 0.93)):  # inside phi, theta, energy
+        counts = grey[int(top * h):int(bottom * h), x0:x1].sum(axis=0)
+        counts[: int(0.05 * w)] = 0  # the y axis line at the panel's left edge
+        columns.append(tuple(x0 + np.flatnonzero(counts >= 0.8 * counts.max())))  # the cursor is 2 px wide
+    assert columns[0] == columns[1] == columns[2], columns
