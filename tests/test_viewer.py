@@ -86,7 +86,7 @@ def _widest_label(lo, hi):
     ten that has a non-zero multiple inside."""
     step = 10.0 ** math.floor(math.log10(max(abs(lo), abs(hi))))
     ticks = [k * step for k in range(math.ceil(lo / step), math.floor(hi / step) + 1)]
-    return max(len(("−" if t < 0 else "") + str(int(round(abs(t))))) for t in ticks)
+    return max(len(("−" if t < 0 else "") + str(round(abs(t)))) for t in ticks)
 
 
 @pytest.fixture(scope="module")
@@ -143,7 +143,7 @@ def test_logged_angles_are_the_run_in_a_unit_that_reads(logged):
     assert np.array_equal(_values(data["/" + E.PHI + "/phi"]["temporal"]), run.phi * factor)
     assert np.array_equal(_values(data["/" + E.THETA + "/theta"]["temporal"]), run.theta * factor)
     views = _views(path)
-    assert f"({angle.unit})" in [n for n in views if "φ drive" in n][0]
+    assert f"({angle.unit})" in next(n for n in views if "φ drive" in n)
 
 
 def test_energies_are_per_period_extremes_in_their_unit(logged):
@@ -487,7 +487,7 @@ def test_show_runs_puts_runs_on_one_scale(tmp_path):
     data = _read(tmp_path / "m.rrd")
     for prefix, run in (("/runs/A", a), ("/runs/B", b)):
         assert np.array_equal(_values(data[f"{prefix}/{E.PHI}/phi"]["temporal"]), run.phi * factor)
-    lo, hi = _view(_views(tmp_path / "m.rrd"), E.PHI)["range"]
+    _, hi = _view(_views(tmp_path / "m.rrd"), E.PHI)["range"]
     assert hi > factor * np.abs(b.phi).max() > 10 * factor * np.abs(a.phi).max()
 
 
