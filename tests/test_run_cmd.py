@@ -23,14 +23,15 @@ def _run(args, cwd, timeout=180):
                           timeout=timeout)
 
 
-def test_run_without_arguments_saves_and_explains(tmp_path):
-    """The README's first command: the paper preset until steady state, no display."""
+def test_run_without_arguments_records_and_explains(tmp_path):
+    """The README's first command: the paper preset until steady state, no display: the
+    recording alone, and the command that shows it."""
     p = _run(["run"], tmp_path)
     assert p.returncode == 0, p.stderr
     rrd = list((tmp_path / "recordings").glob("*.rrd"))
     mcap = list((tmp_path / "recordings").glob("*.mcap"))
-    assert len(rrd) == 1 and len(mcap) == 1 and rrd[0].stem == mcap[0].stem
-    assert "no display" in p.stdout and f"rerun recordings/{rrd[0].name}" in p.stdout
+    assert rrd == [] and len(mcap) == 1
+    assert "no display" in p.stdout and f"gyroviz view recordings/{mcap[0].name}" in p.stdout
     assert "preset paper" in p.stdout and "settles at" in p.stdout
     assert not list((tmp_path / "recordings").glob("*.part"))
 
@@ -83,7 +84,7 @@ def test_view_refuses_what_it_cannot_open(no_display, capsys):
     assert "does not exist" in capsys.readouterr().err
     (no_display / "a.mcap").write_bytes(b"")
     assert main(["view", "a.mcap"]) != 0
-    assert "gyroviz replay" in capsys.readouterr().err
+    assert "is empty" in capsys.readouterr().err
 
 
 def _gimbal_angles(rrd):
