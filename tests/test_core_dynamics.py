@@ -215,3 +215,79 @@ def test_a_third_ctrl_c_gives_up_waiting_for_a_hanging_callback():
         simulate(Params(omega_z=0.0), 1e5, callback=cb)
     assert not release.is_set() and any("gave up waiting" in n for n in getattr(err.value, "__notes__", []))
     release.set()
+
+
+def _generic_dop853(model, p, n, dtau, rtol, atol):
+    """The DOP853 loop over scipy's full tableau, zero coefficients included, in plain Python:
+    the form the unrolled stages of `gyroviz.core.dop853` must reproduce bit for bit."""
+    from scipy.integrate._ivp import dop853_coefficients as tab
+
+    from gyroviz.core import dop853
+    from gyroviz.core.equations import MODELS, rhs
+
+    code, q = MODELS[model], p.as_array()
+    f = lambda t, y: (rhs(code, t, y, q, out := np.empty(4)), out)[1]  # noqa: E731
+    state = dop853.start(code, q, p.y0, (n - 1) * dtau, rtol, atol, np.zeros(3, dtype=np.int64))
+    t, h_abs, y, fy = state[0], state[1], state[3:7].copy(), state[7:11].copy()
+    t_end, k, res = (n - 1) * dtau, 0, np.empty((4, n))
+
+    def combine(a, K, s, base, h):
+        acc = np.zeros(4)
+        for j in range(s):
+            acc = acc + a[j] * K[j]
+        return base + h * acc
+
+    while k < n:
+        rejected = False
+        while True:
+            t_new = min(t + h_abs, t_end)
+            h = t_new - t
+            h_abs = abs(h)
+            K = np.zeros((16, 4))
+            K[0] = fy
+            for s in range(1, 12):
+                K[s] = f(t + tab.C[s] * h, combine(tab.A[s], K, s, y, h))
+            y_new = combine(tab.B, K, 12, y, h)
+            K[12] = f(t + h, y_new)
+            err5, err3 = combine(tab.E5, K, 13, 0.0, 1.0), combine(tab.E3, K, 13, 0.0, 1.0)
+            sc = atol + np.maximum(np.abs(y), np.abs(y_new)) * rtol
+            e5, e3 = sum((err5[i] / sc[i]) ** 2 for i in range(4)), sum((err3[i] / sc[i]) ** 2 for i in range(4))
+            err = 0.0 if e5 == 0.0 and e3 == 0.0 else h_abs * e5 / math.sqrt((e5 + 0.01 * e3) * 4)
+            if err < 1.0:
+                factor = 10.0 if err == 0.0 else min(10.0, 0.9 * err ** (-1 / 8))
+                h_abs *= min(1.0, factor) if rejected else factor
+                break
+            h_abs *= max(0.2, 0.9 * err ** (-1 / 8))
+            rejected = True
+        if k * dtau <= t_new:
+            for s in range(13, 16):
+                K[s] = f(t + tab.C[s] * h, combine(tab.A[s], K, s, y, h))
+            dy = y_new - y
+            F = [dy, h * K[0] - dy, 2.0 * dy - h * (K[12] + K[0])]
+            F += [combine(tab.D[r], K, 16, 0.0, h) for r in range(4)]
+            while k < n and k * dtau <= t_new:
+                x = (k * dtau - t) / h
+                v = np.zeros(4)
+                for r in range(6, -1, -1):
+                    v = (v + F[r]) * (x if (6 - r) % 2 == 0 else 1.0 - x)
+                res[:, k] = y + v
+                k += 1
+        t, y, fy = t_new, y_new, K[12]
+    return res
+
+
+@pytest.mark.parametrize("model", ["cubic", "exact"])
+def test_the_unrolled_stages_give_the_generic_tableau_loop_bit_for_bit(model):
+    p = Params(omega_z=0.01, phi0=0.1, theta0=0.05, c1=1e-3, c2=2e-3, f0=1e-3, **GENERAL_J)
+    run = simulate(p, 2 * math.pi * 4, model=model, rtol=1e-9, atol=1e-12)
+    ref = _generic_dop853(model, p, len(run), run.tau[1], 1e-9, 1e-12)
+    np.testing.assert_array_equal(np.vstack([run.phi, run.dphi, run.theta, run.dtheta]), ref)
+
+
+def test_the_unrolled_stages_are_those_the_generator_writes_from_the_tableau():
+    from pathlib import Path
+
+    from gyroviz.core import dop853, dop853_codegen
+
+    text = Path(dop853.__file__).read_text()
+    assert dop853_codegen.source() in text, "run python -m gyroviz.core.dop853_codegen"

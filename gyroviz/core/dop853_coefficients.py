@@ -4,8 +4,9 @@ Copied from scipy 1.17 (``scipy/integrate/_ivp/dop853_coefficients.py``, BSD-3-C
 Copyright (c) 2001-2002 Enthought, Inc. and 2003- SciPy Developers), itself from Hairer's
 dop853.f, so that `gyroviz.core.dop853` need not import scipy.integrate (a third of a second
 at every start of the command line). tests/test_core_dynamics.py checks it against scipy's
-table, value for value. numba's cache of `gyroviz.core.dop853` watches only that file: after
-an edit here, touch dop853.py (or clear its __pycache__) so that it is compiled again.
+table, value for value. `gyroviz.core.dop853` holds these values as literals in its unrolled
+stages: after an edit here, run ``python -m gyroviz.core.dop853_codegen`` to rewrite them (a
+test fails until then).
 """
 
 import numpy as np

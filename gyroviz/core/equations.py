@@ -18,10 +18,13 @@ MODELS = {"exact": EXACT, "cubic": CUBIC}
 OMEGA_Z, F0, C1, C2, ALPHA1, ALPHA2, J1, J2, J3, J4, W, P = range(12)
 
 
-@njit(cache=True, fastmath=False)
-def rhs(model: int, tau: float, y: np.ndarray, q: np.ndarray, out: np.ndarray) -> None:
-    """dy/dtau of the `model` (EXACT or CUBIC) into `out`."""
-    phi, dphi, th, dth = y[0], y[1], y[2], y[3]
+@njit(cache=True, inline="always")
+def rhs_scalar(model: int, tau: float, phi: float, dphi: float, th: float, dth: float, q):
+    """(phi', phi'', theta', theta'') of the `model` (EXACT or CUBIC) at state (phi, dphi, th, dth).
+
+    `q` is the packed parameter vector or a tuple of its values. Scalars in and out, so that
+    inlined into the integrator the whole state stays in registers.
+    """
     wz = q[OMEGA_Z]
     j1, j2, j3, j4 = q[J1], q[J2], q[J3], q[J4]
     force = q[F0] * math.sin(q[P] * tau)
@@ -44,10 +47,13 @@ def rhs(model: int, tau: float, y: np.ndarray, q: np.ndarray, out: np.ndarray) -
                 - j3 * wz * dphi - (j3 - 1.0) * th * dphi * dphi)
         ddphi = (force - (1.0 + j1 * wz * wz) * phi + q[ALPHA1] * phi * phi * phi - q[C1] * dphi
                  - j2 * wz * dth - j4 * th * dth * dphi) / (1.0 + 0.5 * j4 * th * th)
-    out[0] = dphi
-    out[1] = ddphi
-    out[2] = dth
-    out[3] = ddth
+    return dphi, ddphi, dth, ddth
+
+
+@njit(cache=True)
+def rhs(model: int, tau: float, y: np.ndarray, q: np.ndarray, out: np.ndarray) -> None:
+    """dy/dtau of the `model` (EXACT or CUBIC) into `out`."""
+    out[0], out[1], out[2], out[3] = rhs_scalar(model, tau, y[0], y[1], y[2], y[3], q)
 
 
 def rhs_python(model: str, params) -> "callable":
