@@ -14,7 +14,6 @@ both sides of a pair alike.
 
 from __future__ import annotations
 
-import math
 import statistics
 import time
 

@@ -9,7 +9,6 @@ from importlib import import_module
 from typing import Any
 
 from gyroviz.core.params import Device, Params
-from gyroviz.core.simulate import Run, SolverStats, simulate
 from gyroviz.core.steady import SteadyState
 from gyroviz.errors import GyrovizError, ParameterError, RecordingError, SimulationError
 from gyroviz.presets import PRESETS, preset
@@ -18,6 +17,9 @@ __version__ = "0.1.0"
 
 # name -> module that defines it, imported lazily
 _LAZY = {
+    "simulate": "gyroviz.core.simulate",  # numba: not for `gyroviz --help`
+    "Run": "gyroviz.core.simulate",
+    "SolverStats": "gyroviz.core.simulate",
     "slow_flow": "gyroviz.core.slowflow",
     "Envelope": "gyroviz.core.slowflow",
     "frequency_response": "gyroviz.core.response",

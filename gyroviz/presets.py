@@ -28,7 +28,7 @@ def _paper(**changes: float) -> Callable[[], Params]:
 
 
 def _device() -> Params:
-    from gyroviz.geometry import device_params  # trimesh lives outside the core
+    from gyroviz.device_cache import device_params  # trimesh only when the geometry changed
 
     return device_params()
 

@@ -3,6 +3,11 @@
 Each module in `COMMANDS` defines ``register(subparsers)``, which adds its parser(s) and sets
 ``func(args) -> int`` as the default. Errors of the GyrovizError family become one line on
 stderr and a non-zero exit, never a traceback.
+
+Only the module of the command being run is imported: the others are listed in
+``gyroviz --help`` from `SUMMARIES`, so that the help and light commands start without
+loading numba, trimesh or Rerun. A module in `COMMANDS` without a `SUMMARIES` entry is
+imported for every command (correct, only slower to start).
 """
 
 from __future__ import annotations
@@ -14,6 +19,7 @@ import signal
 import sys
 from importlib import import_module
 from importlib.util import find_spec
+from typing import Sequence
 
 from gyroviz.errors import GyrovizError
 
@@ -25,7 +31,36 @@ COMMANDS = ("simulate", "presets", "response", "sweep", "figures", "mesh", "devi
             "run", "view", "snapshot", "replay", "compare", "listing", "recover")
 
 
-def build_parser() -> argparse.ArgumentParser:
+# module -> the (command, help) pairs its `register` adds, as `gyroviz --help` lists them;
+# tests/test_core_cli.py checks each against the module's own parser.
+SUMMARIES: dict[str, tuple[tuple[str, str], ...]] = {
+    "simulate": (("simulate", "integrate the equations of motion; print the steady state"),),
+    "presets": (("presets", "list the presets and their values"),),
+    "response": (("response", "steady-state amplitudes vs detuning, with stability and folds"),),
+    "sweep": (("sweep", "quasi-static sweep of sigma up and/or down (hysteresis, jumps)"),),
+    "figures": (("figures", "write the paper's Figs. 3-5 (PNG and SVG; needs matplotlib)"),),
+    "mesh": (("mesh", "write the device meshes (GLB) of a geometry"),),
+    "device": (("device", "mass properties, stiffness and nondimensional parameters of a geometry"),),
+    "run": (("run", "simulate, record and show a run in the Rerun viewer (the main job)"),),
+    "view": (("view", "open a saved .rrd file in the Rerun viewer"),),
+    "snapshot": (("snapshot", "screenshot a saved .rrd in a headless Rerun viewer"),),
+    "replay": (("replay", "show a recorded run (MCAP) in the Rerun viewer, without simulating"),),
+    "compare": (("compare", "compare two recordings: overlay, differences, parameter diff"),),
+    "listing": (("list", "list the MCAP recordings in a folder (default recordings/)"),),
+    "recover": (("recover", "rebuild a recording from the .mcap.part of a killed run"),),
+}
+
+
+def command_word(argv: Sequence[str]) -> str | None:
+    """The subcommand named in `argv`: its first word that is not an option (the top-level
+    options, --help and --version, take no value)."""
+    return next((a for a in argv if not a.startswith("-")), None)
+
+
+def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
+    """The parser of the command line `argv`: the named command's module is imported and
+    registers its real parser, the other commands are stubs for the help listing.
+    Without `argv`, every command module is imported (the complete parser)."""
     from gyroviz import __version__
 
     parser = argparse.ArgumentParser(
@@ -34,7 +69,13 @@ def build_parser() -> argparse.ArgumentParser:
                     "view in Rerun, record to MCAP.")
     parser.add_argument("--version", action="version", version=f"gyroviz {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    wanted = command_word(argv) if argv is not None else None
     for name in COMMANDS:
+        summary = SUMMARIES.get(name)
+        if argv is not None and summary and all(command != wanted for command, _ in summary):
+            for command, text in summary:
+                sub.add_parser(command, help=text, add_help=False)
+            continue
         module = f"gyroviz.cli.{name}_cmd"
         if find_spec(module) is not None:
             import_module(module).register(sub)
@@ -45,7 +86,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser(argv)
     args, extra = parser.parse_known_args(argv)
     if not getattr(args, "func", None):
         parser.print_help(sys.stderr)
