@@ -9,6 +9,7 @@ again; a folder that cannot be written only costs the time.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
@@ -47,10 +48,8 @@ def cache_dir() -> Path:
 def device_params() -> Params:
     """`gyroviz.geometry.device_params()` of the default geometry, from the cache when current."""
     path = cache_dir() / f"device-params-{_key()}.json"
-    try:
+    with contextlib.suppress(Exception):  # any damage to a cache file means: compute again
         return Params.from_dict(json.loads(path.read_text()), source=str(path))
-    except Exception:  # noqa: BLE001 - any damage to a cache file means: compute again
-        pass
     from gyroviz.geometry import device_params as compute
 
     params = compute()

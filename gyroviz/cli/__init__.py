@@ -17,9 +17,9 @@ import os
 import re
 import signal
 import sys
+from collections.abc import Sequence
 from importlib import import_module
 from importlib.util import find_spec
-from typing import Sequence
 
 from gyroviz.errors import GyrovizError
 
