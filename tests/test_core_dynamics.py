@@ -222,14 +222,18 @@ def _generic_dop853(model, p, n, dtau, rtol, atol):
     the form the unrolled stages of `gyroviz.core.dop853` must reproduce bit for bit."""
     from scipy.integrate._ivp import dop853_coefficients as tab
 
-    from gyroviz.core import dop853
     from gyroviz.core.equations import MODELS, rhs
 
     code, q = MODELS[model], p.as_array()
     f = lambda t, y: (rhs(code, t, y, q, out := np.empty(4)), out)[1]  # noqa: E731
-    state = dop853.start(code, q, p.y0, (n - 1) * dtau, rtol, atol, np.zeros(3, dtype=np.int64))
-    t, h_abs, y, fy = state[0], state[1], state[3:7].copy(), state[7:11].copy()
-    t_end, k, res = (n - 1) * dtau, 0, np.empty((4, n))
+    t, y, t_end, k, res = 0.0, p.y0, (n - 1) * dtau, 0, np.empty((4, n))
+    fy = f(t, y)
+    sc = atol + np.abs(y) * rtol  # Hairer's first step
+    d0, d1 = (math.sqrt(sum((v[i] / sc[i]) ** 2 for i in range(4)) / 4) for v in (y, fy))
+    h0 = min(1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1, t_end)
+    d2 = math.sqrt(sum(((f(h0, y + h0 * fy) - fy)[i] / sc[i]) ** 2 for i in range(4)) / 4) / h0
+    h1 = max(1e-6, h0 * 1e-3) if d1 <= 1e-15 and d2 <= 1e-15 else (0.01 / max(d1, d2)) ** (1 / 8)
+    h_abs = min(100.0 * h0, h1, t_end)
 
     def combine(a, K, s, base, h):
         acc = np.zeros(4)

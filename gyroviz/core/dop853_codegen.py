@@ -52,8 +52,10 @@ def source() -> str:
     n = dc.N_STAGES
     ks = ", ".join(f"({_lanes(f'k{j}')})" for j in range(n + 1))
     out = [BEGIN]
+    # Not numba's inline="always": numba inlines by copying IR, which tripled the first-run
+    # compile time here; LLVM inlines these calls by itself.
     out += [
-        "@njit(cache=True, inline=\"always\")",
+        "@njit(cache=True)",
         "def _step(model, q, t, h, y, f):",
         "    \"\"\"One DOP853 step of size h from (t, y) with f = f(t, y): the 8th-order solution,",
         "    the 5th- and 3rd-order error estimates (scipy's E5, E3) and the 13 stages K_0..K_12",
@@ -70,7 +72,7 @@ def source() -> str:
     for name, row in (("e5", dc.E5), ("e3", dc.E3)):
         out.append(f"    {name} = (" + ", ".join(_sum(row, range(n + 1), i) for i in LANES) + ")")
     out.append(f"    return ({_lanes('n')}), e5, e3, ({ks})")
-    out += ["", "", "@njit(cache=True, inline=\"always\")",
+    out += ["", "", "@njit(cache=True)",
             "def _dense(model, q, t, h, y, ks):",
             "    \"\"\"The three extra stages K_13..K_15 and the dense-output coefficients F_3..F_6",
             "    of the step whose stages are `ks`.\"\"\"",

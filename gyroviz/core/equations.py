@@ -18,7 +18,7 @@ MODELS = {"exact": EXACT, "cubic": CUBIC}
 OMEGA_Z, F0, C1, C2, ALPHA1, ALPHA2, J1, J2, J3, J4, W, P = range(12)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def rhs_scalar(model: int, tau: float, phi: float, dphi: float, th: float, dth: float, q):
     """(phi', phi'', theta', theta'') of the `model` (EXACT or CUBIC) at state (phi, dphi, th, dth).
 

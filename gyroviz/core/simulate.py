@@ -185,7 +185,7 @@ def simulate(params: Params, tau_end: float, *, model: str = "cubic", samples_pe
     stats = np.zeros(3, dtype=np.int64)
     tau = np.arange(n) * dtau
     t_end = (n - 1) * dtau
-    state = dop853.start(code, q, params.y0, t_end, float(rtol), float(atol), stats)
+    state = dop853.start(params.y0)
     bar = Progress(f"simulate {model}", t_end, enabled=progress)
     k_done = 0
     elapsed = 0.0
