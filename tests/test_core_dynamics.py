@@ -295,3 +295,31 @@ def test_the_unrolled_stages_are_those_the_generator_writes_from_the_tableau():
 
     text = Path(dop853.__file__).read_text()
     assert dop853_codegen.source() in text, "run python -m gyroviz.core.dop853_codegen"
+
+
+def test_elapsed_s_excludes_compiling_and_a_cold_cache_is_announced_once(tmp_path):
+    """With a fresh numba cache the first run compiles for seconds: that time is compile_s,
+    told once on stderr, while elapsed_s stays the integration alone, as in a warm run."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    probe = ("import json\nfrom gyroviz import preset, simulate\n"
+             "runs = [simulate(preset('paper'), 300.0).stats for _ in range(2)]\n"
+             "print(json.dumps([[s.elapsed_s, s.compile_s, s.nfev] for s in runs]))")
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
+    results = []
+    for _ in range(2):  # a cold cache, then a warm one
+        proc = subprocess.run([sys.executable, "-c", probe], env=env, capture_output=True, text=True,
+                              timeout=600, check=True)
+        results.append((json.loads(proc.stdout), proc.stderr))
+    (cold, warm_in_memory), told = results[0]
+    (warm, _), told_warm = results[1]
+    assert told.count("compiling the integrator of the cubic model") == 1, told
+    assert told_warm == ""
+    assert cold[1] > 0.5 and cold[1] > 20 * cold[0]  # the compile took seconds and is not in elapsed_s
+    assert cold[2] == warm[2] == warm_in_memory[2]
+    # the integration itself costs the same cold or warm (well within a busy machine's noise)
+    assert cold[0] < 10 * warm_in_memory[0] + 0.05
+    assert warm_in_memory[1] < 0.01  # already in memory: nothing to prepare

@@ -17,6 +17,7 @@ import os
 import re
 import signal
 import sys
+import threading
 from collections.abc import Sequence
 from importlib import import_module
 from importlib.util import find_spec
@@ -49,6 +50,28 @@ SUMMARIES: dict[str, tuple[tuple[str, str], ...]] = {
     "listing": (("list", "list the MCAP recordings in a folder (default recordings/)"),),
     "recover": (("recover", "rebuild a recording from the .mcap.part of a killed run"),),
 }
+
+
+# Commands that integrate the equations of motion: their compiled integrator is loaded from
+# numba's cache (or compiled) on a helper thread while the command loads everything else.
+INTEGRATING = ("simulate", "run")
+
+
+def _prepare_integrator(args: argparse.Namespace) -> None:
+    model = getattr(args, "model", None)
+    if args.command not in INTEGRATING or model not in ("cubic", "exact"):
+        return
+
+    def load() -> None:
+        try:
+            from gyroviz.core import dop853
+            from gyroviz.core.equations import MODELS
+
+            dop853.prepare_in_background(MODELS[model])
+        except Exception:  # noqa: BLE001, S110 - the command's own import reports any failure
+            pass
+
+    threading.Thread(target=load, name="gyroviz-prepare", daemon=True).start()
 
 
 def command_word(argv: Sequence[str]) -> str | None:
@@ -99,6 +122,7 @@ def main(argv: list[str] | None = None) -> int:
         hint = f"; parameters are set with --set {name}=VALUE" if name in PARAM_NAMES else ""
         parser.commands[args.command].error(
             f"unrecognized arguments: {' '.join(extra)}{hint}")
+    _prepare_integrator(args)
     # SIGTERM (kill, timeout) unwinds like Ctrl-C, so `finally` blocks stop child viewers
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
     try:

@@ -13,6 +13,9 @@ summed in the tableau's order, so the results are those of the generic tableau l
 from __future__ import annotations
 
 import math
+import sys
+import threading
+import time
 
 import numpy as np
 from numba import njit
@@ -214,6 +217,80 @@ def integrate(model: int, q: np.ndarray, state: np.ndarray, out: np.ndarray, dta
     integrator compiled for the `model` (EXACT or CUBIC): see `_integrate`."""
     compiled = _integrate_exact if model == EXACT else _integrate_cubic
     return compiled(q, state, out, dtau, k_stop, rtol, atol, limits, stats)
+
+
+# Without an answer from numba's cache index: after this long, a compilation (rather than a
+# load from the cache, a fraction of a second) is taken to be under way.
+NOTICE_AFTER_S = 2.0
+_compiling: dict[int, tuple[threading.Thread, float, list]] = {}
+_compiling_lock = threading.Lock()
+
+
+def _load(model: int, failure: list) -> None:
+    """Call the model's compiled loop once on a dummy problem, so numba compiles it or loads
+    it from its cache, with argument types exactly those `simulate` passes."""
+    try:
+        compiled = _integrate_exact if model == EXACT else _integrate_cubic
+        compiled(np.zeros(12), start(np.zeros(4)), np.empty((4, 2)), 1.0, 0, 1e-6, 1e-6,
+                 np.full(2, np.inf), np.zeros(3, dtype=np.int64))
+    except BaseException as exc:  # noqa: BLE001 - handed to the thread that waits for it
+        failure.append(exc)
+
+
+def in_numba_cache(model: int) -> bool | None:
+    """Whether numba's on-disk cache holds a current build of the integrator of `model`
+    (for this source, CPU and numba); None if that cannot be told."""
+    compiled = _integrate_exact if model == EXACT else _integrate_cubic
+    try:
+        cache = compiled._cache
+        # numba's own index (stale entries, from another source file stamp, read as empty)
+        index = cache._cache_file._load_index()
+        want = cache._index_key((), compiled.targetctx.codegen())[1:]
+        return any(key[1:] == want for key in index)
+    except Exception:  # noqa: BLE001 - numba internals differ: say "unknown"
+        return None
+
+
+def prepare_in_background(model: int) -> None:
+    """Start compiling (or loading from numba's cache) the integrator of `model` on a helper
+    thread, so that it overlaps with other start-up work; `prepare` waits for it."""
+    with _compiling_lock:
+        if model not in _compiling:
+            failure: list = []
+            thread = threading.Thread(target=_load, args=(model, failure), name="gyroviz-compile", daemon=True)
+            _compiling[model] = (thread, time.perf_counter(), failure)
+            thread.start()
+
+
+def prepare(model: int, *, notice: bool = True) -> float:
+    """Make the integrator of `model` ready to run: compiled, or loaded from numba's cache.
+
+    Returns the seconds this took (about 0 when it is already in memory). When it takes long
+    enough to be a compilation, which happens once per model on a machine (numba keeps the
+    result), a line on stderr says so and how long it took, unless `notice` is false.
+    """
+    t0 = time.perf_counter()
+    compiled = _integrate_exact if model == EXACT else _integrate_cubic
+    cold = not compiled.overloads and in_numba_cache(model) is False
+    prepare_in_background(model)
+    thread, started, failure = _compiling[model]
+    if not cold:
+        thread.join(NOTICE_AFTER_S)
+    told = notice and thread.is_alive() and (cold or in_numba_cache(model) is None)
+    if told:
+        name = "exact" if model == EXACT else "cubic"
+        sys.stderr.write(f"gyroviz: compiling the integrator of the {name} model (first run only, "
+                         "usually 5-20 s; numba keeps it for the next runs)...")
+        sys.stderr.flush()
+    thread.join()
+    if told:
+        sys.stderr.write(f" done in {time.perf_counter() - started:.1f} s\n")
+        sys.stderr.flush()
+    if failure:
+        with _compiling_lock:
+            _compiling.pop(model, None)  # a later call tries again
+        raise failure[0]
+    return time.perf_counter() - t0
 
 
 # One compiled loop per model, each with its right-hand side alone inlined: smaller code,

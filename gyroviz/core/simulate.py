@@ -28,7 +28,9 @@ CHUNK = 8192  # output samples per compiled call: the progress and callback gran
 @dataclass(frozen=True)
 class SolverStats:
     """Integrator statistics: accepted `steps`, `rejected` steps, RHS evaluations `nfev`,
-    integration wall time `elapsed_s` (compilation excluded), and the tolerances used."""
+    integration wall time `elapsed_s` (compilation excluded), the tolerances used, and
+    `compile_s`, the time spent before the integration compiling the integrator or loading
+    it from numba's cache (0 when it was already loaded; not recorded)."""
 
     steps: int
     rejected: int
@@ -36,6 +38,7 @@ class SolverStats:
     elapsed_s: float
     rtol: float
     atol: float
+    compile_s: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -142,7 +145,8 @@ def simulate(params: Params, tau_end: float, *, model: str = "cubic", samples_pe
     rtol, atol : float
         Local error tolerances of the DOP853 step control (as in scipy's solve_ivp).
     progress : bool or None
-        Progress bar on stderr; None shows it on a terminal once the run passes 1 s.
+        Progress bar on stderr; None shows it on a terminal once the run passes 1 s. Unless
+        False, a first run on a machine also says on stderr that it compiles the integrator.
     callback : callable, optional
         ``callback(start, stop, tau, y)`` after each filled block of samples, with the new
         columns ``y[:, start:stop]`` (rows phi, dphi, theta, dtheta): for writing while running.
@@ -186,6 +190,8 @@ def simulate(params: Params, tau_end: float, *, model: str = "cubic", samples_pe
     tau = np.arange(n) * dtau
     t_end = (n - 1) * dtau
     state = dop853.start(params.y0)
+    # before the clock starts, so that elapsed_s is the integration alone
+    compile_s = dop853.prepare(code, notice=progress is not False)
     bar = Progress(f"simulate {model}", t_end, enabled=progress)
     k_done = 0
     elapsed = 0.0
@@ -220,5 +226,5 @@ def simulate(params: Params, tau_end: float, *, model: str = "cubic", samples_pe
     if status == dop853.STEP_TOO_SMALL:
         raise SimulationError(f"the step size collapsed at tau={state[0]:.6g} (phi={state[3]:.4g}, "
                               f"theta={state[5]:.4g}); the equations are too stiff or singular there")
-    solver = SolverStats(int(stats[0]), int(stats[1]), int(stats[2]), elapsed, float(rtol), float(atol))
+    solver = SolverStats(int(stats[0]), int(stats[1]), int(stats[2]), elapsed, float(rtol), float(atol), compile_s)
     return Run(tau, out[0], out[1], out[2], out[3], params, model, samples_per_period, solver)
