@@ -1,4 +1,4 @@
-"""Compiled DOP853 vs scipy's solve_ivp(DOP853) with a Python right-hand side (issue 2).
+"""Compiled DOP853 vs scipy's solve_ivp(DOP853) with a Python right-hand side.
 
 Paper case, equal rtol/atol (1e-10/1e-14), the same span of tau for both. Target: >= 100x,
 <= 60 ns per RHS evaluation.

@@ -84,3 +84,27 @@ def test_the_lazy_parser_registers_the_named_command_in_full(argv):
     for name, p in sub.choices.items():
         full = any(isinstance(a, argparse._HelpAction) for a in p._actions)
         assert full == (name == word), name
+
+
+def test_a_first_run_says_once_that_it_compiles_and_how_long_it_took(tmp_path):
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba"), "PYTHONPATH": str(ROOT)}
+    args = [sys.executable, "-m", "gyroviz", "simulate", "--tau-end", "100"]
+    cold, warm = (subprocess.run(args, env=env, capture_output=True, text=True, timeout=600, check=True)
+                  for _ in range(2))
+    lines = cold.stderr.splitlines()
+    assert [line.split(";")[0] for line in lines] == ["gyroviz: compiling numba code (first run on this machine only",
+                                                      lines[1].split(";")[0]], cold.stderr
+    seconds = float(lines[1].removeprefix("gyroviz: compiling took ").split(" s;")[0])
+    assert seconds > 0.5
+    assert warm.stderr == ""
+    assert warm.stdout.split("samples")[0] == cold.stdout.split("samples")[0]
+
+
+def test_the_notice_waits_for_numba_to_be_imported_by_what_needs_it():
+    probe = ("import sys\nfrom gyroviz.core import jit_notice\njit_notice.install()\n"
+             "assert 'numba' not in sys.modules\nimport numba\n"
+             "numba.njit(lambda x: x + 1)(1)\nnumba.njit(lambda x: x + 2)(1)\njit_notice.report()\njit_notice.report()")
+    proc = subprocess.run([sys.executable, "-c", probe], env={**os.environ, "PYTHONPATH": str(ROOT)},
+                          capture_output=True, text=True, timeout=300, check=True)
+    lines = proc.stderr.splitlines()
+    assert len(lines) == 2 and "compiling numba code" in lines[0] and lines[1].startswith("gyroviz: compiling took")

@@ -122,6 +122,9 @@ def main(argv: list[str] | None = None) -> int:
         hint = f"; parameters are set with --set {name}=VALUE" if name in PARAM_NAMES else ""
         parser.commands[args.command].error(
             f"unrecognized arguments: {' '.join(extra)}{hint}")
+    from gyroviz.core import jit_notice
+
+    jit_notice.install()
     _prepare_integrator(args)
     # SIGTERM (kill, timeout) unwinds like Ctrl-C, so `finally` blocks stop child viewers
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
@@ -140,6 +143,8 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:  # e.g. `gyroviz list | head`: quiet, as the Python docs advise
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+    finally:
+        jit_notice.report()
 
 
 if __name__ == "__main__":

@@ -276,6 +276,9 @@ def prepare(model: int, *, notice: bool = True) -> float:
     thread, started, failure = _compiling[model]
     if not cold:
         thread.join(NOTICE_AFTER_S)
+    from gyroviz.core import jit_notice  # when it reports every compile, it says this one too
+
+    notice = notice and not jit_notice.active()
     told = notice and thread.is_alive() and (cold or in_numba_cache(model) is None)
     if told:
         name = "exact" if model == EXACT else "cubic"
