@@ -2,7 +2,9 @@
 
 State y = [phi, phi', theta, theta'] (' = d/dtau). The packed parameter vector `q` has the
 layout of `gyroviz.core.params.RHS_FIELDS`. The right-hand sides are numba-compiled scalar
-code, since they are evaluated tens of millions of times per run.
+code, since they are evaluated tens of millions of times per run. numba's cache of the
+integrator watches only gyroviz/core/dop853.py: after an edit here, touch that file so that
+the integrator is compiled again.
 """
 
 from __future__ import annotations
