@@ -1,4 +1,4 @@
-"""Equations of motion (physics.md §2b exact, §2d cubic) and the energies.
+"""Equations of motion (the exact Lagrangian equations and their cubic truncation) and the energies.
 
 State y = [phi, phi', theta, theta'] (' = d/dtau). The packed parameter vector `q` has the
 layout of `gyroviz.core.params.RHS_FIELDS`. The right-hand sides are numba-compiled scalar
@@ -84,7 +84,7 @@ def energies(model: str, params, phi, dphi, theta, dtheta, *, block: int = 1 << 
     `jacobi` is T_2 - T_0 + V of the Lagrangian in the substrate frame: the quantity conserved
     without damping and drive even when omega_z != 0 (the gyroscopic terms, linear in the rates,
     do no work). T_0 is the centrifugal part, -omega_z^2/2 cos^2 phi (j1 - j4/2 sin^2 theta) for
-    `exact` and the omega_z^2 stiffness terms of §2d for `cubic` (constant parts dropped).
+    `exact` and the omega_z^2 stiffness terms of the cubic equations for `cubic` (constant parts dropped).
     """
     phi, dphi, theta, dtheta = (np.asarray(a, dtype=float) for a in (phi, dphi, theta, dtheta))
     out = {name: np.empty(phi.shape) for name in ENERGY_NAMES}

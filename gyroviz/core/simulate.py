@@ -138,8 +138,7 @@ def simulate(params: Params, tau_end: float, *, model: str = "cubic", samples_pe
         End of the run in dimensionless time (> 0); the last sample is the last grid point
         not after it.
     model : {"cubic", "exact"}
-        "cubic": the MSM-consistent truncation (physics.md §2d, eqs. 9-10 corrected);
-        "exact": the full Lagrangian equations (§2b).
+        "cubic": the truncation at cubic order consistent with the multiple-scales analysis (eqs. 9-10 corrected);
     samples_per_period : int
         Output samples per drive period 2 pi / p (>= 4), by 7th-order dense output.
     rtol, atol : float
