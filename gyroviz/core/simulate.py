@@ -139,6 +139,7 @@ def simulate(params: Params, tau_end: float, *, model: str = "cubic", samples_pe
         not after it.
     model : {"cubic", "exact"}
         "cubic": the truncation at cubic order consistent with the multiple-scales analysis (eqs. 9-10 corrected);
+        "exact": the full Lagrangian equations of the gimbal and plate.
     samples_per_period : int
         Output samples per drive period 2 pi / p (>= 4), by 7th-order dense output.
     rtol, atol : float
