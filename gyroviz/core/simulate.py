@@ -38,7 +38,7 @@ class SolverStats:
     elapsed_s: float
     rtol: float
     atol: float
-    compile_s: float = 0.0
+    compile_s: float = field(default=0.0, compare=False)  # a property of the process, not of the run
 
 
 @dataclass(frozen=True)
