@@ -29,7 +29,7 @@ from gyroviz.errors import GyrovizError
 NEGATIVE_NUMBER = re.compile(r"^-(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?$")
 
 COMMANDS = ("simulate", "presets", "response", "sweep", "figures", "mesh", "device",
-            "run", "view", "snapshot", "replay", "compare", "listing", "recover")
+            "run", "view", "snapshot", "replay", "compare", "listing", "recover", "movie")
 
 
 # module -> the (command, help) pairs its `register` adds, as `gyroviz --help` lists them;
