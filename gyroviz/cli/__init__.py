@@ -3,6 +3,11 @@
 Each module in `COMMANDS` defines ``register(subparsers)``, which adds its parser(s) and sets
 ``func(args) -> int`` as the default. Errors of the GyrovizError family become one line on
 stderr and a non-zero exit, never a traceback.
+
+Only the module of the command being run is imported: the others are listed in
+``gyroviz --help`` from `SUMMARIES`, so that the help and light commands start without
+loading numba, trimesh or Rerun. A module in `COMMANDS` without a `SUMMARIES` entry is
+imported for every command (correct, only slower to start).
 """
 
 from __future__ import annotations
@@ -12,6 +17,8 @@ import os
 import re
 import signal
 import sys
+import threading
+from collections.abc import Sequence
 from importlib import import_module
 from importlib.util import find_spec
 
@@ -26,7 +33,59 @@ COMMANDS = ("simulate", "presets", "response", "sweep", "figures", "mesh", "devi
             "movie")
 
 
-def build_parser() -> argparse.ArgumentParser:
+# module -> the (command, help) pairs its `register` adds, as `gyroviz --help` lists them;
+# tests/test_core_cli.py checks each against the module's own parser.
+SUMMARIES: dict[str, tuple[tuple[str, str], ...]] = {
+    "simulate": (("simulate", "integrate the equations of motion; print the steady state"),),
+    "presets": (("presets", "list the presets and their values"),),
+    "response": (("response", "steady-state amplitudes vs detuning, with stability and folds"),),
+    "sweep": (("sweep", "quasi-static sweep of sigma up and/or down (hysteresis, jumps)"),),
+    "figures": (("figures", "write the paper's Figs. 3-5 (PNG and SVG; needs matplotlib)"),),
+    "mesh": (("mesh", "write the device meshes (GLB) of a geometry"),),
+    "device": (("device", "mass properties, stiffness and nondimensional parameters of a geometry"),),
+    "run": (("run", "simulate, record and show a run in the Rerun viewer (the main job)"),),
+    "view": (("view", "open a saved .rrd file in the Rerun viewer"),),
+    "snapshot": (("snapshot", "screenshot a saved .rrd in a headless Rerun viewer"),),
+    "replay": (("replay", "show a recorded run (MCAP) in the Rerun viewer, without simulating"),),
+    "compare": (("compare", "compare two recordings: overlay, differences, parameter diff"),),
+    "listing": (("list", "list the MCAP recordings in a folder (default recordings/)"),),
+    "recover": (("recover", "rebuild a recording from the .mcap.part of a killed run"),),
+    "movie": (("movie", "write an MP4 (and GIF) of a run: 3D device and envelopes with a moving cursor"),),
+}
+
+
+# Commands that integrate the equations of motion: their compiled integrator is loaded from
+# numba's cache (or compiled) on a helper thread while the command loads everything else.
+INTEGRATING = ("simulate", "run")
+
+
+def _prepare_integrator(args: argparse.Namespace) -> None:
+    model = getattr(args, "model", None)
+    if args.command not in INTEGRATING or model not in ("cubic", "exact"):
+        return
+
+    def load() -> None:
+        try:
+            from gyroviz.core import dop853
+            from gyroviz.core.equations import MODELS
+
+            dop853.prepare_in_background(MODELS[model])
+        except Exception:  # noqa: BLE001, S110 - the command's own import reports any failure
+            pass
+
+    threading.Thread(target=load, name="gyroviz-prepare", daemon=True).start()
+
+
+def command_word(argv: Sequence[str]) -> str | None:
+    """The subcommand named in `argv`: its first word that is not an option (the top-level
+    options, --help and --version, take no value)."""
+    return next((a for a in argv if not a.startswith("-")), None)
+
+
+def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
+    """The parser of the command line `argv`: the named command's module is imported and
+    registers its real parser, the other commands are stubs for the help listing.
+    Without `argv`, every command module is imported (the complete parser)."""
     from gyroviz import __version__
 
     parser = argparse.ArgumentParser(
@@ -35,7 +94,13 @@ def build_parser() -> argparse.ArgumentParser:
                     "view in Rerun, record to MCAP.")
     parser.add_argument("--version", action="version", version=f"gyroviz {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    wanted = command_word(argv) if argv is not None else None
     for name in COMMANDS:
+        summary = SUMMARIES.get(name)
+        if argv is not None and summary and all(command != wanted for command, _ in summary):
+            for command, text in summary:
+                sub.add_parser(command, help=text, add_help=False)
+            continue
         module = f"gyroviz.cli.{name}_cmd"
         if find_spec(module) is not None:
             import_module(module).register(sub)
@@ -46,7 +111,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser(argv)
     args, extra = parser.parse_known_args(argv)
     if not getattr(args, "func", None):
         parser.print_help(sys.stderr)
@@ -58,6 +124,10 @@ def main(argv: list[str] | None = None) -> int:
         hint = f"; parameters are set with --set {name}=VALUE" if name in PARAM_NAMES else ""
         parser.commands[args.command].error(
             f"unrecognized arguments: {' '.join(extra)}{hint}")
+    from gyroviz.core import jit_notice
+
+    jit_notice.install()
+    _prepare_integrator(args)
     # SIGTERM (kill, timeout) unwinds like Ctrl-C, so `finally` blocks stop child viewers
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
     try:
@@ -75,6 +145,8 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:  # e.g. `gyroviz list | head`: quiet, as the Python docs advise
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+    finally:
+        jit_notice.report()
 
 
 if __name__ == "__main__":

@@ -1,8 +1,10 @@
-"""Equations of motion (physics.md §2b exact, §2d cubic) and the energies.
+"""Equations of motion (the exact Lagrangian equations and their cubic truncation) and the energies.
 
 State y = [phi, phi', theta, theta'] (' = d/dtau). The packed parameter vector `q` has the
 layout of `gyroviz.core.params.RHS_FIELDS`. The right-hand sides are numba-compiled scalar
-code, since they are evaluated tens of millions of times per run.
+code, since they are evaluated tens of millions of times per run. numba's cache of the
+integrator watches only gyroviz/core/dop853.py: after an edit here, touch that file so that
+the integrator is compiled again.
 """
 
 from __future__ import annotations
@@ -18,10 +20,13 @@ MODELS = {"exact": EXACT, "cubic": CUBIC}
 OMEGA_Z, F0, C1, C2, ALPHA1, ALPHA2, J1, J2, J3, J4, W, P = range(12)
 
 
-@njit(cache=True, fastmath=False)
-def rhs(model: int, tau: float, y: np.ndarray, q: np.ndarray, out: np.ndarray) -> None:
-    """dy/dtau of the `model` (EXACT or CUBIC) into `out`."""
-    phi, dphi, th, dth = y[0], y[1], y[2], y[3]
+@njit(cache=True)
+def rhs_scalar(model: int, tau: float, phi: float, dphi: float, th: float, dth: float, q):
+    """(phi', phi'', theta', theta'') of the `model` (EXACT or CUBIC) at state (phi, dphi, th, dth).
+
+    `q` is the packed parameter vector or a tuple of its values. Scalars in and out, so that
+    inlined into the integrator the whole state stays in registers.
+    """
     wz = q[OMEGA_Z]
     j1, j2, j3, j4 = q[J1], q[J2], q[J3], q[J4]
     force = q[F0] * math.sin(q[P] * tau)
@@ -44,10 +49,13 @@ def rhs(model: int, tau: float, y: np.ndarray, q: np.ndarray, out: np.ndarray) -
                 - j3 * wz * dphi - (j3 - 1.0) * th * dphi * dphi)
         ddphi = (force - (1.0 + j1 * wz * wz) * phi + q[ALPHA1] * phi * phi * phi - q[C1] * dphi
                  - j2 * wz * dth - j4 * th * dth * dphi) / (1.0 + 0.5 * j4 * th * th)
-    out[0] = dphi
-    out[1] = ddphi
-    out[2] = dth
-    out[3] = ddth
+    return dphi, ddphi, dth, ddth
+
+
+@njit(cache=True)
+def rhs(model: int, tau: float, y: np.ndarray, q: np.ndarray, out: np.ndarray) -> None:
+    """dy/dtau of the `model` (EXACT or CUBIC) into `out`."""
+    out[0], out[1], out[2], out[3] = rhs_scalar(model, tau, y[0], y[1], y[2], y[3], q)
 
 
 def rhs_python(model: str, params) -> "callable":
@@ -76,7 +84,7 @@ def energies(model: str, params, phi, dphi, theta, dtheta, *, block: int = 1 << 
     `jacobi` is T_2 - T_0 + V of the Lagrangian in the substrate frame: the quantity conserved
     without damping and drive even when omega_z != 0 (the gyroscopic terms, linear in the rates,
     do no work). T_0 is the centrifugal part, -omega_z^2/2 cos^2 phi (j1 - j4/2 sin^2 theta) for
-    `exact` and the omega_z^2 stiffness terms of §2d for `cubic` (constant parts dropped).
+    `exact` and the omega_z^2 stiffness terms of the cubic equations for `cubic` (constant parts dropped).
     """
     phi, dphi, theta, dtheta = (np.asarray(a, dtype=float) for a in (phi, dphi, theta, dtheta))
     out = {name: np.empty(phi.shape) for name in ENERGY_NAMES}
