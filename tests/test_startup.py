@@ -68,6 +68,7 @@ def test_the_help_table_is_what_each_command_module_registers():
     parser = build_parser()  # every module imported
     (sub,) = (a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
     real = {a.dest: a.help for a in sub._choices_actions}
+    assert set(SUMMARIES) == set(COMMANDS)  # a module left out would be imported by every command
     listed = {command: text for name in COMMANDS for command, text in SUMMARIES.get(name, ())}
     assert listed == {command: real[command] for command in listed}
 

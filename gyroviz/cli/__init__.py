@@ -50,6 +50,8 @@ SUMMARIES: dict[str, tuple[tuple[str, str], ...]] = {
     "compare": (("compare", "compare two recordings: overlay, differences, parameter diff"),),
     "listing": (("list", "list the MCAP recordings in a folder (default recordings/)"),),
     "recover": (("recover", "rebuild a recording from the .mcap.part of a killed run"),),
+    "clean": (("clean", "free disk space: remove old, surplus or incomplete recordings (dry run unless --yes)"),),
+    "export": (("export", "write a recording's samples as CSV, Parquet or NumPy .npz"),),
     "movie": (("movie", "write an MP4 (and GIF) of a run: 3D device and envelopes with a moving cursor"),),
 }
 
