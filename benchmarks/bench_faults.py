@@ -4,8 +4,8 @@ For each moment a fresh run (paper preset, TAU_END, 32 samples per period) is re
 child process that reports every block of samples the recorder has taken; the child is
 killed with SIGKILL once a fraction of the run's samples were taken (the last moment: while
 `finish` writes the closing records), then the `.part` is recovered. Printed: samples
-computed (those the recorder had taken when the child died: the last count it printed), samples recovered, samples lost, whether the
-recovered samples are bit-exact against a reference run, and whether at most one chunk
+computed (those the recorder had taken when the child died: the last count it printed), samples
+recovered, samples lost, whether the recovered samples are bit-exact against a reference run, and whether at most one chunk
 (`layout.CHUNK_SAMPLES`) was lost. Goal: at most one chunk lost at every moment.
 
     python benchmarks/bench_faults.py          # TAU_END=1.2e6 (5.9 M samples, 290 MB a run)

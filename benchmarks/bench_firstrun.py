@@ -48,7 +48,8 @@ def main() -> None:
         with tempfile.TemporaryDirectory(prefix="gyroviz-numba-") as cache:
             for kind in ("cold", "warm"):
                 prep[kind].append(tuple(json.loads(_run(API, cache)[2])))
-    med = lambda xs, i: statistics.median(x[i] for x in xs)
+    def med(xs, i):
+        return statistics.median(x[i] for x in xs)
     for kind in ("cold", "warm"):
         print(f"gyroviz simulate, {kind} numba cache: wall {med(rows[kind], 0):6.2f} s  CPU {med(rows[kind], 1):6.2f} s"
               f"   API: compile_s {med(prep[kind], 0):6.3f} s  elapsed_s {med(prep[kind], 1):.4f} s"

@@ -51,7 +51,8 @@ def main() -> None:
             clip.append(res.elapsed_s)
     c, b = statistics.median(clip), statistics.median(base)
     print(f"clip: {spec.frames} frames {spec.width}x{spec.height} at {spec.fps:g} fps ({spec.duration_s:g} s)")
-    print(f"  render + encode: median {c:.2f} s  ({spec.frames / c:.1f} frames/s)   runs {', '.join(f'{v:.2f}' for v in clip)}")
+    runs = ", ".join(f"{v:.2f}" for v in clip)
+    print(f"  render + encode: median {c:.2f} s  ({spec.frames / c:.1f} frames/s)   runs {runs}")
     print(f"  encode blank frames only (baseline): median {b:.2f} s ({spec.frames / b:.1f} frames/s)")
     print(f"  ratio clip / encode-only: {c / b:.2f}   goal: the clip in <= 180 s")
 

@@ -36,7 +36,7 @@ def baseline_response(params, sigma) -> None:
         q = q0.copy()
         q[mod.S1] += s
         q[mod.S2] += s
-        poly, g, P = polynomial.coefficients(q[None, :])
+        poly, g, _P = polynomial.coefficients(q[None, :])
         for u in np.roots(poly[0, ::-1]):
             if abs(u.imag) < 1e-12 * abs(u) and u.real > 0:
                 u = u.real

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from pathlib import Path
-from typing import Iterable
 
 from gyroviz.core.params import PARAM_NAMES, Params, parse_value
 from gyroviz.errors import ParameterError

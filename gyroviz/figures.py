@@ -6,8 +6,8 @@ on first use, never by gyroviz.core.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
@@ -26,7 +26,7 @@ def _pyplot():
                            "pip install 'gyroviz[figures]'") from None
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    import matplotlib.ticker  # noqa: F401  (plt.matplotlib.ticker)
+    import matplotlib.ticker
 
     plt.rcParams.update({"font.size": 9, "axes.grid": True, "grid.alpha": 0.3, "savefig.dpi": 150,
                          "axes.formatter.use_mathtext": True, "svg.fonttype": "none"})
@@ -127,7 +127,8 @@ def figure4(plt, tau_end: float = 4.0e5, rtol: float = 1e-10):
                    title=f"max rel. error {max(err.rel_phi, err.rel_theta):.1e}", title_fontsize=7)
     axes[2].set_xlabel(r"$\tau$")
     axes[2].set_xlim(0, tau_end)
-    axes[2].set_title(f"error against the cubic model integrated by DOP853, rtol = {rtol:g}: a small residual is not yet a small error", fontsize=9)
+    axes[2].set_title(f"error against the cubic model integrated by DOP853, rtol = {rtol:g}: "
+                      "a small residual is not yet a small error", fontsize=9)
     return fig
 
 

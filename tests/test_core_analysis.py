@@ -53,7 +53,7 @@ def test_eqs_1_2_are_the_body_angular_velocities_of_the_orientations():
         tau = run.tau[k]
         # angles linear in tau through the sample's values and rates: dR/dtau by the chain rule
         phi, dphi, theta, dtheta = run.phi[k], run.dphi[k], run.theta[k], run.dtheta[k]
-        ang = lambda s: (p.omega_z * (tau + s), phi + dphi * s, theta + dtheta * s)  # noqa: E731
+        ang = lambda s: (p.omega_z * (tau + s), phi + dphi * s, theta + dtheta * s)  # noqa: E731, B023  (used within the iteration)
         o_plus, o_minus = orientations(*ang(h)), orientations(*ang(-h))
         o0 = orientations(*ang(0.0))
         dG = (o_plus.gimbal_matrix - o_minus.gimbal_matrix) / (2 * h)

@@ -1,5 +1,6 @@
 """The equations of motion and the integrator against independent references."""
 
+import itertools
 import math
 
 import numpy as np
@@ -139,7 +140,7 @@ def test_callback_runs_beside_the_integration_in_order_and_sees_the_final_sample
     run = simulate(params, 2e4, callback=cb)
     assert threading.main_thread() not in threads and len(threads) == 1
     assert seen[0][0] == 0 and seen[-1][1] == len(run)
-    assert all(a[1] == b[0] for a, b in zip(seen, seen[1:])) and len(seen) > 2
+    assert all(a[1] == b[0] for a, b in itertools.pairwise(seen)) and len(seen) > 2
     np.testing.assert_array_equal(np.concatenate(copies, axis=1), np.stack([run.phi, run.dphi, run.theta, run.dtheta]))
 
 

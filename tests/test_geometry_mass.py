@@ -1,15 +1,21 @@
 """Mass properties, torsion and electrostatic springs against closed forms and hand computations."""
 
-import math
 
 import numpy as np
 import pytest
 import trimesh
 
 import gyroviz.geometry as G
-from gyroviz.geometry.electrostatics import Rect, drive_torque, springs
-from gyroviz.geometry.materials import (EPSILON_0, GOLD_DENSITY, SILICON_C11, SILICON_C12, SILICON_C44,
-                                        SILICON_DENSITY, shear_moduli)
+from gyroviz.geometry.electrostatics import drive_torque, springs
+from gyroviz.geometry.materials import (
+    EPSILON_0,
+    GOLD_DENSITY,
+    SILICON_C11,
+    SILICON_C12,
+    SILICON_C44,
+    SILICON_DENSITY,
+    shear_moduli,
+)
 from gyroviz.geometry.meshes import rectangular_frame
 from gyroviz.geometry.stiffness import torsion_constant, torsional_rigidity
 

@@ -108,7 +108,7 @@ def test_glb_reader_applies_node_transforms_and_refuses_other_files():
     scene.add_geometry(mesh, node_name="box", geom_name="box", transform=turn)
     (part,) = read_glb(scene.export(file_type="glb"))
     np.testing.assert_allclose(part.vertices, trimesh.transform_points(mesh.vertices, turn), atol=1e-6)
-    with pytest.raises(GlbError, match="not a binary glTF 2.0 file"):
+    with pytest.raises(GlbError, match=r"not a binary glTF 2.0 file"):
         read_glb(b"PK\x03\x04" + bytes(40))
     with pytest.raises(GlbError, match="too short"):
         read_glb(b"glTF")

@@ -54,7 +54,7 @@ def test_partial_file_keeps_defaults(tmp_path):
     ("[geometry\n", ["is not valid TOML"]),
 ])
 def test_bad_files_are_refused_with_one_line(tmp_path, text, words):
-    with pytest.raises(ParameterError, match="g.toml") as info:
+    with pytest.raises(ParameterError, match=r"g.toml") as info:
         G.load_toml(write(tmp_path, text))
     message = str(info.value)
     assert "\n" not in message and "g.toml" in message
@@ -68,7 +68,7 @@ def test_missing_file():
 
 
 def test_dataclass_validates_directly():
-    with pytest.raises(ParameterError, match="geometry.frame_width=0"):
+    with pytest.raises(ParameterError, match=r"geometry.frame_width=0"):
         G.Geometry(frame_width=0)
     with pytest.raises(ParameterError, match="unknown geometry key 'foo'"):
         G.Geometry().replace(foo=1.0)
@@ -84,8 +84,8 @@ def test_cli_prints_one_line_and_exits_2(tmp_path, capsys):
 
 
 def test_unreachable_operating_points_are_refused():
-    with pytest.raises(ParameterError, match="operation.drive_bias=500 V pulls the drive mode in"):
+    with pytest.raises(ParameterError, match=r"operation.drive_bias=500 V pulls the drive mode in"):
         G.design(operation=G.Operation(drive_bias=500.0))
     # a sense mode below the drive cannot be tuned up by a bias
-    with pytest.raises(ParameterError, match="operation.sense_bias cannot tune"):
+    with pytest.raises(ParameterError, match=r"operation.sense_bias cannot tune"):
         G.design(G.Geometry(frame_inner_y=700.0))

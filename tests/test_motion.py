@@ -47,7 +47,7 @@ def test_one_instant_in_every_drive_period():
     tau, k = strobe_instants(0.0, 1000.5 * T, T, 0.0123)  # period 1000: its instant at 0.3 T
     assert np.array_equal(k, np.arange(1001)) and np.all(np.diff(tau) > 0)
     assert np.array_equal(np.floor(tau / T).astype(int), k)  # instant k lies in period k
-    with pytest.raises(ParameterError, match="advance=1.5 is not allowed"):
+    with pytest.raises(ParameterError, match=r"advance=1.5 is not allowed"):
         strobe_instants(0.0, 10.0, T, 1.5)
     with pytest.raises(ParameterError, match="must stay below half the drive frequency"):
         advance_for(2000.0, 3000.0)
@@ -168,7 +168,8 @@ def test_no_pose_at_the_default_factor_puts_a_body_through_another(logged):
     assert info.exaggerate == 50  # the beating preset's automatic factor
     sub_v = _vertices(data, E.MESHES["substrate"])
     gimbal_v, plate_v = _vertices(data, E.MESHES["gimbal"]), _vertices(data, E.MESHES["plate"])
-    unique = lambda v: np.unique(np.round(v, 9), axis=0)
+    def unique(v):
+        return np.unique(np.round(v, 9), axis=0)
     sub_v, gimbal_v, plate_v = unique(sub_v), unique(gimbal_v), unique(plate_v)
     for timeline in (E.TIMELINE_SAMPLE, TIMELINE_STROBE):
         _, qg = _quats(data["/" + E.GIMBAL]["temporal"], timeline)

@@ -21,8 +21,7 @@ from gyroviz.core.kinematics import orientations
 from gyroviz.core.simulate import simulate
 from gyroviz.errors import RecordingError, SimulationError
 from gyroviz.presets import get_preset
-from gyroviz.recording import Recorder, list_recordings, load, recover
-from gyroviz.recording import layout
+from gyroviz.recording import Recorder, layout, list_recordings, load, recover
 
 TAU_END = 2.0e4  # ~100k samples: several chunks, 0.1 s of integration
 
@@ -54,7 +53,7 @@ def test_round_trip_through_the_mcap_library(recorded):
     starts = []
     with open(path, "rb") as f:
         reader = make_reader(f, validate_crcs=True, decoder_factories=[DecoderFactory()])
-        for _, channel, message, decoded in reader.iter_decoded_messages(topics=[layout.TOPIC_SAMPLES]):
+        for _, _channel, _message, decoded in reader.iter_decoded_messages(topics=[layout.TOPIC_SAMPLES]):
             starts.append(decoded.start)
             for k in cols:
                 cols[k].append(np.array(getattr(decoded, k)))
@@ -309,14 +308,13 @@ def test_never_overwrites_and_names_are_unique(tmp_path):
 def test_an_exception_in_the_block_leaves_a_closed_part(tmp_path):
     params = get_preset("paper").params
     handed = []
-    with pytest.raises(SimulationError):
-        with Recorder(tmp_path, "boom", params=params, preset="paper") as rec:
-            def cb(start, stop, tau, y):
-                rec.on_samples(start, stop, tau, y)
-                handed.append(stop)
-                if stop > 20000:
-                    raise SimulationError("stop here")
-            simulate(params, TAU_END, callback=cb)
+    with pytest.raises(SimulationError, match="stop here"), Recorder(tmp_path, "boom", params=params, preset="paper") as rec:
+        def cb(start, stop, tau, y):
+            rec.on_samples(start, stop, tau, y)
+            handed.append(stop)
+            if stop > 20000:
+                raise SimulationError("stop here")
+        simulate(params, TAU_END, callback=cb)
     assert not (tmp_path / "boom.mcap").exists() and rec.part_path.exists()
     got = load(rec.part_path)
     assert not got.complete and got.state == "failed" and "stop here" in got.status["message"]
@@ -340,13 +338,13 @@ def test_a_failure_in_the_views_leaves_every_sample_handed_over_once(tmp_path, m
     monkeypatch.setattr(scene, "frame_transforms", failing)
     params = get_preset("paper").params
     handed = []
-    with pytest.raises(MemoryError):
-        with Recorder(tmp_path, "views", params=params, preset="paper", solver={"samples_per_period": 32}) as rec:
-            def cb(start, stop, tau, y):
-                handed.append(stop)
-                rec.on_samples(start, stop, tau, y)
+    with (pytest.raises(MemoryError, match="no memory for the views"),
+          Recorder(tmp_path, "views", params=params, preset="paper", solver={"samples_per_period": 32}) as rec):
+        def cb(start, stop, tau, y):
+            handed.append(stop)
+            rec.on_samples(start, stop, tau, y)
 
-            simulate(params, TAU_END, callback=cb)
+        simulate(params, TAU_END, callback=cb)
     got = load(rec.part_path)
     assert got.state == "failed" and "MemoryError" in got.status["message"]
     # load refuses repeated blocks; every sample handed over is there, the failing call's too
@@ -402,7 +400,7 @@ def test_a_write_that_hangs_is_not_waited_for_forever_and_nothing_is_published(t
     t = threading.Thread(target=rec.on_samples, args=(0, len(run), run.tau, y))
     t.start()
     assert writing.wait(10)
-    with pytest.raises(RecordingError, match="still being written after 0.2 s"):
+    with pytest.raises(RecordingError, match=r"still being written after 0.2 s"):
         rec.finish(run)
     assert rec.part_path.exists() and not rec.path.exists() and rec.status == "failed"
     release.set()
@@ -465,10 +463,9 @@ def test_list_shows_complete_and_incomplete(tmp_path):
     record(tmp_path, "done", tau_end=2000.0)
     record(tmp_path, "small", preset="paper-small-damping", tau_end=1000.0)
     params = get_preset("paper").params
-    with pytest.raises(KeyboardInterrupt):
-        with Recorder(tmp_path, "stopped", params=params, preset="paper") as rec:
-            rec.on_samples(0, 2, np.array([0.0, 0.1]), np.zeros((4, 2)))
-            raise KeyboardInterrupt
+    with pytest.raises(KeyboardInterrupt), Recorder(tmp_path, "stopped", params=params, preset="paper") as rec:
+        rec.on_samples(0, 2, np.array([0.0, 0.1]), np.zeros((4, 2)))
+        raise KeyboardInterrupt
     data = (tmp_path / "done.mcap").read_bytes()
     (tmp_path / "cut.mcap.part").write_bytes(data[: len(data) // 2])
     (tmp_path / "junk.mcap").write_bytes(b"junk")

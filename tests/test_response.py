@@ -47,13 +47,15 @@ def test_states_satisfy_closed_forms_32_33(name, small, large):
 
 
 def test_compact_form_of_33_is_the_paper_33():
-    # docs/equations.md §5 rewrites (33) as [3 al1 a1^4 + 8 s a1^2 - 8 s a2^2 - 3 al2 a2^4]^2 + 16 (c1 a1^2 + c2 a2^2)^2 = 16 f0^2 a1^2
+    # docs/equations.md §5 rewrites (33) as
+    # [3 al1 a1^4 + 8 s a1^2 - 8 s a2^2 - 3 al2 a2^4]^2 + 16 (c1 a1^2 + c2 a2^2)^2 = 16 f0^2 a1^2
     rng = np.random.default_rng(2)
     a1, a2 = rng.uniform(1e-3, 2e-2, (2, 50))
     s, (c1, c2), (al1, al2) = rng.uniform(-3e-4, 3e-4, 50), rng.uniform(1e-5, 5e-5, (2, 50)), rng.uniform(0.5, 2, (2, 50))
     f0 = 4e-7
-    paper = (9 * a1**8 * al1**2 + 48 * a1**6 * al1 * s + 2 * a1**4 * (8 * c1**2 - 9 * a2**4 * al1 * al2 - 24 * a2**2 * al1 * s
-             + 32 * s**2) - 16 * a1**2 * a2**2 * (s * (3 * a2**2 * al2 + 8 * s) - 2 * c1 * c2)
+    paper = (9 * a1**8 * al1**2 + 48 * a1**6 * al1 * s
+             + 2 * a1**4 * (8 * c1**2 - 9 * a2**4 * al1 * al2 - 24 * a2**2 * al1 * s + 32 * s**2)
+             - 16 * a1**2 * a2**2 * (s * (3 * a2**2 * al2 + 8 * s) - 2 * c1 * c2)
              + a2**4 * (16 * c2**2 + (3 * a2**2 * al2 + 8 * s) ** 2) - 16 * a1**2 * f0**2)
     compact = ((3 * al1 * a1**4 + 8 * s * a1**2 - 8 * s * a2**2 - 3 * al2 * a2**4) ** 2
                + 16 * (c1 * a1**2 + c2 * a2**2) ** 2 - 16 * f0**2 * a1**2)
@@ -145,9 +147,9 @@ def test_backbone_closed_form():
 def test_bad_arguments():
     with pytest.raises(ParameterError, match="sigma=nan is not allowed"):
         frequency_response(preset("paper"), [np.nan])
-    with pytest.raises(ParameterError, match="method='polynomial' is not allowed with j4=0.5"):
+    with pytest.raises(ParameterError, match=r"method='polynomial' is not allowed with j4=0.5"):
         frequency_response(general(), [0.0], method="polynomial")
-    with pytest.raises(ParameterError, match="f0=0.0 is not allowed"):
+    with pytest.raises(ParameterError, match=r"f0=0.0 is not allowed"):
         frequency_response(preset("paper").replace(f0=0.0), [0.0])
 
 
@@ -216,7 +218,7 @@ def test_no_stable_state_past_the_hopf_points_and_the_full_model_beats(small):
     s = -6e-5
     b = frequency_response(small.params, [s], backbone=False)
     assert len(b) == 1 and not b.stable[0]
-    assert len(small.hopf) == 2 and np.any((small.hopf[:, 0] < s)) and np.any(small.hopf[:, 0] > s)
+    assert len(small.hopf) == 2 and np.any(small.hopf[:, 0] < s) and np.any(small.hopf[:, 0] > s)
     for name, modulated in (("paper-small-damping", True), ("paper-large-damping", False)):
         run = simulate(preset(name).replace(sigma=s), 8e5, rtol=1e-8, samples_per_period=8)
         env = run.envelope()

@@ -24,7 +24,8 @@ def polar_rates(p, s, a1, a2, P1, P2, printed=False):
     D = P1 - P2
     wz, j2, j3, j4 = p.omega_z, p.j2, p.j3, p.j4
     if printed:
-        da1 = -0.5 * p.c1 * a1 - j4 / 8 * a1 * a2**2 * np.sin(2 * D) - 0.5 * j2 * wz * a2 * np.cos(D) - 0.5 * p.f0 * np.cos(P1)
+        da1 = (-0.5 * p.c1 * a1 - j4 / 8 * a1 * a2**2 * np.sin(2 * D) - 0.5 * j2 * wz * a2 * np.cos(D)
+               - 0.5 * p.f0 * np.cos(P1))
         dP1 = (s * a1 - j4 / 8 * a1 * a2**2 * np.cos(2 * D) + 0.5 * j2 * wz * a2 * np.sin(D) + 0.5 * p.f0 * np.sin(P1))
     else:
         da1 = (-0.5 * p.c1 * a1 - j4 / 16 * a1 * a2**2 * np.sin(2 * D) - 0.5 * j2 * wz * a2 * np.cos(D)

@@ -7,10 +7,11 @@ import pytest
 
 rr = pytest.importorskip("rerun")
 
-from gyroviz.core.simulate import simulate  # noqa: E402
-from gyroviz.presets import get_preset  # noqa: E402
-from gyroviz.viewer import build_blueprint, log_run  # noqa: E402
-from gyroviz.viewer.snapshot import parse_size, snapshot, vulkan_available  # noqa: E402
+from gyroviz.core.simulate import simulate
+from gyroviz.errors import ParameterError
+from gyroviz.presets import get_preset
+from gyroviz.viewer import build_blueprint, log_run
+from gyroviz.viewer.snapshot import parse_size, snapshot, vulkan_available
 
 ok, where = vulkan_available()
 pytestmark = pytest.mark.skipif(not ok, reason=f"no Vulkan driver in {where}: apt-get install mesa-vulkan-drivers "
@@ -46,5 +47,5 @@ def test_snapshot_of_the_3d_view(tmp_path):
 
 def test_parse_size():
     assert parse_size("1600x900") == (1600, 900)
-    with pytest.raises(Exception):
+    with pytest.raises(ParameterError, match="WIDTHxHEIGHT"):
         parse_size("big")

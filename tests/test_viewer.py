@@ -9,18 +9,18 @@ import numpy as np
 import pytest
 
 rr = pytest.importorskip("rerun")
-from rerun.chunk import RrdReader  # noqa: E402
+from rerun.chunk import RrdReader
 
-from gyroviz.core.kinematics import orientations  # noqa: E402
-from gyroviz.core.simulate import simulate  # noqa: E402
-from gyroviz.errors import ParameterError, RecordingError  # noqa: E402
-from gyroviz.presets import get_preset  # noqa: E402
-from gyroviz.viewer import build_blueprint, log_run, open_sink  # noqa: E402
-from gyroviz.viewer import entities as E  # noqa: E402
-from gyroviz.viewer.blueprint import blueprint_for  # noqa: E402
-from gyroviz.viewer.decimate import minmax_indices  # noqa: E402
-from gyroviz.viewer.log import nice_factor  # noqa: E402
-from gyroviz.viewer.sink import add_viewer_args, has_display  # noqa: E402
+from gyroviz.core.kinematics import orientations
+from gyroviz.core.simulate import simulate
+from gyroviz.errors import ParameterError, RecordingError
+from gyroviz.presets import get_preset
+from gyroviz.viewer import build_blueprint, log_run, open_sink
+from gyroviz.viewer import entities as E
+from gyroviz.viewer.blueprint import blueprint_for
+from gyroviz.viewer.decimate import minmax_indices
+from gyroviz.viewer.log import nice_factor
+from gyroviz.viewer.sink import add_viewer_args, has_display
 
 UNITS = {"rad": 1.0, "mrad": 1e3, "µrad": 1e6, "nrad": 1e9}  # independent of the code under test
 

@@ -110,6 +110,7 @@ def read_glb(data: bytes) -> list[GlbPart]:
             base += len(v)
             if "material" in prim:
                 pbr = materials[prim["material"]].get("pbrMetallicRoughness", {})
-                color = tuple(float(c) for c in pbr.get("baseColorFactor", color))
+                r, g, b, a = (float(c) for c in pbr.get("baseColorFactor", color))
+                color = (r, g, b, a)
         parts.append(GlbPart(node.get("name", f"node{n}"), np.concatenate(verts), np.concatenate(faces), color))
     return parts

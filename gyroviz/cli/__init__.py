@@ -72,7 +72,7 @@ def _prepare_integrator(args: argparse.Namespace) -> None:
             from gyroviz.core.equations import MODELS
 
             dop853.prepare_in_background(MODELS[model])
-        except Exception:  # noqa: BLE001, S110 - the command's own import reports any failure
+        except Exception:
             pass
 
     threading.Thread(target=load, name="gyroviz-prepare", daemon=True).start()
@@ -84,13 +84,20 @@ def command_word(argv: Sequence[str]) -> str | None:
     return next((a for a in argv if not a.startswith("-")), None)
 
 
-def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
+class CommandParser(argparse.ArgumentParser):
+    """The top-level parser; `commands` maps each command name to its own parser, so an error
+    is reported with that command's usage."""
+
+    commands: dict[str, argparse.ArgumentParser]
+
+
+def build_parser(argv: Sequence[str] | None = None) -> CommandParser:
     """The parser of the command line `argv`: the named command's module is imported and
     registers its real parser, the other commands are stubs for the help listing.
     Without `argv`, every command module is imported (the complete parser)."""
     from gyroviz import __version__
 
-    parser = argparse.ArgumentParser(
+    parser = CommandParser(
         prog="gyroviz",
         description="Nonlinear dynamics of a gimbal MEMS vibratory gyroscope: simulate, analyse, "
                     "view in Rerun, record to MCAP.")
@@ -108,7 +115,7 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
             import_module(module).register(sub)
     for p in (parser, *sub.choices.values()):
         p._negative_number_matcher = NEGATIVE_NUMBER
-    parser.commands = sub.choices  # name -> subcommand parser, for errors in its own usage
+    parser.commands = dict(sub.choices)
     return parser
 
 

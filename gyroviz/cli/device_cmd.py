@@ -44,7 +44,8 @@ def run(args) -> int:
     m, I, k, f, n = r["masses_kg"], r["inertia_kg_m2"], r["stiffness"], r["frequencies_hz"], r["nondimensional"]
     op, dev = r["operation"], d.device
     print(f"gyroviz device: {args.geometry or 'built-in geometry'} (docs/geometry.md)")
-    print(f"  masses      gimbal {m['gimbal']:.4g} kg   plate {m['plate']:.4g} kg (gold proof mass {m['proof_mass']:.4g} kg)")
+    print(f"  masses      gimbal {m['gimbal']:.4g} kg   plate {m['plate']:.4g} kg "
+          f"(gold proof mass {m['proof_mass']:.4g} kg)")
     print(f"  gimbal      Ix {I['Ix']:.4e}  Iy {I['Iy']:.4e}  Iz {I['Iz']:.4e} kg m^2 (frame + inner bars, about O)")
     print(f"  plate       Jx {I['Jx']:.4e}  Jy {I['Jy']:.4e}  Jz {I['Jz']:.4e} kg m^2 (plate + proof mass, about O)")
     print(f"  bars        k11 {k['k11_bars']:.4e}  k21 {k['k21_bars']:.4e} N m/rad "

@@ -12,7 +12,8 @@ def register(sub) -> None:
                                    "turns in. See docs/geometry.md. The meshes gyroviz shows and records ship in "
                                    "the package (gyroviz/assets); `--out gyroviz/assets` rebuilds them.")
     p.add_argument("--geometry", metavar="FILE", help="TOML geometry file (default: the built-in device)")
-    p.add_argument("--out", metavar="DIR", default="assets", help="output directory (default: assets, a folder for your exports)")
+    p.add_argument("--out", metavar="DIR", default="assets",
+                   help="output directory (default: assets, a folder for your exports)")
     p.set_defaults(func=run)
 
 

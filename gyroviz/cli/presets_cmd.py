@@ -28,6 +28,6 @@ def run(args) -> int:
     for name, (pr, _) in table.items():
         print(f"{name:>20}: {pr.description}")
     print()
-    for key, note in PARAM_NOTES.items():
+    for note in PARAM_NOTES.values():
         print(f"note: {note}")
     return 0

@@ -7,8 +7,8 @@ first asked for, and kept beside it as NAME.rrd (`gyroviz clean --rrd` frees it 
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 
 def rrd_for(mcap: str | Path, say: Callable[[str], None] = print) -> Path:
@@ -19,8 +19,7 @@ def rrd_for(mcap: str | Path, say: Callable[[str], None] = print) -> Path:
     RecordingError
         The recording cannot be read (damaged, truncated, live...).
     """
-    from gyroviz.cli import build_parser
-    from gyroviz.cli import replay_cmd
+    from gyroviz.cli import build_parser, replay_cmd
 
     mcap = Path(mcap)
     rrd = mcap.with_name(mcap.name[: -len(".mcap")] + ".rrd")

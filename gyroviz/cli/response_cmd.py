@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import csv
-import re
 from pathlib import Path
 
 import numpy as np
@@ -105,7 +104,7 @@ def run(args) -> int:
     sig, counts = b.count()
     print(f"gyroviz response: preset {args.preset}, {len(sig)} sigma in [{sig[0]:.6g}, {sig[-1]:.6g}], "
           f"{len(b)} steady states ({b.method}), {int(b.stable.sum())} stable")
-    if counts.max() > 1:
+    if mv is not None and counts.max() > 1:
         print(f"  multi-valued for sigma in [{mv[0]:.6g}, {mv[1]:.6g}] (up to {counts.max()} states here)")
     else:
         print("  one state at every sigma here" + (f" (multi-valued for sigma in [{mv[0]:.6g}, {mv[1]:.6g}])"

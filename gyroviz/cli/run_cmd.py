@@ -59,10 +59,10 @@ def _positive(name: str, value):
 def run(args) -> int:
     from gyroviz.core.simulate import simulate
     from gyroviz.recording import Recorder
-    from gyroviz.viewer import open_sink
     from gyroviz.viewer import log as vlog
-    from gyroviz.viewer.sink import deferred
+    from gyroviz.viewer import open_sink
     from gyroviz.viewer.show import show_run
+    from gyroviz.viewer.sink import deferred
 
     t_wall = time.perf_counter()
     params = params_from_args(args)
@@ -106,7 +106,7 @@ def run(args) -> int:
         raise
     print(f"  viewer: {info.decimation}; 3D angles ×{k:g}, substrate turn ×{kt:g} (1 = true scale); "
           f"logged in {info.elapsed_s:.1f} s")
-    print("".join(f"  {note}\n" for note in info.motion.notes), end="")
+    print("".join(f"  {note}\n" for note in (info.motion.notes if info.motion else ())), end="")
     sink.finish()
     print(f"  done in {time.perf_counter() - t_wall:.1f} s")
     return 0

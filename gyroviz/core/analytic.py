@@ -25,18 +25,18 @@ from gyroviz.errors import ParameterError
 class Jet:
     """A complex signal with its first two derivatives; products follow Leibniz's rule."""
 
-    __slots__ = ("v", "d", "dd")
+    __slots__ = ("d", "dd", "v")
 
     def __init__(self, v, d, dd):
         self.v, self.d, self.dd = v, d, dd
 
-    def __mul__(self, o: "Jet") -> "Jet":
+    def __mul__(self, o: Jet) -> Jet:
         return Jet(self.v * o.v, self.d * o.v + self.v * o.d, self.dd * o.v + 2 * self.d * o.d + self.v * o.dd)
 
-    def __add__(self, o: "Jet") -> "Jet":
+    def __add__(self, o: Jet) -> Jet:
         return Jet(self.v + o.v, self.d + o.d, self.dd + o.dd)
 
-    def scale(self, c) -> "Jet":
+    def scale(self, c) -> Jet:
         return Jet(c * self.v, c * self.d, c * self.dd)
 
     def real(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -63,7 +63,7 @@ class AnalyticSolution:
     def __iter__(self):
         return iter((self.phi, self.theta))
 
-    def residuals(self) -> "Residuals":
+    def residuals(self) -> Residuals:
         """Delta1, Delta2 of this solution in the cubic equations (9)-(10), corrected."""
         return residuals(self.params, self.tau, (self.phi, self.dphi, self.ddphi),
                          (self.theta, self.dtheta, self.ddtheta))

@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import queue
 import threading
-from typing import Callable
+from collections.abc import Callable
+from typing import Literal
 
 _STOP = object()
 GIVE_UP = 2  # signals while waiting for the calls under way after which __exit__ stops waiting
@@ -33,7 +34,7 @@ class Beside:
         self._done = threading.Event()
         self._thread = threading.Thread(target=self._serve, name="gyroviz-callback", daemon=True)
 
-    def __enter__(self) -> "Beside":
+    def __enter__(self) -> Beside:
         self._thread.start()
         return self
 
@@ -46,7 +47,7 @@ class Beside:
         if self._error is not None:
             raise self._error
 
-    def __exit__(self, exc_type, exc, tb) -> bool:
+    def __exit__(self, exc_type, exc, tb) -> Literal[False]:
         # The calls under way may be writing a file that the caller closes next: wait for
         # them through one more Ctrl-C (or SIGTERM's SystemExit), then raise that; a second
         # one while waiting gives up, for a call that hangs.

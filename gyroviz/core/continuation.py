@@ -85,7 +85,7 @@ class Problem:
     s_s: float          # sigma scale
 
     @classmethod
-    def make(cls, params: Params, equations: str = "corrected", refined: bool = False) -> "Problem":
+    def make(cls, params: Params, equations: str = "corrected", refined: bool = False) -> Problem:
         q0 = mod.coefficients(params, 0.0, equations=equations, refined=refined)
         a_s = mod.amplitude_scale(params)
         alpha = max(abs(params.alpha1), abs(params.alpha2))
@@ -95,7 +95,7 @@ class Problem:
     def q(self, sigma) -> np.ndarray:
         """Coefficients at sigma: (12,) for a scalar, (n, 12) for an array."""
         sigma = np.asarray(sigma, dtype=float)
-        q = np.broadcast_to(self.q0, sigma.shape + (mod.NQ,)).copy()
+        q = np.broadcast_to(self.q0, (*sigma.shape, mod.NQ)).copy()
         q[..., mod.S1] += sigma
         q[..., mod.S2] += sigma
         return q
@@ -103,7 +103,8 @@ class Problem:
     def scaled(self, x, sigma) -> np.ndarray:
         return np.concatenate([np.asarray(x) / self.a_s, [sigma / self.s_s]])
 
-    def unscaled(self, z) -> tuple[np.ndarray, float]:
+    def unscaled(self, z) -> tuple[np.ndarray, np.ndarray | float]:
+        """(state x, detuning sigma) of the scaled continuation variable z (one point or many)."""
         return z[..., :4] * self.a_s, z[..., 4] * self.s_s
 
 
@@ -229,7 +230,7 @@ def _march(P: Problem, z0, t0, s_lo, s_hi, h_max, max_steps):
             if h < h_min:
                 break
             continue
-        travelled += np.linalg.norm(zc - z)
+        travelled += float(np.linalg.norm(zc - z))
         z, t = zc, tn
         zs.append(z.copy())
         ts.append(t.copy())

@@ -233,7 +233,7 @@ def _load(model: int, failure: list) -> None:
         compiled = _integrate_exact if model == EXACT else _integrate_cubic
         compiled(np.zeros(12), start(np.zeros(4)), np.empty((4, 2)), 1.0, 0, 1e-6, 1e-6,
                  np.full(2, np.inf), np.zeros(3, dtype=np.int64))
-    except BaseException as exc:  # noqa: BLE001 - handed to the thread that waits for it
+    except BaseException as exc:
         failure.append(exc)
 
 
@@ -242,12 +242,12 @@ def in_numba_cache(model: int) -> bool | None:
     (for this source, CPU and numba); None if that cannot be told."""
     compiled = _integrate_exact if model == EXACT else _integrate_cubic
     try:
-        cache = compiled._cache
+        cache = compiled._cache  # type: ignore[attr-defined]  # numba internals, guarded below
         # numba's own index (stale entries, from another source file stamp, read as empty)
         index = cache._cache_file._load_index()
-        want = cache._index_key((), compiled.targetctx.codegen())[1:]
+        want = cache._index_key((), compiled.targetctx.codegen())[1:]  # type: ignore[attr-defined]
         return any(key[1:] == want for key in index)
-    except Exception:  # noqa: BLE001 - numba internals differ: say "unknown"
+    except Exception:
         return None
 
 

@@ -10,6 +10,7 @@ the integrator is compiled again.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 from numba import njit
@@ -58,7 +59,7 @@ def rhs(model: int, tau: float, y: np.ndarray, q: np.ndarray, out: np.ndarray) -
     out[0], out[1], out[2], out[3] = rhs_scalar(model, tau, y[0], y[1], y[2], y[3], q)
 
 
-def rhs_python(model: str, params) -> "callable":
+def rhs_python(model: str, params) -> Callable[[float, np.ndarray], np.ndarray]:
     """A plain-Python `f(tau, y)` of the same equations, for scipy and for checks."""
     q = params.as_array()
     code = MODELS[model]

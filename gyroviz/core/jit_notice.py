@@ -73,7 +73,7 @@ class _AfterNumba(importlib.abc.MetaPathFinder):
             run(module)
             _listen()
 
-        spec.loader.exec_module = exec_module
+        spec.loader.exec_module = exec_module  # type: ignore[method-assign]  # wrap this one loader's method
         return spec
 
 

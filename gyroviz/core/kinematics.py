@@ -13,7 +13,7 @@ import numpy as np
 
 
 def _axis_quat(angle: np.ndarray, axis: int) -> np.ndarray:
-    q = np.zeros(np.shape(angle) + (4,))
+    q = np.zeros((*np.shape(angle), 4))
     q[..., axis] = np.sin(0.5 * np.asarray(angle))
     q[..., 3] = np.cos(0.5 * np.asarray(angle))
     return q

@@ -121,8 +121,8 @@ def _rows(x, q):
     x = np.asarray(x, dtype=float)
     q = np.asarray(q, dtype=float)
     shape = np.broadcast_shapes(x.shape[:-1], q.shape[:-1])
-    xr = np.ascontiguousarray(np.broadcast_to(x, shape + (4,)).reshape(-1, 4))
-    qr = np.ascontiguousarray(np.broadcast_to(q, shape + (NQ,)).reshape(-1, NQ))
+    xr = np.ascontiguousarray(np.broadcast_to(x, (*shape, 4)).reshape(-1, 4))
+    qr = np.ascontiguousarray(np.broadcast_to(q, (*shape, NQ)).reshape(-1, NQ))
     return xr, qr, shape
 
 
@@ -137,7 +137,7 @@ def _field_and_jacobian(x, q):
     f = np.empty_like(xr)
     J = np.empty((len(xr), 4, 4))
     _rhs_jac_rows(xr, qr, f, J)
-    return f.reshape(shape + (4,)), J.reshape(shape + (4, 4))
+    return f.reshape((*shape, 4)), J.reshape((*shape, 4, 4))
 
 
 def field_real(x, q):

@@ -7,8 +7,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -114,7 +115,7 @@ class Params:
         """One drive period in tau, 2 pi / p."""
         return 2.0 * math.pi / self.p
 
-    def replace(self, **changes: float) -> "Params":
+    def replace(self, **changes: float) -> Params:
         """A copy with some fields changed (validated like the original)."""
         unknown = sorted(set(changes) - set(PARAM_NAMES))
         if unknown:
@@ -125,7 +126,7 @@ class Params:
         return {name: getattr(self, name) for name in PARAM_NAMES}
 
     @classmethod
-    def from_dict(cls, values: Mapping[str, Any], *, source: str = "") -> "Params":
+    def from_dict(cls, values: Mapping[str, Any], *, source: str = "") -> Params:
         unknown = sorted(set(values) - set(PARAM_NAMES))
         if unknown:
             where = f" in {source}" if source else ""

@@ -23,7 +23,7 @@ def applicable(q0: np.ndarray) -> bool:
 def _mul(a, b):
     """Product of polynomials stored low-to-high along the last axis (rows broadcast)."""
     n, m = a.shape[-1], b.shape[-1]
-    shape = np.broadcast_shapes(a.shape[:-1], b.shape[:-1]) + (n + m - 1,)
+    shape = (*np.broadcast_shapes(a.shape[:-1], b.shape[:-1]), n + m - 1)
     out = np.zeros(shape, dtype=np.result_type(a, b))
     for i in range(n):
         out[..., i:i + m] += a[..., i:i + 1] * b
@@ -32,7 +32,7 @@ def _mul(a, b):
 
 def _add(*ps):
     n = max(p.shape[-1] for p in ps)
-    shape = np.broadcast_shapes(*(p.shape[:-1] for p in ps)) + (n,)
+    shape = (*np.broadcast_shapes(*(p.shape[:-1] for p in ps)), n)
     out = np.zeros(shape, dtype=complex)
     for p in ps:
         out[..., :p.shape[-1]] += p

@@ -12,6 +12,7 @@ polynomial roots also seed the continuation and check it.
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, field
 
@@ -51,7 +52,7 @@ class Curve:
         """(start, stop) index pairs of the runs of equal stability, end points shared."""
         edges = np.flatnonzero(np.diff(self.stable.astype(int))) + 1
         bounds = np.concatenate([[0], edges, [len(self.sigma)]])
-        return [(int(a), int(min(b + 1, len(self.sigma)))) for a, b in zip(bounds[:-1], bounds[1:])]
+        return [(int(a), int(min(b + 1, len(self.sigma)))) for a, b in itertools.pairwise(bounds)]
 
 
 @dataclass(frozen=True, eq=False)
@@ -153,7 +154,8 @@ def check_sigma(sigma, unique: bool = True) -> np.ndarray:
         raise ParameterError(f"sigma={sigma!r} is not allowed: one or more finite detunings > -1 are required")
     bad = s[~(np.isfinite(s) & (s > -1))]
     if len(bad):
-        raise ParameterError(f"sigma={float(bad[0])!r} is not allowed: a detuning must be finite and > -1 (p = 1 + sigma > 0)")
+        raise ParameterError(f"sigma={float(bad[0])!r} is not allowed: "
+                             "a detuning must be finite and > -1 (p = 1 + sigma > 0)")
     return np.unique(s) if unique else np.sort(s)
 
 
@@ -184,7 +186,7 @@ def _multistart(P: cont.Problem, sigmas: np.ndarray) -> list[tuple[np.ndarray, f
 
 
 def _dedupe(P: cont.Problem, x, s):
-    seeds = []
+    seeds: list[tuple[np.ndarray, float]] = []
     for xi, si in zip(x, s):
         if not any(sj == si and np.linalg.norm(xi - xj) < 1e-6 * P.a_s for xj, sj in seeds):
             seeds.append((xi, float(si)))
@@ -192,7 +194,7 @@ def _dedupe(P: cont.Problem, x, s):
 
 
 def _on_traces(P: cont.Problem, traces, x, sigma) -> bool:
-    s, y, _ = _grid_points(P, traces, np.array([sigma]))
+    _s, y, _ = _grid_points(P, traces, np.array([sigma]))
     return bool(np.any(np.linalg.norm(y - x, axis=-1) < 1e-6 * P.a_s))
 
 
@@ -261,7 +263,7 @@ def _dedupe_points(P: cont.Problem, s, x, b):
 
 
 def _traces(P: cont.Problem, seeds, s_lo, s_hi):
-    traces = []
+    traces: list[cont.Trace] = []
     for x, s in seeds:
         if traces and _on_traces(P, traces, x, s):
             continue
@@ -273,7 +275,7 @@ def _curve(P: cont.Problem, tr: cont.Trace) -> Curve:
     x, s = P.unscaled(tr.z)
     a1, a2, Psi1, Psi2 = mod.polar(x)
     st = stability(x, P.q(s)) < 0
-    return Curve(s, a1, a2, np.unwrap(Psi1), np.unwrap(Psi2), st, np.array(tr.folds, dtype=int), tr.closed)
+    return Curve(np.asarray(s), a1, a2, np.unwrap(Psi1), np.unwrap(Psi2), st, np.array(tr.folds, dtype=int), tr.closed)
 
 
 def frequency_response(params: Params, sigma, *, method: str = "auto", equations: str = "corrected",
@@ -348,8 +350,8 @@ def frequency_response(params: Params, sigma, *, method: str = "auto", equations
     s, x, b, a1, a2, Psi1, Psi2 = (v[order] for v in (s, x, b, a1, a2, Psi1, Psi2))
     growth = stability(x, P.q(s))
     curves = [_curve(P, tr) for tr in traces]
-    folds = [(c.sigma[i], c.a1[i], c.a2[i]) for c in curves for i in c.fold if lo <= c.sigma[i] / P.s_s <= hi]
-    folds = np.array(sorted(folds), dtype=float).reshape(-1, 3)
+    fold_points = [(c.sigma[i], c.a1[i], c.a2[i]) for c in curves for i in c.fold if lo <= c.sigma[i] / P.s_s <= hi]
+    folds = np.array(sorted(fold_points), dtype=float).reshape(-1, 3)
     hopf = np.array(sorted(h for tr in traces for h in _hopf_points(P, tr) if lo <= h[0] / P.s_s <= hi),
                     dtype=float).reshape(-1, 3)
     bb = backbone_curve(params, max(a1.max(initial=0.0), a2.max(initial=0.0)) * 1.1, equations, refined) \

@@ -5,9 +5,9 @@ from __future__ import annotations
 import contextlib
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Callable
 
 import numpy as np
 
@@ -172,7 +172,7 @@ def simulate(params: Params, tau_end: float, *, model: str = "cubic", samples_pe
         raise ParameterError(f"params={params!r} is not allowed: a gyroviz Params is required")
     _check_options(tau_end, model, samples_per_period, rtol, atol)
     dtau = params.drive_period / samples_per_period
-    n = int(math.floor(tau_end / dtau * (1 + 1e-12))) + 1
+    n = math.floor(tau_end / dtau * (1 + 1e-12)) + 1
     if n < 2:
         raise ParameterError(f"tau_end={tau_end!r} is not allowed: shorter than one output sample "
                              f"({dtau:.4g}); use tau_end >= {dtau:.4g}")

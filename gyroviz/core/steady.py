@@ -93,7 +93,8 @@ class SteadyState:
         """Both modes settled."""
         return self.settled_phi and self.settled_theta
 
-    def to_dict(self) -> dict[str, float]:
+    def to_dict(self) -> dict[str, float | bool | None]:
+        """The fields, with nan (not settled, not measured) as None for JSON."""
         return {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in self.__dict__.items()}
 
 

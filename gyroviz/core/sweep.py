@@ -14,8 +14,8 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 
@@ -209,7 +209,7 @@ class _Settling:
 
     def __init__(self, tol: float):
         self.tol = tol
-        self.last = None
+        self.last: np.ndarray | None = None
         self.changes: list[float] = []
 
     def update(self, a1: float, a2: float) -> bool:
@@ -229,13 +229,13 @@ def _slow_step(params, sig, state, T, max_chunks, tol, **_):
     check = _Settling(tol)
     check.update(*mod.polar(state)[:2])
     ok = False
-    for k in range(max_chunks):
+    for k in range(max_chunks):  # noqa: B007  (k, read after the loop, counts the chunks spent)
         last = state
         state = settle(q, state, T)
         ok = check.update(*mod.polar(state)[:2])
         if ok:
             break
-    xs, _ = integrate_states(q, last, np.linspace(0.0, T, 101))
+    xs, _states = integrate_states(q, last, np.linspace(0.0, T, 101))
     a1s, a2s, _, _ = mod.polar(xs)
     a1, a2, P1, P2 = mod.polar(state)
     return state, (a1, a2, P1, P2, ok, (k + 1) * T, a1s.min(), a1s.max(), a2s.min(), a2s.max())
@@ -244,11 +244,11 @@ def _slow_step(params, sig, state, T, max_chunks, tol, **_):
 def _full_step(params, sig, state, T, max_chunks, tol, *, model, fit_periods, spp, rtol, atol):
     p = 1.0 + sig
     period = 2 * math.pi / p
-    n_periods = max(int(math.ceil(T / period)), 2 * fit_periods)
+    n_periods = max(math.ceil(T / period), 2 * fit_periods)
     check = _Settling(tol)
     ok = False
     spent = 0.0
-    for k in range(max_chunks):
+    for _k in range(max_chunks):
         init = params.replace(sigma=sig) if state is None else params.replace(
             sigma=sig, phi0=state[0], dphi0=state[1], theta0=state[2], dtheta0=state[3])
         run = simulate(init, n_periods * period, model=model, samples_per_period=spp, rtol=rtol, atol=atol,

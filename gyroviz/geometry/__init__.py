@@ -15,8 +15,24 @@ from gyroviz.geometry.meshes import BODIES, COLORS, Part, build_meshes, build_pa
 MESH_UNIT = "m"
 
 __all__ = [
-    "Geometry", "Operation", "load_toml", "to_toml", "GEOMETRY_KEYS", "OPERATION_KEYS",
-    "build_meshes", "build_parts", "export_glb", "load_glb", "Part", "BODIES", "COLORS", "MESH_UNIT",
-    "MassProperties", "mass_properties", "body_mass",
-    "DeviceDesign", "design", "device_params",
+    "BODIES",
+    "COLORS",
+    "GEOMETRY_KEYS",
+    "MESH_UNIT",
+    "OPERATION_KEYS",
+    "DeviceDesign",
+    "Geometry",
+    "MassProperties",
+    "Operation",
+    "Part",
+    "body_mass",
+    "build_meshes",
+    "build_parts",
+    "design",
+    "device_params",
+    "export_glb",
+    "load_glb",
+    "load_toml",
+    "mass_properties",
+    "to_toml",
 ]

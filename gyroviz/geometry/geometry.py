@@ -14,12 +14,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
-from gyroviz.tomlfile import read_toml
 from gyroviz.errors import ParameterError
+from gyroviz.tomlfile import read_toml
 
 
 def _check_numbers(obj: Any, what: str, optional: tuple[str, ...] = ()) -> None:
@@ -110,23 +111,29 @@ class Geometry:
     def _check_fit(self) -> None:
         g = self
         fits = [
-            (g.plate_x < g.frame_inner_x, "plate_x", g.plate_x, f"< frame_inner_x = {g.frame_inner_x:g} (the plate must clear the frame)"),
-            (g.plate_y < g.frame_inner_y, "plate_y", g.plate_y, f"< frame_inner_y = {g.frame_inner_y:g} (room for the inner bars)"),
+            (g.plate_x < g.frame_inner_x, "plate_x", g.plate_x,
+             f"< frame_inner_x = {g.frame_inner_x:g} (the plate must clear the frame)"),
+            (g.plate_y < g.frame_inner_y, "plate_y", g.plate_y,
+             f"< frame_inner_y = {g.frame_inner_y:g} (room for the inner bars)"),
             (g.inner_bar_width < g.plate_x, "inner_bar_width", g.inner_bar_width, f"< plate_x = {g.plate_x:g}"),
-            (g.outer_bar_width < g.frame_outer_y, "outer_bar_width", g.outer_bar_width, f"< the frame's outer width {g.frame_outer_y:g}"),
-            (g.anchor_spacing > g.anchor_size, "anchor_spacing", g.anchor_spacing, f"> anchor_size = {g.anchor_size:g} (two anchors per pad)"),
+            (g.outer_bar_width < g.frame_outer_y, "outer_bar_width", g.outer_bar_width,
+             f"< the frame's outer width {g.frame_outer_y:g}"),
+            (g.anchor_spacing > g.anchor_size, "anchor_spacing", g.anchor_spacing,
+             f"> anchor_size = {g.anchor_size:g} (two anchors per pad)"),
             (g.outer_bar_width < g.pad_y, "outer_bar_width", g.outer_bar_width, f"< the clamp pad's length {g.pad_y:g}"),
             (g.sense_electrode_y <= g.plate_y, "sense_electrode_y", g.sense_electrode_y, f"<= plate_y = {g.plate_y:g}"),
         ]
         if g.has_proof_mass:
             fits += [
-                (g.proof_mass_height >= g.thickness, "proof_mass_height", g.proof_mass_height, f">= thickness = {g.thickness:g}, or 0 (none)"),
+                (g.proof_mass_height >= g.thickness, "proof_mass_height", g.proof_mass_height,
+                 f">= thickness = {g.thickness:g}, or 0 (none)"),
                 (g.pit_x < g.plate_x, "proof_mass_x", g.proof_mass_x,
                  f"< plate_x - 2 pit_clearance = {g.plate_x - 2 * g.pit_clearance:g} (room for the sense electrodes)"),
                 (g.pit_y < g.plate_y, "proof_mass_y", g.proof_mass_y,
                  f"< plate_y - 2 pit_clearance = {g.plate_y - 2 * g.pit_clearance:g}"),
                 (g.pit_depth < g.substrate_thickness, "proof_mass_height", g.proof_mass_height,
-                 f"small enough that the pit ({g.pit_depth:g} deep) stays inside substrate_thickness = {g.substrate_thickness:g}"),
+                 f"small enough that the pit ({g.pit_depth:g} deep) stays inside "
+                 f"substrate_thickness = {g.substrate_thickness:g}"),
             ]
         for ok, key, value, allowed in fits:
             _refuse(ok, f"geometry.{key}={value:g} um does not fit: allowed {allowed}")
@@ -179,7 +186,7 @@ class Geometry:
         bottom = -0.5 * self.proof_mass_height - self.pit_clearance
         return max(0.0, self.substrate_top - bottom)
 
-    def replace(self, **changes: float) -> "Geometry":
+    def replace(self, **changes: float) -> Geometry:
         unknown = sorted(set(changes) - set(GEOMETRY_KEYS))
         _refuse(not unknown, f"unknown geometry key {unknown[0]!r}; allowed: {', '.join(GEOMETRY_KEYS)}" if unknown else "")
         return dataclasses.replace(self, **changes)
@@ -218,7 +225,8 @@ class Operation:
     def __post_init__(self) -> None:
         _check_numbers(self, "operation", optional=("sense_bias",))
         for key in ("Q1", "Q2"):
-            _refuse(getattr(self, key) > 0, f"operation.{key}={getattr(self, key):g} is not allowed: a quality factor must be > 0")
+            _refuse(getattr(self, key) > 0,
+                    f"operation.{key}={getattr(self, key):g} is not allowed: a quality factor must be > 0")
         for key in ("drive_bias", "drive_ac", "sense_bias"):
             v = getattr(self, key)
             if v is not None:
@@ -230,9 +238,10 @@ class Operation:
         """Substrate rate in rad/s."""
         return math.radians(self.Omega_z_dps)
 
-    def replace(self, **changes: float) -> "Operation":
+    def replace(self, **changes: float) -> Operation:
         unknown = sorted(set(changes) - set(OPERATION_KEYS))
-        _refuse(not unknown, f"unknown operation key {unknown[0]!r}; allowed: {', '.join(OPERATION_KEYS)}" if unknown else "")
+        _refuse(not unknown,
+                f"unknown operation key {unknown[0]!r}; allowed: {', '.join(OPERATION_KEYS)}" if unknown else "")
         return dataclasses.replace(self, **changes)
 
     def to_dict(self) -> dict[str, float | None]:

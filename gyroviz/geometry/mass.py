@@ -29,7 +29,8 @@ class MassProperties:
     @property
     def principal(self) -> tuple[float, float, float]:
         """Diagonal (Ixx, Iyy, Izz): the body axes are principal axes by symmetry."""
-        return tuple(float(v) for v in np.diag(self.inertia))
+        x, y, z = (float(v) for v in np.diag(self.inertia))
+        return x, y, z
 
     @property
     def off_diagonal(self) -> float:
@@ -37,7 +38,7 @@ class MassProperties:
         I = self.inertia
         return float(np.max(np.abs(I - np.diag(np.diag(I)))) / np.max(np.abs(np.diag(I))))
 
-    def __add__(self, other: "MassProperties") -> "MassProperties":
+    def __add__(self, other: MassProperties) -> MassProperties:
         m = self.mass + other.mass
         return MassProperties(m, (self.mass * self.center + other.mass * other.center) / m,
                               self.inertia + other.inertia)

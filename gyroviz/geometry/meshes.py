@@ -17,8 +17,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import cast
 
-import numpy as np
 import trimesh
 
 from gyroviz.files import replacing
@@ -155,10 +155,10 @@ def build_meshes(geometry: Geometry | None = None) -> dict[str, trimesh.Trimesh]
     plate and the proof mass as two closed shells, coloured apart (COLORS).
     """
     parts = build_parts(geometry)
-    meshes = {}
+    meshes: dict[str, trimesh.Trimesh] = {}
     for body, names in BODIES.items():
         members = [parts[n].mesh for n in names if n in parts]
-        meshes[body] = members[0].copy() if len(members) == 1 else trimesh.util.concatenate(members)
+        meshes[body] = members[0].copy() if len(members) == 1 else cast(trimesh.Trimesh, trimesh.util.concatenate(members))
     return meshes
 
 
@@ -200,7 +200,7 @@ def export_glb(out_dir: str | Path, geometry: Geometry | None = None) -> dict[st
 
 def load_glb(path: str | Path) -> dict[str, trimesh.Trimesh]:
     """The parts (node name -> mesh, metres) of a body's GLB file."""
-    scene = trimesh.load(str(path), force="scene", process=False)
+    scene = cast(trimesh.Scene, trimesh.load(str(path), force="scene", process=False))
     return {name: scene.geometry[geom].copy().apply_transform(scene.graph[name][0])
             for name in scene.graph.nodes_geometry
             for geom in [scene.graph[name][1]]}

@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -46,7 +47,7 @@ def export(path: str | os.PathLike, fmt: str, out: str | os.PathLike | None = No
         raise RecordingError(f"{final} exists; it is never overwritten (give another --out)")
     rec = load(path)
     run = rec.run
-    columns = {"tau": run.tau, "t": run.t, "phi": run.phi, "dphi": run.dphi, "theta": run.theta,
+    columns: dict[str, Any] = {"tau": run.tau, "t": run.t, "phi": run.phi, "dphi": run.dphi, "theta": run.theta,
                "dtheta": run.dtheta}
     info = {"metadata": rec.metadata, "status": rec.status}
     part = final.with_name(final.name + ".part")

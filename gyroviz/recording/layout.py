@@ -21,8 +21,8 @@ from __future__ import annotations
 import json
 import math
 import zlib
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Mapping
 
 import numpy as np
 
@@ -53,7 +53,7 @@ LAYOUT = ((TOPIC_SAMPLES, "gyroviz.SampleBlock"), (TOPIC_PLOT, "gyroviz.Sample")
 
 def ns(t: float) -> int:
     """Seconds -> integer nanoseconds, the MCAP log time."""
-    return int(round(t * 1e9))
+    return round(t * 1e9)
 
 
 def check_time_span(tau_end: float, omega1: float) -> None:
@@ -88,7 +88,7 @@ def parse_promise(text: str | None) -> dict[int, tuple[str, str, int | None]]:
     written before the promise was stored had the same channels in the same order."""
     if text is None:
         return {i: (topic, name, None) for i, (topic, name) in enumerate(LAYOUT, 1)}
-    out = {}
+    out: dict[int, tuple[str, str, int | None]] = {}
     for item in text.split(";"):
         i, topic, name, crc = item.split("=")
         out[int(i)] = (topic, name, int(crc))
@@ -129,8 +129,10 @@ def register(w: McapWriter, exaggerate: float) -> Channels:
     channel comes at the end)."""
     data = schema_data()
     meta = {TOPIC_SAMPLES: {"samples_per_message": str(BLOCK)}, TOPIC_TF: {"exaggerate": repr(exaggerate)}}
-    ids = [w.add_channel(topic, w.add_schema(name, data[name]), meta.get(topic)) for topic, name in LAYOUT]
-    return Channels(*ids, envelope_schema=w.add_schema("gyroviz.EnvelopeBlock", data["gyroviz.EnvelopeBlock"]))
+    samples, plot, tf, scene_ = (w.add_channel(topic, w.add_schema(name, data[name]), meta.get(topic))
+                                 for topic, name in LAYOUT)
+    envelope = w.add_schema("gyroviz.EnvelopeBlock", data["gyroviz.EnvelopeBlock"])
+    return Channels(samples, plot, tf, scene_, envelope_schema=envelope)
 
 
 def write_scene(w: McapWriter, ch: Channels, glbs: Mapping[str, bytes]) -> None:
@@ -165,7 +167,7 @@ def write_views(w: McapWriter, ch: Channels, tau: np.ndarray, y: np.ndarray, sta
     tfs = scene.frame_transforms(t, params.omega_z * tau[idx], exaggerate * y[0, idx], exaggerate * y[2, idx])
     size = schema.SAMPLE_SIZE
     stamps = np.round(t * 1e9).astype(np.int64).tolist()  # ns(), vectorised
-    messages = []
+    messages: list[tuple[int, int, int, list[bytes]]] = []
     for j, (i, stamp) in enumerate(zip(idx.tolist(), stamps)):
         messages += ((ch.plot, stamp, i, [plot[j * size:(j + 1) * size]]), (ch.tf, stamp, i, [tfs[j]]))
     for c in range(0, len(messages), 2048):

@@ -146,7 +146,7 @@ def info(path: Path) -> RecordingInfo:
                              message=f"still being written by {describe(exc.pid)}")
     except RecordingError as exc:
         return RecordingInfo(path, stem(path), created=_mtime(path), status="damaged", message=str(exc), size=size)
-    except Exception as exc:  # noqa: BLE001 - one unreadable file must not stop the listing
+    except Exception as exc:
         return RecordingInfo(path, stem(path), created=_mtime(path), status="damaged", size=size,
                              message=f"{path}: cannot be read: {type(exc).__name__}: {exc}")
     return dataclasses.replace(row, size=size)

@@ -17,7 +17,7 @@ from pathlib import Path
 try:
     import fcntl
 except ImportError:  # pragma: no cover - not on Windows
-    fcntl = None
+    fcntl = None  # type: ignore[assignment]
 
 from gyroviz.errors import RecordingError
 
@@ -45,7 +45,7 @@ def hold(fd: int) -> None:
             pass
 
 
-def writer_of(path: str | os.PathLike) -> int | None | bool:
+def writer_of(path: str | os.PathLike) -> int | bool | None:
     """The PID of the process writing `path` (``0`` if it cannot be found), or False if the
     file is not live (or cannot be opened)."""
     if fcntl is None:

@@ -19,7 +19,7 @@ import os
 import struct
 import threading
 from collections import defaultdict
-from typing import Iterable, Sequence
+from collections.abc import Iterable, Sequence
 
 import numpy as np
 
@@ -29,8 +29,20 @@ except ImportError:  # pragma: no cover
     from zlib import crc32
 from mcap.data_stream import RecordBuilder
 from mcap.opcode import Opcode
-from mcap.records import (Attachment, AttachmentIndex, Channel, ChunkIndex, DataEnd, Footer, Header, Metadata,
-                          MetadataIndex, Schema, Statistics, SummaryOffset)
+from mcap.records import (
+    Attachment,
+    AttachmentIndex,
+    Channel,
+    ChunkIndex,
+    DataEnd,
+    Footer,
+    Header,
+    Metadata,
+    MetadataIndex,
+    Schema,
+    Statistics,
+    SummaryOffset,
+)
 
 MAGIC = b"\x89MCAP0\r\n"
 # opcode, record length, message start / end time, uncompressed size, CRC, compression "" (u32 length), records length
@@ -74,8 +86,9 @@ class McapWriter:
         self._span: list[int] = []  # [first, last] message log time
         self._wake = threading.Event()
         self._closing = False
-        self._thread = threading.Thread(target=self._sync, name="gyroviz-mcap-sync", daemon=True)
-        self._thread.start()
+        thread = threading.Thread(target=self._sync, name="gyroviz-mcap-sync", daemon=True)
+        thread.start()
+        self._thread: threading.Thread | None = thread
         self._write([MAGIC])
         self._record(Header(profile="", library=library))
 
@@ -180,14 +193,15 @@ class McapWriter:
         self._span = [min(self._span[0], start), max(self._span[1], end)] if self._span else [start, end]
         buffers[0] = _CHUNK_HEAD.pack(Opcode.CHUNK, 40 + size, start, end, size, crc, 0, size)
         chunk_start, chunk_length = self.pos, _CHUNK_HEAD.size + size
-        indexes, offsets = [], {}  # the message indexes follow the chunk, in the same system call
+        index_records: list[bytes] = []
+        offsets: dict[int, int] = {}  # the message indexes follow the chunk, in the same system call
         at = chunk_start + chunk_length
         for channel, records in index.items():
             body = np.asarray(records, dtype="<u8").tobytes()  # (log time, offset) pairs
             offsets[channel] = at
-            indexes += (_INDEX_HEAD.pack(Opcode.MESSAGE_INDEX, 6 + len(body), channel, len(body)), body)
+            index_records += (_INDEX_HEAD.pack(Opcode.MESSAGE_INDEX, 6 + len(body), channel, len(body)), body)
             at += _INDEX_HEAD.size + len(body)
-        indexes = b"".join(indexes)
+        indexes = b"".join(index_records)
         self._write([*buffers, indexes])
         self._chunks.append(ChunkIndex(message_start_time=start, message_end_time=end, chunk_start_offset=chunk_start,
                                        chunk_length=chunk_length, message_index_offsets=offsets,
@@ -216,14 +230,15 @@ class McapWriter:
         start, end = min(times), max(times)
         self._span = [min(self._span[0], start), max(self._span[1], end)] if self._span else [start, end]
         chunk_start, chunk_length = self.pos, len(head) + stored
-        indexes, offsets = [], {}
+        index_records: list[bytes] = []
+        offsets: dict[int, int] = {}
         at = chunk_start + chunk_length
         for channel, records in index.items():
             body = np.asarray(records, dtype="<u8").tobytes()
             offsets[channel] = at
-            indexes += (_INDEX_HEAD.pack(Opcode.MESSAGE_INDEX, 6 + len(body), channel, len(body)), body)
+            index_records += (_INDEX_HEAD.pack(Opcode.MESSAGE_INDEX, 6 + len(body), channel, len(body)), body)
             at += _INDEX_HEAD.size + len(body)
-        indexes = b"".join(indexes)
+        indexes = b"".join(index_records)
         self._write([head, data, indexes])
         self._chunks.append(ChunkIndex(message_start_time=start, message_end_time=end, chunk_start_offset=chunk_start,
                                        chunk_length=chunk_length, message_index_offsets=offsets,

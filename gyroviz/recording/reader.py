@@ -25,10 +25,16 @@ from mcap.opcode import Opcode
 from mcap.records import Attachment, Channel, Chunk, DataEnd, Footer, Message, Metadata, Schema, Statistics
 from mcap.stream_reader import CRCValidationError, StreamReader
 
+from gyroviz.core.params import PARAM_NAMES, Params
+from gyroviz.core.simulate import Run, SolverStats
+from gyroviz.errors import GyrovizError, RecordingError
+from gyroviz.recording import layout, schema
+from gyroviz.recording.lock import check_not_live
+
 try:
     import zstandard
 except ImportError:  # pragma: no cover
-    zstandard = None
+    zstandard = None  # type: ignore[assignment]
 _ZSTD_ERROR = zstandard.ZstdError if zstandard is not None else ValueError
 try:
     import lz4.frame
@@ -38,12 +44,6 @@ try:  # ISA-L's CRC-32: the same polynomial, several times faster than zlib's
     from isal.isal_zlib import crc32
 except ImportError:  # pragma: no cover
     from zlib import crc32
-
-from gyroviz.core.params import PARAM_NAMES, Params
-from gyroviz.core.simulate import Run, SolverStats
-from gyroviz.errors import GyrovizError, RecordingError
-from gyroviz.recording import layout, schema
-from gyroviz.recording.lock import check_not_live
 
 MAGIC = b"\x89MCAP0\r\n"
 FOOTER_BYTES = 1 + 8 + 8 + 8 + 4
@@ -203,15 +203,12 @@ class Content:
         cols = {k: np.concatenate([b[i + 1] for b in self.envelope]) for i, k in enumerate(schema.ENVELOPE_FIELDS)}
         meta = self.envelope_channel.metadata if self.envelope_channel else {}
         if meta.get("kind") == "slowflow":
-            try:
-                from gyroviz.core.slowflow import Envelope
-            except ImportError:
-                Envelope = None
-            if Envelope is not None:
-                s, tau = params.sigma, cols["tau"]
-                return Envelope(tau, cols["a1"], cols["a2"], cols["Psi1"], cols["Psi2"],
-                                s * tau - cols["Psi1"], s * tau - cols["Psi2"], params,
-                                meta.get("equations", "corrected"), meta.get("refined", "False") == "True")
+            from gyroviz.core.slowflow import Envelope
+
+            s, tau = params.sigma, cols["tau"]
+            return Envelope(tau, cols["a1"], cols["a2"], cols["Psi1"], cols["Psi2"],
+                            s * tau - cols["Psi1"], s * tau - cols["Psi2"], params,
+                            meta.get("equations", "corrected"), meta.get("refined", "False") == "True")
         from gyroviz.core.steady import HarmonicEnvelope
 
         return HarmonicEnvelope(cols["tau"], cols["a1"], cols["a2"], cols["Psi1"], cols["Psi2"])
@@ -415,9 +412,9 @@ def _verify(c: Content, path: Path, whole: bool) -> None:
                 counts = json.loads(counts)
             except ValueError:
                 raise RecordingError(f"{bad}its status' message counts are not valid JSON") from None
-            by_topic = {}
+            by_topic: dict[str, int] = {}
             for cid, k in c.counts.items():
-                topic = c.topic(cid)
+                topic = c.topic(cid) or ""
                 by_topic[topic] = by_topic.get(topic, 0) + k
             for topic, k in counts.items():
                 if by_topic.get(topic, 0) != k:

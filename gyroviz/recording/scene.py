@@ -9,6 +9,7 @@ attached to the frame it turns with: substrate and anchors to ``substrate``, the
 from __future__ import annotations
 
 import struct
+from collections.abc import Mapping
 
 import numpy as np
 from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
@@ -27,7 +28,7 @@ def mesh_glbs() -> tuple[dict[str, bytes], str]:
     return dict(glb_files()), "gyroviz.assets"
 
 
-def scene_update(glbs: dict[str, bytes]) -> bytes:
+def scene_update(glbs: Mapping[str, bytes]) -> bytes:
     """One SceneUpdate with a frame-locked model entity per body."""
     update = SceneUpdate()
     for name, data in glbs.items():
@@ -62,7 +63,7 @@ def frame_transforms(t: np.ndarray, substrate_angle: np.ndarray, phi: np.ndarray
         sec, nanos = divmod(stamp, 1_000_000_000)
         ts = (b"\x08" + varint(sec) if sec else b"") + (b"\x10" + varint(nanos) if nanos else b"")
         ts = b"\x0a" + varint(len(ts)) + ts
-        parts = []
+        parts: list[bytes] = []
         for (names, rot), (x, y, z, w) in zip(_HEADS, q3):
             body = ts + names + rot + _QUAT.pack(0x09, x, 0x11, y, 0x19, z, 0x21, w)
             parts += (b"\x0a", varint(len(body)), body)

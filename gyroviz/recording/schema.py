@@ -87,12 +87,12 @@ _BLOCK_TAGS = [_packed_tag(i + 2) for i in range(len(BLOCK_FIELDS))]
 _ENVELOPE_TAGS = [_packed_tag(i + 1) for i in range(len(ENVELOPE_FIELDS))]
 
 
-def packed_pieces(tags: list[bytes], columns, head: bytes = b"") -> list:
+def packed_pieces(tags: list[bytes], columns, head: bytes = b"") -> list[bytes | memoryview]:
     """`head` followed by packed double fields (tag, byte length, raw float64 bytes), as a
     list of buffers: the columns themselves, not copies, so the writer can send them as they are."""
-    parts = [head]
+    parts: list[bytes | memoryview] = [head]
     for tag, column in zip(tags, columns):
-        data = memoryview(np.ascontiguousarray(column, dtype="<f8")).cast("B")
+        data = memoryview(np.ascontiguousarray(column, dtype="<f8")).cast("B")  # type: ignore[arg-type]  # numpy arrays are buffers; the stubs lack __buffer__
         parts += (tag + varint(data.nbytes), data)
     return parts
 

@@ -18,10 +18,12 @@ import os
 import re
 import threading
 import zlib
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Literal
 
 import numpy as np
+
 from gyroviz.core.params import PARAM_NAMES, Params
 from gyroviz.errors import ParameterError, RecordingError
 from gyroviz.recording import layout, lock, scene
@@ -114,7 +116,7 @@ class Recorder:
         if isinstance(max_frames, bool) or not isinstance(max_frames, int) or max_frames < 2:
             raise RecordingError(f"max_frames={max_frames!r} is not allowed: an integer >= 2")
         check_name(name)
-        if "tau_end" in (solver or {}):  # before any file exists: a run whose log times overflow is refused
+        if solver and "tau_end" in solver:  # before any file exists: a run whose log times overflow is refused
             layout.check_time_span(solver["tau_end"], params.omega1)
         if compression not in COMPRESSIONS:
             raise RecordingError(f"compression={compression!r} is not allowed: one of {', '.join(map(repr, COMPRESSIONS))}")
@@ -130,10 +132,13 @@ class Recorder:
         self._auto_name = name is None
         self.name = self._unique(name or default_name(preset, self.created.replace(tzinfo=None)))
         self.status = ""
-        self._writer = self._channels = None
-        self._tau = self._y = None
+        self._writer: McapWriter | None = None
+        self._channels: layout.Channels | None = None
+        self._tau: np.ndarray | None = None
+        self._y: np.ndarray | None = None
         self._lock = threading.Lock()  # on_samples may come from simulate's helper thread
-        self._stride = self._n = None  # of the decimated views, and the run's length: from the first samples
+        self._stride: int | None = None  # of the decimated views, and the run's length: from the first samples
+        self._n: int | None = None
         self._written = 0  # samples handed over, contiguous from 0
         self._flushed = 0  # of which written to the file
         self._viewed = 0  # of which the decimated views are written
@@ -163,10 +168,10 @@ class Recorder:
         return f"{name}-{k}"
 
     # Context manager ------------------------------------------------------------------------
-    def __enter__(self) -> "Recorder":
+    def __enter__(self) -> Recorder:
         return self.open()
 
-    def __exit__(self, exc_type, exc, tb) -> bool:
+    def __exit__(self, exc_type, exc, tb) -> Literal[False]:
         if not self.status:
             if exc_type is None:
                 self.abort("unfinished", "the recording block ended without Recorder.finish()")
@@ -180,7 +185,7 @@ class Recorder:
                 self.abort("failed", f"{exc_type.__name__}: {exc}")
         return False
 
-    def open(self) -> "Recorder":
+    def open(self) -> Recorder:
         """Create ``NAME.mcap.part``; write the header, metadata, configuration and meshes."""
         if self._writer is not None:
             raise RecordingError(f"recording {str(self.part_path)!r} is already open")
@@ -259,6 +264,9 @@ class Recorder:
 
     def _flush(self, stop: int) -> None:
         w, ch = self._writer, self._channels
+        # samples come only after open() and the first on_samples, which set all four
+        assert w is not None and ch is not None and self._tau is not None and self._y is not None
+        assert self._stride is not None
         if stop > self._flushed:
             layout.write_samples(w, ch, self._flushed, stop, self._tau, self._y, self.params.omega1)
             self._flushed = stop  # before the views: if they fail, closing must not write these again
@@ -333,8 +341,9 @@ class Recorder:
     def _close_locked(self, status: str, message: str, stats, envelope) -> None:
         self.status = status
         w, ch = self._writer, self._channels
+        assert w is not None and ch is not None  # closing comes after open()
         info = {"status": status, "message": message, "samples": str(self._written),
-                "tau_last": repr(float(self._tau[self._written - 1])) if self._written else "nan",
+                "tau_last": repr(float(self._tau[self._written - 1])) if self._tau is not None and self._written else "nan",
                 "finished": _dt.datetime.now().astimezone().isoformat()}
         if stats is not None:
             info.update({f"stats.{k}": repr(getattr(stats, k))
@@ -345,7 +354,8 @@ class Recorder:
             if self._written:
                 info["stride"] = str(self._stride)
             if envelope is not None:
-                layout.write_envelope(w, ch, *envelope, self.params.omega1)
+                kind, env = envelope
+                layout.write_envelope(w, ch, kind, env, self.params.omega1)
             info["messages"] = json.dumps(w.counts_by_topic(), sort_keys=True)
             w.add_metadata(layout.META_STATUS, layout.sealed(info))
             w.finish()
@@ -357,7 +367,8 @@ class Recorder:
     def _fail(self, exc: OSError):
         self.status = self.status or "failed"
         try:
-            self._writer.close()
+            if self._writer is not None:
+                self._writer.close()
         except OSError:
             pass
         raise RecordingError(f"cannot write {str(self.part_path)!r}: {exc.strerror or exc}") from None

@@ -23,6 +23,7 @@ from gyroviz.viewer.decimate import bucket_size, stride
 from gyroviz.viewer.motion import (  # noqa: F401 (re-exported: the CLI and compare use them from here)
     MAX_TRANSFORMS,
     TIMELINE_STROBE,
+    Motion,
     auto_exaggeration,
     auto_factors,
     log_motion,
@@ -77,7 +78,7 @@ class LogInfo:
     scales: Scales | None = None
     analytic: bool = False
     residuals: bool = False
-    motion: object = None
+    motion: Motion | None = None
 
     @property
     def decimation(self) -> str:

@@ -241,7 +241,8 @@ def log_motion(rr, rec, P, run, *, exaggerate="auto", exaggerate_turn="auto", ma
                          f"true gap would let {' and '.join(d.true_limit.binding)} overlap above "
                          f"×{d.true_limit.factor:.3g}")
         if d.overlap:
-            label += f"\n×{k:g} DRAWS {d.limit.binding[0].upper()} THROUGH {d.limit.binding[1].upper()} (largest clear ×{d.limit.factor:.3g})"
+            label += (f"\n×{k:g} DRAWS {d.limit.binding[0].upper()} THROUGH {d.limit.binding[1].upper()} "
+                      f"(largest clear ×{d.limit.factor:.3g})")
             notes.append(f"3D: ×{k:g} puts {d.limit.binding[0]} through {d.limit.binding[1]} even with the gap "
                          f"drawn {gap:g} µm; the largest factor that keeps the bodies apart is "
                          f"×{d.limit.factor:.3g}")
@@ -259,8 +260,8 @@ def log_motion(rr, rec, P, run, *, exaggerate="auto", exaggerate_turn="auto", ma
     turn_per_sample = abs(kt * params.omega_z) * dtau
     s_sub = max(s, s * int(TURN_STEP / (turn_per_sample * s))) if turn_per_sample > 0 else n
     sub = np.arange(0, n, s_sub)
-    index = lambda idx: [rr.TimeColumn(E.TIMELINE_T, duration=t[idx]),
-                         rr.TimeColumn(E.TIMELINE_SAMPLE, sequence=idx)]
+    def index(idx):
+        return [rr.TimeColumn(E.TIMELINE_T, duration=t[idx]), rr.TimeColumn(E.TIMELINE_SAMPLE, sequence=idx)]
     points: dict[str, int] = {}
     # the local rotations of the scene graph (gyroviz.core.kinematics.orientations: substrate
     # about z, gimbal about x, plate about the gimbal's y), without the world products
@@ -301,7 +302,7 @@ def _log_scene(rr, rec, P, meshes, size: float, label: str, strobe_text: str, tr
     rr.log(P(E.LABEL), rr.Points3D([LABEL_AT * size], radii=0.0, show_labels=True,
                                    labels=[label], colors=(230, 230, 230)), static=True, recording=rec)
     # what the 3D view shows depends on the timeline: one label per timeline, at its start
-    rr.log(P(STROBE_LABEL), rr.Points3D([(LABEL_AT + (0.0, 0.0, -0.14)) * size], radii=0.0, show_labels=True,
+    rr.log(P(STROBE_LABEL), rr.Points3D([(LABEL_AT + np.array([0.0, 0.0, -0.14])) * size], radii=0.0, show_labels=True,
                                         colors=(200, 220, 160)), static=True, recording=rec)
     for index, text in (([rr.TimeColumn(TIMELINE_STROBE, duration=[0.0])], strobe_text),
                         ([rr.TimeColumn(E.TIMELINE_T, duration=[0.0]), rr.TimeColumn(E.TIMELINE_SAMPLE, sequence=[0])],

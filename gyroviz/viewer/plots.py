@@ -112,7 +112,7 @@ def label_glyphs(r: float) -> int:
     """Characters of the widest tick label of [-r, r]: the minus and the digits of its largest
     labelled power-of-ten multiple ("-10" for r = 15)."""
     step = 10.0 ** math.floor(math.log10(r))
-    return 1 + len(str(int(round(step * math.floor(r / step + 1e-9)))))
+    return 1 + len(str(round(step * math.floor(r / step + 1e-9))))
 
 
 def angle_scale(peak: float) -> Scale:

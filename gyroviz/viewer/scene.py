@@ -44,7 +44,7 @@ def body_colors() -> dict[str, tuple[int, int, int]]:
 
 
 def _rgb(color) -> tuple[int, int, int]:
-    return tuple(int(round(255 * c)) for c in color[:3])
+    return tuple(round(255 * c) for c in color[:3])
 
 
 def flat(name: str, vertices: np.ndarray, faces: np.ndarray, color) -> BodyMesh:

@@ -32,9 +32,10 @@ import subprocess
 import sys
 import time
 import urllib.parse
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 from gyroviz.errors import ParameterError, RecordingError
 
@@ -169,6 +170,7 @@ class Sink:
             return
         self._done = True
         if self.mode == "save":
+            assert self.path is not None and self._part is not None  # a "save" sink is made with both
             self.rec.flush()
             self.rec.disconnect()
             self._unlock()
@@ -201,7 +203,7 @@ class Sink:
         self._done = True
         try:
             self.rec.disconnect()
-        except Exception:  # noqa: BLE001 - best effort on the way out
+        except Exception:
             pass
         self._unlock()
         if self._part is not None:
@@ -214,7 +216,7 @@ class Sink:
             os.close(self._lock_fd)
             self._lock_fd = None
 
-    def __enter__(self) -> "Sink":
+    def __enter__(self) -> Sink:
         return self
 
     def __exit__(self, exc_type, exc, tb) -> None:
@@ -229,17 +231,19 @@ class Sink:
         self.say(f"  web viewer:     {self._web_url}")
         self.say(f"  serving{until} (gRPC {self.url}); Ctrl-C stops")
         sys.stdout.flush()
+        assert self._server is not None  # a "serve" sink is made with its server
         try:
             wait_server(self._server, self.serve_for, self.say)
         finally:
             try:
                 self.rec.disconnect()  # before the server goes, so the SDK has nothing left to send
-            except Exception:  # noqa: BLE001
+            except Exception:
                 pass
             self._stop_server()
 
     def _stop_server(self) -> None:
-        stop_process(self._server)
+        if self._server is not None:
+            stop_process(self._server)
 
 
 def start_web_server(bind: str, grpc_port: int, web_port: int, file: str | Path | None = None):
@@ -253,7 +257,7 @@ def start_web_server(bind: str, grpc_port: int, web_port: int, file: str | Path 
     cmd = [rerun_executable(), *([str(file)] if file is not None else []), "--serve-web", "--bind", bind,
            "--port", str(grpc_port), "--web-viewer-port", str(web_port)]
     server = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                              start_new_session=True, preexec_fn=_die_with_parent())  # noqa: PLW1509 - one system call
+                              start_new_session=True, preexec_fn=_die_with_parent())
     host = "127.0.0.1" if bind in ("0.0.0.0", "::") else bind
     deadline = time.monotonic() + 15.0
     while not _port_busy(host, grpc_port):
@@ -426,7 +430,7 @@ def _open_file(rec, path: Path, blueprint, reason: str, say) -> Sink:
     hold(fd)  # `gyroviz list` and `clean` see the .rrd.part is live
     try:
         rec.save(part, default_blueprint=blueprint)
-    except Exception as exc:  # noqa: BLE001 - the SDK's own errors: one line, no partial file left
+    except Exception as exc:
         os.close(fd)
         part.unlink(missing_ok=True)
         raise RecordingError(f"cannot write {path}: {exc}") from None

@@ -105,7 +105,7 @@ def snapshot(rrd: str | Path, out: str | Path, *, time_s: float | None = None, t
     port = _free_port()
     cmd = [rerun_executable(), "--headless", "--port", str(port), "--window-size", f"{size[0]}x{size[1]}",
            "--hide-welcome-screen", "--memory-limit", "75%"]
-    log = tempfile.TemporaryFile()
+    log = tempfile.TemporaryFile()  # noqa: SIM115  (closed with the process below, read on failure)
     env = {**os.environ, "NO_COLOR": "1", "RUST_LOG_STYLE": "never"}  # plain text for error lines
     proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=log, stderr=log, start_new_session=True, env=env)
     deadline = time.monotonic() + timeout
@@ -118,6 +118,7 @@ def snapshot(rrd: str | Path, out: str | Path, *, time_s: float | None = None, t
         png = _stable_png(client, proc, deadline, log, view_id, max_size)
     finally:
         stop_process(proc)
+        log.close()
     out.parent.mkdir(parents=True, exist_ok=True)
     with replacing(out) as part:
         part.write_bytes(png)
