@@ -6,7 +6,7 @@ killed with SIGKILL once a fraction of the run's samples were taken (the last mo
 `finish` writes the closing records), then the `.part` is recovered. Printed: samples
 computed (those the recorder had taken when the child died: the last count it printed), samples
 recovered, samples lost, whether the recovered samples are bit-exact against a reference run, and whether at most one chunk
-(`layout.CHUNK_SAMPLES`) was lost. Goal: at most one chunk lost at every moment.
+(`channels.CHUNK_SAMPLES`) was lost. Goal: at most one chunk lost at every moment.
 
     python benchmarks/bench_faults.py          # TAU_END=1.2e6 (5.9 M samples, 290 MB a run)
 """
@@ -78,11 +78,11 @@ def main() -> int:
     from gyroviz.core.simulate import simulate
     from gyroviz.errors import RecordingError
     from gyroviz.presets import get_preset
-    from gyroviz.recording import layout, load, recover
+    from gyroviz.recording import channels, load, recover
 
     params = get_preset("paper").params
     ref = simulate(params, TAU_END)
-    print(f"reference run: {len(ref):,} samples; chunk = {layout.CHUNK_SAMPLES:,} samples")
+    print(f"reference run: {len(ref):,} samples; chunk = {channels.CHUNK_SAMPLES:,} samples")
     print(f"{'kill at':>12} {'computed':>11} {'recovered':>11} {'lost':>8}  bit-exact  <= 1 chunk")
     ok_all = True
     for when in (*FRACTIONS, "finishing"):
@@ -101,7 +101,7 @@ def main() -> int:
                     print(f"  recover: {exc}")
                     exact = False
             lost = computed - n
-            ok = exact and lost < layout.CHUNK_SAMPLES
+            ok = exact and lost < channels.CHUNK_SAMPLES
             ok_all &= ok
             label = when if isinstance(when, str) else f"{when:.0%} of run"
             print(f"{label:>12} {computed:>11,} {n:>11,} {lost:>8,}  {'yes' if exact else 'NO':>9}  "

@@ -21,9 +21,9 @@ TAU_END = 1.2e4
 def record(out, name, preset="paper", spp=32, tau_end=TAU_END):
     params = get_preset(preset).params
     with Recorder(out, name, params=params, preset=preset,
-                  solver={"tau_end": tau_end, "samples_per_period": spp, "rtol": 1e-10, "atol": 1e-14}) as rec:
-        rec.finish(simulate(params, tau_end, samples_per_period=spp, callback=rec.on_samples))
-    return rec.path
+                  solver={"tau_end": tau_end, "samples_per_period": spp, "rtol": 1e-10, "atol": 1e-14}) as recorder:
+        recorder.finish(simulate(params, tau_end, samples_per_period=spp, callback=recorder.on_samples))
+    return recorder.path
 
 
 @pytest.fixture(scope="module")

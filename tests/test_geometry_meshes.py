@@ -115,8 +115,8 @@ def test_glb_reader_applies_node_transforms_and_refuses_other_files():
 
 
 def test_viewer_and_recorder_share_the_shipped_meshes(tmp_path):
-    from gyroviz.recording.scene import mesh_glbs
-    from gyroviz.viewer.scene import device_meshes
+    from gyroviz.recording.foxglove_scene import mesh_glbs
+    from gyroviz.viewer.body_meshes import device_meshes
 
     glbs, source = mesh_glbs()
     meshes, viewer_source = device_meshes()

@@ -23,8 +23,8 @@ from gyroviz.geometry.clearance import max_factor
 from gyroviz.presets import get_preset
 from gyroviz.viewer import entities as E
 from gyroviz.viewer import log_run
+from gyroviz.viewer.body_meshes import device_meshes
 from gyroviz.viewer.motion import TIMELINE_STROBE
-from gyroviz.viewer.scene import device_meshes
 
 TAU_END = 3000.0
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -19,9 +20,9 @@ from mcap_protobuf.decoder import DecoderFactory
 import gyroviz
 from gyroviz.core.kinematics import orientations
 from gyroviz.core.simulate import simulate
-from gyroviz.errors import RecordingError, SimulationError
+from gyroviz.errors import ParameterError, RecordingError, SimulationError
 from gyroviz.presets import get_preset
-from gyroviz.recording import Recorder, layout, list_recordings, load, recover
+from gyroviz.recording import Recorder, channels, list_recordings, load, recover
 
 TAU_END = 2.0e4  # ~100k samples: several chunks, 0.1 s of integration
 
@@ -33,10 +34,10 @@ def bits(x) -> np.ndarray:
 def record(out, name=None, preset="paper", tau_end=TAU_END, **changes):
     params = get_preset(preset).params.replace(**changes) if changes else get_preset(preset).params
     solver = {"tau_end": tau_end, "samples_per_period": 32, "rtol": 1e-10, "atol": 1e-14}
-    with Recorder(out, name, params=params, preset=preset, solver=solver, config={"test": True}) as rec:
-        run = simulate(params, tau_end, callback=rec.on_samples)
-        rec.finish(run)
-    return rec.path, run
+    with Recorder(out, name, params=params, preset=preset, solver=solver, config={"test": True}) as recorder:
+        run = simulate(params, tau_end, callback=recorder.on_samples)
+        recorder.finish(run)
+    return recorder.path, run
 
 
 @pytest.fixture(scope="module")
@@ -53,7 +54,7 @@ def test_round_trip_through_the_mcap_library(recorded):
     starts = []
     with open(path, "rb") as f:
         reader = make_reader(f, validate_crcs=True, decoder_factories=[DecoderFactory()])
-        for _, _channel, _message, decoded in reader.iter_decoded_messages(topics=[layout.TOPIC_SAMPLES]):
+        for _, _channel, _message, decoded in reader.iter_decoded_messages(topics=[channels.TOPIC_SAMPLES]):
             starts.append(decoded.start)
             for k in cols:
                 cols[k].append(np.array(getattr(decoded, k)))
@@ -103,22 +104,22 @@ def test_message_indexes_point_at_their_messages(recorded):
 
 def test_load_gives_the_run_back_bit_exact(recorded):
     path, run = recorded
-    rec = gyroviz.load(path)  # the public lazy name
+    recording = gyroviz.load(path)  # the public lazy name
     for k in ("tau", "phi", "dphi", "theta", "dtheta", "t"):
-        np.testing.assert_array_equal(bits(getattr(rec.run, k)), bits(getattr(run, k)), err_msg=k)
-    assert rec.run.stats == run.stats
-    assert rec.params == run.params and rec.run.model == run.model
-    assert rec.run.samples_per_period == run.samples_per_period
-    assert rec.complete and rec.preset == "paper" and rec.name == "paper-a"
-    assert rec.config["config"] == {"test": True} and rec.config["params"] == run.params.to_dict()
+        np.testing.assert_array_equal(bits(getattr(recording.run, k)), bits(getattr(run, k)), err_msg=k)
+    assert recording.run.stats == run.stats
+    assert recording.params == run.params and recording.run.model == run.model
+    assert recording.run.samples_per_period == run.samples_per_period
+    assert recording.complete and recording.preset == "paper" and recording.name == "paper-a"
+    assert recording.config["config"] == {"test": True} and recording.config["params"] == run.params.to_dict()
     # the envelope is the slow flow of the same parameters (an independent computation)
     from gyroviz.core.slowflow import slow_flow
 
     env = slow_flow(run.params, float(run.tau[-1]))
-    np.testing.assert_array_equal(rec.envelope.a1, env.a1)
-    np.testing.assert_array_equal(rec.envelope.psi2, env.psi2)
+    np.testing.assert_array_equal(recording.envelope.a1, env.a1)
+    np.testing.assert_array_equal(recording.envelope.psi2, env.psi2)
     # derived quantities work on the loaded run
-    assert rec.run.steady_state(periods=100).a1 == run.steady_state(periods=100).a1
+    assert recording.run.steady_state(periods=100).a1 == run.steady_state(periods=100).a1
 
 
 def test_decimated_channels_decode_with_the_protobuf_classes(recorded):
@@ -126,20 +127,20 @@ def test_decimated_channels_decode_with_the_protobuf_classes(recorded):
     plot, tfs = [], []
     with open(path, "rb") as f:
         reader = make_reader(f, validate_crcs=True, decoder_factories=[DecoderFactory()])
-        for _, channel, message, m in reader.iter_decoded_messages(topics=[layout.TOPIC_PLOT, layout.TOPIC_TF,
-                                                                             layout.TOPIC_SCENE]):
-            if channel.topic == layout.TOPIC_PLOT:
+        for _, channel, message, m in reader.iter_decoded_messages(topics=[channels.TOPIC_PLOT, channels.TOPIC_TF,
+                                                                             channels.TOPIC_SCENE]):
+            if channel.topic == channels.TOPIC_PLOT:
                 plot.append((m.index, m.tau, m.phi, m.theta, message.log_time))
-            elif channel.topic == layout.TOPIC_TF:
+            elif channel.topic == channels.TOPIC_TF:
                 tfs.append(m)
             else:
                 scene = m
     idx = np.array([p[0] for p in plot])
-    stride = layout.strobe_stride(len(run), 32)
-    assert stride % 32 == 1 and len(idx) <= layout.MAX_FRAMES
+    stride = channels.strobe_stride(len(run), 32)
+    assert stride % 32 == 1 and len(idx) <= channels.MAX_FRAMES
     np.testing.assert_array_equal(idx, np.arange(0, len(run), stride))
     assert [p[2] for p in plot] == run.phi[idx].tolist()
-    assert [p[4] for p in plot] == [layout.ns(x) for x in run.t[idx]]
+    assert [p[4] for p in plot] == [channels.ns(x) for x in run.t[idx]]
     o = orientations(run.params.omega_z * run.tau[idx], run.phi[idx], run.theta[idx])
     assert [[t.child_frame_id for t in m.transforms] for m in tfs[:1]] == [["substrate", "gimbal", "plate"]]
     q = np.array([[[t.rotation.x, t.rotation.y, t.rotation.z, t.rotation.w] for t in m.transforms] for m in tfs])
@@ -158,18 +159,18 @@ def test_rerun_mcap_import_yields_the_gimbal_and_plate_transforms(recorded, tmp_
     subprocess.run([str(exe), "mcap", "convert", str(path), "-o", str(rrd)], check=True, capture_output=True)
     frames: dict[str, list] = {}
     for chunk in RrdReader(rrd).store().stream().to_chunks():
-        if chunk.entity_path == layout.TOPIC_TF and not chunk.is_static:
+        if chunk.entity_path == channels.TOPIC_TF and not chunk.is_static:
             rb = chunk.to_record_batch()
             stamps = rb.column("timestamp").cast("int64").to_pylist()
             for stamp, child, q in zip(stamps, rb.column("Transform3D:child_frame").to_pylist(),
                                        rb.column("Transform3D:quaternion").to_pylist()):
                 frames.setdefault(child[0], []).append((stamp, q[0]))
     assert {"gimbal", "plate"} <= set(frames)
-    idx = np.arange(0, len(run), layout.strobe_stride(len(run), 32))
+    idx = np.arange(0, len(run), channels.strobe_stride(len(run), 32))
     o = orientations(run.params.omega_z * run.tau[idx], run.phi[idx], run.theta[idx])
     for body, want in (("gimbal", o.gimbal_local), ("plate", o.plate_local)):
         got = sorted(frames[body])
-        assert [s for s, _ in got] == [layout.ns(x) for x in run.t[idx]]
+        assert [s for s, _ in got] == [channels.ns(x) for x in run.t[idx]]
         np.testing.assert_allclose(np.array([q for _, q in got]), want, atol=1e-7)  # Rerun keeps float32
 
 
@@ -189,7 +190,7 @@ def test_flipped_bytes_give_a_clear_error(recorded, tmp_path, where):
     data[pos] ^= 0x10
     bad = tmp_path / f"bad-{where}.mcap"
     bad.write_bytes(bytes(data))
-    with pytest.raises(RecordingError) as err:
+    with pytest.raises(RecordingError, match="damaged") as err:
         load(bad)
     assert str(bad) in str(err.value) and "damaged" in str(err.value)
     if where == "chunk":
@@ -197,7 +198,8 @@ def test_flipped_bytes_give_a_clear_error(recorded, tmp_path, where):
         # what the check protects against: the library without CRC checks returns wrong samples
         with open(bad, "rb") as f:
             reader = make_reader(f, validate_crcs=False, decoder_factories=[DecoderFactory()])
-            phi = np.concatenate([np.array(m.phi) for *_, m in reader.iter_decoded_messages(topics=[layout.TOPIC_SAMPLES])])
+            samples = reader.iter_decoded_messages(topics=[channels.TOPIC_SAMPLES])
+            phi = np.concatenate([np.array(m.phi) for *_, m in samples])
         assert len(phi) == len(run) and not np.array_equal(phi, run.phi)
 
 
@@ -215,7 +217,7 @@ def test_recover_saves_the_samples_before_a_damaged_chunk_and_keeps_the_file(rec
     got = load(out)
     assert not got.complete and got.state == "recovered" and "damaged near byte" in got.status["message"]
     # every sample before the damaged chunk (the one holding sample 70000), none from it on
-    before = 70000 // layout.CHUNK_SAMPLES * layout.CHUNK_SAMPLES
+    before = 70000 // channels.CHUNK_SAMPLES * channels.CHUNK_SAMPLES
     assert before > 0 and len(got.run) == before
     for k in ("tau", "phi", "dphi", "theta", "dtheta"):
         np.testing.assert_array_equal(bits(getattr(got.run, k)), bits(getattr(run, k)[:before]), err_msg=k)
@@ -264,7 +266,7 @@ def test_damage_anywhere_is_reported_and_recover_never_loses_the_file(recorded, 
     else:
         got = load(recover(bad))
         assert says in got.status["message"] and bad.exists()  # a damaged file is never removed
-        n = len(run) if kept_samples == "all" else 70000 // layout.CHUNK_SAMPLES * layout.CHUNK_SAMPLES
+        n = len(run) if kept_samples == "all" else 70000 // channels.CHUNK_SAMPLES * channels.CHUNK_SAMPLES
         assert len(got.run) == n
         np.testing.assert_array_equal(bits(got.run.dtheta), bits(run.dtheta[:n]))
 
@@ -279,7 +281,7 @@ def test_truncated_empty_and_foreign_files_give_one_clear_error(recorded, tmp_pa
     for name, blob in cases.items():
         p = tmp_path / name
         p.write_bytes(blob)
-        with pytest.raises(RecordingError) as err:
+        with pytest.raises(RecordingError, match=re.escape(str(p))) as err:
             load(p)
         msg = str(err.value)
         assert str(p) in msg and expect[name] in msg, msg
@@ -301,22 +303,23 @@ def test_never_overwrites_and_names_are_unique(tmp_path):
     (tmp_path / f"{a.name}.mcap").write_bytes(b"taken")
     b = Recorder(tmp_path, params=params, preset="paper")
     assert b.name == f"{a.name}-2" and b.name.startswith("paper-")
-    with pytest.raises(RecordingError, match="not allowed"):
+    with pytest.raises(ParameterError, match=r"name='\.\./escape' is not allowed"):
         Recorder(tmp_path, "../escape", params=params)
 
 
 def test_an_exception_in_the_block_leaves_a_closed_part(tmp_path):
     params = get_preset("paper").params
     handed = []
-    with pytest.raises(SimulationError, match="stop here"), Recorder(tmp_path, "boom", params=params, preset="paper") as rec:
+    with (pytest.raises(SimulationError, match="stop here"),
+          Recorder(tmp_path, "boom", params=params, preset="paper") as recorder):
         def cb(start, stop, tau, y):
-            rec.on_samples(start, stop, tau, y)
+            recorder.on_samples(start, stop, tau, y)
             handed.append(stop)
             if stop > 20000:
                 raise SimulationError("stop here")
         simulate(params, TAU_END, callback=cb)
-    assert not (tmp_path / "boom.mcap").exists() and rec.part_path.exists()
-    got = load(rec.part_path)
+    assert not (tmp_path / "boom.mcap").exists() and recorder.part_path.exists()
+    got = load(recorder.part_path)
     assert not got.complete and got.state == "failed" and "stop here" in got.status["message"]
     assert len(got.run) == handed[-1]  # every sample handed over before the error
     assert got.envelope is None
@@ -325,9 +328,9 @@ def test_an_exception_in_the_block_leaves_a_closed_part(tmp_path):
 def test_a_failure_in_the_views_leaves_every_sample_handed_over_once(tmp_path, monkeypatch):
     """The samples of a chunk are written before its views: if the views fail, closing the
     recording must not write those samples a second time."""
-    from gyroviz.recording import scene
+    from gyroviz.recording import foxglove_scene
 
-    real, calls = scene.frame_transforms, []
+    real, calls = foxglove_scene.frame_transforms, []
 
     def failing(*a):
         calls.append(1)
@@ -335,21 +338,21 @@ def test_a_failure_in_the_views_leaves_every_sample_handed_over_once(tmp_path, m
             raise MemoryError("no memory for the views")
         return real(*a)
 
-    monkeypatch.setattr(scene, "frame_transforms", failing)
+    monkeypatch.setattr(foxglove_scene, "frame_transforms", failing)
     params = get_preset("paper").params
     handed = []
     with (pytest.raises(MemoryError, match="no memory for the views"),
-          Recorder(tmp_path, "views", params=params, preset="paper", solver={"samples_per_period": 32}) as rec):
+          Recorder(tmp_path, "views", params=params, preset="paper", solver={"samples_per_period": 32}) as recorder):
         def cb(start, stop, tau, y):
             handed.append(stop)
-            rec.on_samples(start, stop, tau, y)
+            recorder.on_samples(start, stop, tau, y)
 
         simulate(params, TAU_END, callback=cb)
-    got = load(rec.part_path)
+    got = load(recorder.part_path)
     assert got.state == "failed" and "MemoryError" in got.status["message"]
     # load refuses repeated blocks; every sample handed over is there, the failing call's too
     n = len(got.run)
-    assert n == handed[-1] >= 2 * layout.CHUNK_SAMPLES  # the second chunk's views failed
+    assert n == handed[-1] >= 2 * channels.CHUNK_SAMPLES  # the second chunk's views failed
     np.testing.assert_array_equal(bits(got.run.phi), bits(simulate(params, TAU_END).phi[:n]))
 
 
@@ -357,26 +360,26 @@ def test_closing_waits_for_samples_being_written_on_another_thread(tmp_path, mon
     import threading
     import time
 
-    real, writing = layout.write_samples, threading.Event()
+    real, writing = channels.write_samples, threading.Event()
 
     def slow(*a):
         writing.set()
         time.sleep(0.3)
         real(*a)
 
-    monkeypatch.setattr(layout, "write_samples", slow)
+    monkeypatch.setattr(channels, "write_samples", slow)
     params = get_preset("paper").params
     run = simulate(params, TAU_END)
     y = np.stack([run.phi, run.dphi, run.theta, run.dtheta])
-    with Recorder(tmp_path, "race", params=params, solver={"samples_per_period": 32}) as rec:
-        writer = threading.Thread(target=rec.on_samples, args=(0, layout.CHUNK_SAMPLES, run.tau, y))
+    with Recorder(tmp_path, "race", params=params, solver={"samples_per_period": 32}) as recorder:
+        writer = threading.Thread(target=recorder.on_samples, args=(0, channels.CHUNK_SAMPLES, run.tau, y))
         writer.start()
         assert writing.wait(10)  # on_samples is inside the slow write
-        rec.abort("interrupted", "Ctrl-C while writing")
+        recorder.abort("interrupted", "Ctrl-C while writing")
         writer.join()
-    got = load(rec.part_path)
-    assert got.state == "interrupted" and len(got.run) == layout.CHUNK_SAMPLES
-    np.testing.assert_array_equal(bits(got.run.theta), bits(run.theta[:layout.CHUNK_SAMPLES]))
+    got = load(recorder.part_path)
+    assert got.state == "interrupted" and len(got.run) == channels.CHUNK_SAMPLES
+    np.testing.assert_array_equal(bits(got.run.theta), bits(run.theta[:channels.CHUNK_SAMPLES]))
 
 
 def test_a_write_that_hangs_is_not_waited_for_forever_and_nothing_is_published(tmp_path, monkeypatch):
@@ -384,37 +387,37 @@ def test_a_write_that_hangs_is_not_waited_for_forever_and_nothing_is_published(t
 
     from gyroviz.recording import writer
 
-    real, writing, release = layout.write_samples, threading.Event(), threading.Event()
+    real, writing, release = channels.write_samples, threading.Event(), threading.Event()
 
     def hung(*a):
         writing.set()
         release.wait(30)  # a stuck disk
         real(*a)
 
-    monkeypatch.setattr(layout, "write_samples", hung)
+    monkeypatch.setattr(channels, "write_samples", hung)
     monkeypatch.setattr(writer, "CLOSE_WAIT", 0.2)
     params = get_preset("paper").params
     run = simulate(params, TAU_END)
     y = np.stack([run.phi, run.dphi, run.theta, run.dtheta])
-    rec = Recorder(tmp_path, "hung", params=params, solver={"samples_per_period": 32}).open()
-    t = threading.Thread(target=rec.on_samples, args=(0, len(run), run.tau, y))
+    recorder = Recorder(tmp_path, "hung", params=params, solver={"samples_per_period": 32}).open()
+    t = threading.Thread(target=recorder.on_samples, args=(0, len(run), run.tau, y))
     t.start()
     assert writing.wait(10)
     with pytest.raises(RecordingError, match=r"still being written after 0.2 s"):
-        rec.finish(run)
-    assert rec.part_path.exists() and not rec.path.exists() and rec.status == "failed"
+        recorder.finish(run)
+    assert recorder.part_path.exists() and not recorder.path.exists() and recorder.status == "failed"
     release.set()
     t.join()
 
 
 def test_on_samples_refuses_a_time_grid_that_changes_length(tmp_path):
     params = get_preset("paper").params
-    with Recorder(tmp_path, "grid", params=params) as rec:
+    with Recorder(tmp_path, "grid", params=params) as recorder:
         tau, y = np.arange(10.0), np.zeros((4, 10))
-        rec.on_samples(0, 5, tau, y)
-        with pytest.raises(RecordingError, match="tau of 8 samples is not allowed: the first call's had 10"):
-            rec.on_samples(5, 8, tau[:8], y[:, :8])
-        rec.abort("failed", "test")
+        recorder.on_samples(0, 5, tau, y)
+        with pytest.raises(ParameterError, match="tau of 8 samples is not allowed: the first call's had 10"):
+            recorder.on_samples(5, 8, tau[:8], y[:, :8])
+        recorder.abort("failed", "test")
 
 
 KILLED = textwrap.dedent("""
@@ -423,12 +426,12 @@ KILLED = textwrap.dedent("""
     from gyroviz.presets import get_preset
     from gyroviz.recording import Recorder
     params = get_preset("paper").params
-    with Recorder(sys.argv[1], "killed", params=params, preset="paper", solver={"samples_per_period": 32}) as rec:
+    with Recorder(sys.argv[1], "killed", params=params, preset="paper", solver={"samples_per_period": 32}) as recorder:
         def cb(start, stop, tau, y):
-            rec.on_samples(start, stop, tau, y)
+            recorder.on_samples(start, stop, tau, y)
             print(stop, flush=True)
         simulate(params, 4e5, callback=cb)
-        rec.finish(None)
+        recorder.finish(None)
 """)
 
 
@@ -451,7 +454,7 @@ def test_sigkill_leaves_a_part_that_recover_turns_into_a_recording(tmp_path):
     assert not got.complete and got.state == "recovered"
     n = len(got.run)
     # everything but at most the chunk being filled (whole chunks of CHUNK_SAMPLES samples)
-    assert reported - layout.CHUNK_SAMPLES < n <= reported and n % layout.CHUNK_SAMPLES == 0
+    assert reported - channels.CHUNK_SAMPLES < n <= reported and n % channels.CHUNK_SAMPLES == 0
     ref = simulate(get_preset("paper").params, 4e5)  # independent full run
     for k in ("tau", "phi", "dphi", "theta", "dtheta"):
         np.testing.assert_array_equal(bits(getattr(got.run, k)), bits(getattr(ref, k)[:n]), err_msg=k)
@@ -463,8 +466,8 @@ def test_list_shows_complete_and_incomplete(tmp_path):
     record(tmp_path, "done", tau_end=2000.0)
     record(tmp_path, "small", preset="paper-small-damping", tau_end=1000.0)
     params = get_preset("paper").params
-    with pytest.raises(KeyboardInterrupt), Recorder(tmp_path, "stopped", params=params, preset="paper") as rec:
-        rec.on_samples(0, 2, np.array([0.0, 0.1]), np.zeros((4, 2)))
+    with pytest.raises(KeyboardInterrupt), Recorder(tmp_path, "stopped", params=params, preset="paper") as recorder:
+        recorder.on_samples(0, 2, np.array([0.0, 0.1]), np.zeros((4, 2)))
         raise KeyboardInterrupt
     data = (tmp_path / "done.mcap").read_bytes()
     (tmp_path / "cut.mcap.part").write_bytes(data[: len(data) // 2])
@@ -500,8 +503,8 @@ def test_simulate_record_cli(tmp_path):
     out = subprocess.run(cmd, capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
     s = json.loads(out.stdout)
-    rec = load(s["recording"])
-    assert rec.complete and len(rec.run) == s["samples"] and rec.run.stats.nfev == s["nfev"]
+    recording = load(s["recording"])
+    assert recording.complete and len(recording.run) == s["samples"] and recording.run.stats.nfev == s["nfev"]
     again = subprocess.run(cmd, capture_output=True, text=True)
     assert again.returncode != 0 and "already exists" in again.stderr and "Traceback" not in again.stderr
 

@@ -45,7 +45,7 @@ from gyroviz.cli import main
 from gyroviz.core.simulate import simulate
 from gyroviz.errors import ParameterError, RecordingError
 from gyroviz.presets import get_preset
-from gyroviz.recording import Recorder, layout, list_recordings, load, recover, schema
+from gyroviz.recording import Recorder, channels, list_recordings, load, recover, schema
 from gyroviz.recording.reader import MAGIC
 
 TAU_END = 2.0e4  # ~100k samples: four chunks
@@ -59,10 +59,10 @@ def record(out, name, tau_end=TAU_END, compression=""):
     params = get_preset("paper").params
     solver = {"tau_end": tau_end, "samples_per_period": 32, "rtol": 1e-10, "atol": 1e-14}
     options = {"compression": compression} if compression else {}
-    with Recorder(out, name, params=params, preset="paper", solver=solver, config={"test": True}, **options) as rec:
-        run = simulate(params, tau_end, callback=rec.on_samples)
-        rec.finish(run)
-    return rec.path, run
+    with Recorder(out, name, params=params, preset="paper", solver=solver, config={"test": True}, **options) as recorder:
+        run = simulate(params, tau_end, callback=recorder.on_samples)
+        recorder.finish(run)
+    return recorder.path, run
 
 
 @pytest.fixture(scope="module")
@@ -115,19 +115,19 @@ def test_the_status_sample_count_is_checked(recorded, tmp_path, monkeypatch):
     """A status that counts more samples than the file holds (a block lost without a trace) is damage."""
     from gyroviz.recording import writer
 
-    real = layout.sealed
-    monkeypatch.setattr(writer.layout, "sealed", lambda m: real({**m, "samples": "99"} if "status" in m else m))
+    real = channels.sealed
+    monkeypatch.setattr(writer.channels, "sealed", lambda m: real({**m, "samples": "99"} if "status" in m else m))
     params = get_preset("paper").params
-    with Recorder(tmp_path, "short", params=params, solver={"tau_end": 200.0, "samples_per_period": 32}) as rec:
-        rec.finish(simulate(params, 200.0, callback=rec.on_samples))
+    with Recorder(tmp_path, "short", params=params, solver={"tau_end": 200.0, "samples_per_period": 32}) as recorder:
+        recorder.finish(simulate(params, 200.0, callback=recorder.on_samples))
     with pytest.raises(RecordingError, match="samples could be read, its status counts 99"):
-        load(rec.path)
+        load(recorder.path)
 
 
 # 4. config.json, the status record, the metadata seal ------------------------------------------------
 @pytest.mark.parametrize("needle, offset, says", [
     (b"config.json", 2, "config.json attachment is missing"),
-    (layout.META_STATUS.encode(), 9, "closing 'gyroviz.status' record is missing"),
+    (channels.META_STATUS.encode(), 9, "closing 'gyroviz.status' record is missing"),
     (b"\x05\x00\x00\x00crc32", 5, "not a gyroviz recording"),  # the gyroviz metadata's seal key
     (b"\x05\x00\x00\x00crc32", 5, "'gyroviz.status' metadata has lost its seal"),
 ])
@@ -169,10 +169,10 @@ LIVE = textwrap.dedent("""
     from gyroviz.presets import get_preset
     from gyroviz.recording import Recorder
     params = get_preset("paper").params
-    with Recorder(sys.argv[1], "live", params=params, preset="paper") as rec:
+    with Recorder(sys.argv[1], "live", params=params, preset="paper") as recorder:
         n = 3 * 32768
         tau = np.arange(n) * 0.2
-        rec.on_samples(0, 2 * 32768, tau, np.ones((4, n)))
+        recorder.on_samples(0, 2 * 32768, tau, np.ones((4, n)))
         print("written", flush=True)
         sys.stdin.readline()
 """)
@@ -202,10 +202,10 @@ def test_recover_list_and_clean_leave_a_live_recording_alone(tmp_path):
 
 def test_a_recording_open_in_this_process_is_live_too(tmp_path):
     params = get_preset("paper").params
-    with Recorder(tmp_path, "here", params=params) as rec:
+    with Recorder(tmp_path, "here", params=params) as recorder:
         (row,) = list_recordings(tmp_path)
         assert row.live and row.pid == os.getpid()
-        rec.finish(simulate(params, 100.0, callback=rec.on_samples))
+        recorder.finish(simulate(params, 100.0, callback=recorder.on_samples))
     (row,) = list_recordings(tmp_path)
     assert row.complete and not row.live
 
@@ -391,7 +391,7 @@ def test_a_recording_without_a_summary_section_loads_complete(recorded, tmp_path
     bare = tmp_path / "bare.mcap"
     bare.write_bytes(_without_summary(path.read_bytes()))
     with open(bare, "rb") as f:
-        assert sum(1 for _ in make_reader(f).iter_messages(topics=[layout.TOPIC_SAMPLES])) > 0
+        assert sum(1 for _ in make_reader(f).iter_messages(topics=[channels.TOPIC_SAMPLES])) > 0
     got = load(bare)
     assert got.complete
     same_samples(got, run)
@@ -405,14 +405,14 @@ def _lookalike(recorded, changes: dict, seal: bool) -> bytes:
     meta = dict(load(path).metadata)
     meta.update(changes)
     meta.pop("config_crc32", None)  # no config attachment here, and one channel
-    meta["channels"] = f"1={layout.TOPIC_SAMPLES}=gyroviz.SampleBlock={zlib.crc32(schema.SCHEMA_DATA)}"
-    meta = layout.sealed(meta) if seal else meta
+    meta["channels"] = f"1={channels.TOPIC_SAMPLES}=gyroviz.SampleBlock={zlib.crc32(schema.SCHEMA_DATA)}"
+    meta = channels.sealed(meta) if seal else meta
     sch = Schema(id=1, name="gyroviz.SampleBlock", encoding="protobuf", data=schema.SCHEMA_DATA)
-    ch = Channel(id=1, schema_id=1, topic=layout.TOPIC_SAMPLES, message_encoding="protobuf", metadata={})
+    ch = Channel(id=1, schema_id=1, topic=channels.TOPIC_SAMPLES, message_encoding="protobuf", metadata={})
     block = b"".join(bytes(p) for p in schema.block_pieces(0, [c[:100] for c in
                                                               (run.tau, run.t, run.phi, run.dphi, run.theta, run.dtheta)]))
-    status = Metadata(name=layout.META_STATUS, metadata=layout.sealed({"status": "complete", "samples": "100"}))
-    return mcap_file([Metadata(name=layout.META_RUN, metadata=meta), sch, ch,
+    status = Metadata(name=channels.META_STATUS, metadata=channels.sealed({"status": "complete", "samples": "100"}))
+    return mcap_file([Metadata(name=channels.META_RUN, metadata=meta), sch, ch,
                       Message(channel_id=1, sequence=0, log_time=0, publish_time=0, data=block), status],
                      {"ch", "mx", "chx", "st", "sum"})
 
@@ -486,7 +486,7 @@ def test_a_zstd_chunk_that_declares_a_huge_size_is_refused_without_the_memory(re
     import zstandard
 
     path, _ = recorded
-    meta = Metadata(name=layout.META_RUN, metadata=layout.sealed(load(path).metadata))
+    meta = Metadata(name=channels.META_RUN, metadata=channels.sealed(load(path).metadata))
     c = zstandard.ZstdCompressor().compressobj(size=512 << 20)  # 512 MiB of zeros: 16 kB of zstd
     zeros = bytes(1 << 20)
     stored = b"".join([*(c.compress(zeros) for _ in range(512)), c.flush()])
@@ -511,8 +511,8 @@ def test_a_message_declaring_more_than_its_chunk_is_damage(recorded, tmp_path):
                   message_end_time=0, uncompressed_crc=zlib.crc32(data), uncompressed_size=len(data))
     meta = load(path).metadata
     bad = tmp_path / "bad.mcap"
-    bad.write_bytes(MAGIC + _rec(Header(profile="", library="")) + _rec(Metadata(name=layout.META_RUN,
-                                                                                 metadata=layout.sealed(meta)))
+    bad.write_bytes(MAGIC + _rec(Header(profile="", library="")) + _rec(Metadata(name=channels.META_RUN,
+                                                                                 metadata=channels.sealed(meta)))
                     + _rec(chunk) + _rec(DataEnd(data_section_crc=0)) + struct.pack("<BQQQ", Opcode.FOOTER, 20, 0, 0)
                     + b"\0\0\0\0" + MAGIC)
     with pytest.raises(RecordingError, match="declares 2,147,483,648 bytes, past the chunk's end"):
@@ -529,7 +529,7 @@ def test_compressed_chunks_round_trip_bit_exact_and_read_in_the_mcap_library(tmp
     with open(path, "rb") as f:
         reader = make_reader(f)
         kinds = {ci.compression for ci in reader.get_summary().chunk_indexes}
-        blocks = [schema.decode_fields(m.data)[1][4] for _, _, m in reader.iter_messages(topics=[layout.TOPIC_SAMPLES])]
+        blocks = [schema.decode_fields(m.data)[1][4] for _, _, m in reader.iter_messages(topics=[channels.TOPIC_SAMPLES])]
     assert compression in kinds
     np.testing.assert_array_equal(bits(np.concatenate(blocks)), bits(run.phi))
     assert path.stat().st_size < recorded[0].stat().st_size
@@ -538,9 +538,9 @@ def test_compressed_chunks_round_trip_bit_exact_and_read_in_the_mcap_library(tmp
 # 10. Names ----------------------------------------------------------------------------------------------------------
 @pytest.mark.parametrize("name, says", [("a" * 246, "at most 200"), ("abc\n", "not allowed"), ("a b", "not allowed")])
 def test_names_too_long_or_with_a_newline_are_refused_before_any_file(tmp_path, name, says, capsys):
-    with pytest.raises(RecordingError, match=says):
+    with pytest.raises(ParameterError, match=says):
         Recorder(tmp_path, name, params=get_preset("paper").params)
-    assert main(["simulate", "--record", "--tau-end", "100", "--name", name, "--out", str(tmp_path)]) == 1
+    assert main(["simulate", "--record", "--tau-end", "100", "--name", name, "--out", str(tmp_path)]) == 2
     assert "Traceback" not in capsys.readouterr().err and list(tmp_path.iterdir()) == []
 
 

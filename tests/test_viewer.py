@@ -310,7 +310,7 @@ def test_sink_saves_part_then_renames_and_never_overwrites(tmp_path):
     sink.finish()
     assert (tmp_path / "x.rrd").exists() and not (tmp_path / "x.rrd.part").exists()
     assert any("rerun " in ln for ln in lines)
-    with pytest.raises(RecordingError):
+    with pytest.raises(RecordingError, match="exists; it is never overwritten"):
         open_sink(args, "x")
     headless = open_sink(argparse.Namespace(headless=True), "auto", recordings_dir=tmp_path / "rec", say=lines.append)
     headless.abort()

@@ -29,7 +29,7 @@ from gyroviz.errors import GyrovizError
 NEGATIVE_NUMBER = re.compile(r"^-(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?$")
 
 COMMANDS = ("simulate", "presets", "response", "sweep", "figures", "mesh", "device",
-            "run", "view", "snapshot", "replay", "compare", "listing", "recover", "clean", "export",
+            "run", "view", "snapshot", "replay", "compare", "list", "recover", "clean", "export",
             "movie")
 
 
@@ -48,7 +48,7 @@ SUMMARIES: dict[str, tuple[tuple[str, str], ...]] = {
     "snapshot": (("snapshot", "screenshot a saved .rrd in a headless Rerun viewer"),),
     "replay": (("replay", "show a recorded run (MCAP) in the Rerun viewer, without simulating"),),
     "compare": (("compare", "compare two recordings: overlay, differences, parameter diff"),),
-    "listing": (("list", "list the MCAP recordings in a folder (default recordings/)"),),
+    "list": (("list", "list the MCAP recordings in a folder (default recordings/)"),),
     "recover": (("recover", "rebuild a recording from the .mcap.part of a killed run"),),
     "clean": (("clean", "free disk space: remove old, surplus or incomplete recordings (dry run unless --yes)"),),
     "export": (("export", "write a recording's samples as CSV, Parquet or NumPy .npz"),),

@@ -17,11 +17,11 @@ def register(sub) -> None:
                    help="only unfinished files: .part files, failed, interrupted, recovered, killed, damaged")
     p.add_argument("--rrd", action="store_true", help="only viewer files (.rrd); gyroviz view NAME.mcap rebuilds them")
     p.add_argument("--yes", action="store_true", help="remove them (without it: only show what would go)")
-    p.set_defaults(func=run)
+    p.set_defaults(func=execute)
 
 
-def run(args) -> int:
-    from gyroviz.cli.listing_cmd import megabytes, state_of
+def execute(args) -> int:
+    from gyroviz.cli.list_cmd import megabytes, state_of
     from gyroviz.recording.cleaning import parse_age, plan_clean, remove
 
     age = parse_age(args.older_than) if args.older_than is not None else None

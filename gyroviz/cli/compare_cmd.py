@@ -31,7 +31,7 @@ def register(sub) -> None:
     from gyroviz.viewer.sink import add_viewer_args
 
     add_viewer_args(p)
-    p.set_defaults(func=run)
+    p.set_defaults(func=execute)
 
 
 def _fmt(x) -> str:
@@ -65,7 +65,7 @@ def report(cmp, a, b, pa: str, pb: str) -> list[str]:
     return lines
 
 
-def run(args) -> int:
+def execute(args) -> int:
     from gyroviz.cli.common import print_json
     from gyroviz.recording import compare, load
 

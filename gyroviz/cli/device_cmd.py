@@ -17,7 +17,7 @@ def register(sub) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--params-out", metavar="FILE",
                    help="also write the Params as a TOML file for `gyroviz simulate --config FILE`")
-    p.set_defaults(func=run)
+    p.set_defaults(func=execute)
 
 
 def _params_toml(params) -> str:
@@ -25,7 +25,7 @@ def _params_toml(params) -> str:
     return "\n".join(lines + [f"{k} = {v!r}" for k, v in params.to_dict().items()]) + "\n"
 
 
-def run(args) -> int:
+def execute(args) -> int:
     from gyroviz.geometry import design, load_toml
 
     geometry, operation = load_toml(args.geometry) if args.geometry else (None, None)

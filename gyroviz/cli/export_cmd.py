@@ -12,10 +12,10 @@ def register(sub) -> None:
     p.add_argument("file", metavar="FILE.mcap", help="the recording")
     p.add_argument("--format", required=True, choices=("csv", "parquet", "npz"), help="output format")
     p.add_argument("--out", default=None, metavar="FILE", help="output file (default: NAME.FORMAT beside it)")
-    p.set_defaults(func=run)
+    p.set_defaults(func=execute)
 
 
-def run(args) -> int:
+def execute(args) -> int:
     from gyroviz.recording.export import export
 
     out = export(args.file, args.format, args.out)

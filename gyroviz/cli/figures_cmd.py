@@ -20,10 +20,10 @@ def register(sub) -> None:
     p.add_argument("--sweep-points", type=int, default=25, metavar="N", help="sweep points per direction")
     p.add_argument("--format", dest="formats", action="append", choices=("png", "svg"),
                    help="output format (repeatable; default: png and svg)")
-    p.set_defaults(func=run)
+    p.set_defaults(func=execute)
 
 
-def run(args) -> int:
+def execute(args) -> int:
     from gyroviz.figures import make_figures
 
     paths = make_figures(args.out, formats=tuple(args.formats or ("png", "svg")),

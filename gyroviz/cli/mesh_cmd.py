@@ -14,10 +14,10 @@ def register(sub) -> None:
     p.add_argument("--geometry", metavar="FILE", help="TOML geometry file (default: the built-in device)")
     p.add_argument("--out", metavar="DIR", default="assets",
                    help="output directory (default: assets, a folder for your exports)")
-    p.set_defaults(func=run)
+    p.set_defaults(func=execute)
 
 
-def run(args) -> int:
+def execute(args) -> int:
     from gyroviz.geometry import build_parts, export_glb, load_toml
 
     geometry = load_toml(args.geometry)[0] if args.geometry else None

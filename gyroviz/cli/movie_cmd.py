@@ -37,7 +37,7 @@ def register(sub) -> None:
                    help="factor on phi and theta in the 3D drawing (default auto; 1 = true scale)")
     add_param_args(p)
     add_solver_args(p)
-    p.set_defaults(func=run)
+    p.set_defaults(func=execute)
 
 
 class _Progress:
@@ -62,7 +62,7 @@ class _Progress:
         self.stream.flush()
 
 
-def run(args) -> int:
+def execute(args) -> int:
     from gyroviz.movie import MovieSpec, check_outputs, parse_size, render_movie
     from gyroviz.viewer.motion import parse_factor
 
@@ -76,8 +76,8 @@ def run(args) -> int:
     if args.recording:
         from gyroviz.recording import load
 
-        rec = load(args.recording)
-        run_, envelope, title = rec.run, rec.envelope, rec.name
+        recording = load(args.recording)
+        run_, envelope, title = recording.run, recording.envelope, recording.name
     else:
         from gyroviz.core.simulate import simulate
         from gyroviz.presets import get_preset

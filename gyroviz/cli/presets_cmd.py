@@ -10,10 +10,10 @@ from gyroviz.presets import PARAM_NOTES, PRESETS
 def register(sub) -> None:
     p = sub.add_parser("presets", help="list the presets and their values")
     p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.set_defaults(func=run)
+    p.set_defaults(func=execute)
 
 
-def run(args) -> int:
+def execute(args) -> int:
     table = {name: (pr, pr.params) for name, pr in PRESETS.items()}
     if args.json:
         print_json({name: {"description": pr.description, "tau_end": pr.tau_end, "params": params.to_dict()}

@@ -26,5 +26,5 @@ def rrd_for(mcap: str | Path, say: Callable[[str], None] = print) -> Path:
     if rrd.is_file():
         return rrd
     say(f"gyroviz view: rebuilding {rrd} from {mcap}")
-    replay_cmd.run(build_parser().parse_args(["replay", str(mcap), "--save", str(rrd)]))
+    replay_cmd.execute(build_parser().parse_args(["replay", str(mcap), "--save", str(rrd)]))
     return rrd

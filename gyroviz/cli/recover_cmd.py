@@ -17,23 +17,23 @@ def register(sub) -> None:
     p.add_argument("file", metavar="FILE.mcap.part", help="the unfinished (or damaged) recording")
     p.add_argument("--out", default=None, metavar="FILE.mcap", help="where to write (default: NAME.mcap beside it)")
     p.add_argument("--keep", action="store_true", help="keep the .part file")
-    p.set_defaults(func=run)
+    p.set_defaults(func=execute)
 
 
-def run(args) -> int:
+def execute(args) -> int:
     from pathlib import Path
 
     from gyroviz.recording import load, recover
 
     out = recover(args.file, args.out, keep=args.keep)
-    rec = load(out)
-    print(f"gyroviz recover: wrote {out} ({out.stat().st_size / 1e6:.1f} MB): {len(rec.run):,} samples, "
-          f"tau 0..{rec.run.tau[-1] if len(rec.run) else 0:.6g}, marked incomplete "
-          f"({rec.status.get('message', '')})")
+    recording = load(out)
+    print(f"gyroviz recover: wrote {out} ({out.stat().st_size / 1e6:.1f} MB): {len(recording.run):,} samples, "
+          f"tau 0..{recording.run.tau[-1] if len(recording.run) else 0:.6g}, marked incomplete "
+          f"({recording.status.get('message', '')})")
     if Path(args.file).exists():
         if args.keep:
             why = "as asked (--keep)"
-        elif "damaged" in rec.status.get("message", ""):
+        elif "damaged" in recording.status.get("message", ""):
             why = "it is damaged, and records past the damage may still be good"
         else:
             why = "it holds more than could be rebuilt (samples after a gap)"

@@ -24,7 +24,7 @@ def register(sub) -> None:
     from gyroviz.viewer.sink import add_viewer_args
 
     add_viewer_args(p)
-    p.set_defaults(func=run)
+    p.set_defaults(func=execute)
 
 
 def slow_envelope(recording):
@@ -33,28 +33,28 @@ def slow_envelope(recording):
     return env if env is not None and hasattr(env, "psi1") else None
 
 
-def run(args) -> int:
+def execute(args) -> int:
     from gyroviz.cli.run_cmd import _response
     from gyroviz.recording import load
     from gyroviz.viewer import open_sink
     from gyroviz.viewer.log import parse_factor
     from gyroviz.viewer.show import recorded_exaggeration, show_run
 
-    rec = load(args.file)
-    run_ = rec.run
+    recording = load(args.file)
+    run_ = recording.run
     p = run_.params
-    state = "complete" if rec.complete else f"INCOMPLETE ({rec.state}: {rec.status.get('message', '')})"
-    print(f"gyroviz replay: {Path(args.file).name}: preset {rec.preset or '-'}, model {run_.model}, "
+    state = "complete" if recording.complete else f"INCOMPLETE ({recording.state}: {recording.status.get('message', '')})"
+    print(f"gyroviz replay: {Path(args.file).name}: preset {recording.preset or '-'}, model {run_.model}, "
           f"{len(run_):,} samples, tau 0..{run_.tau[-1]:.6g} (t = {run_.t[-1]:.4g} s), {state}")
-    envelope = slow_envelope(rec)
+    envelope = slow_envelope(recording)
     notes = [f"replayed from {args.file} ({state})"]
     branches = None if args.no_response else _response(p, envelope, notes)
     for option in ("exaggerate", "exaggerate_turn"):  # refuse a bad factor before any work
         parse_factor(getattr(args, option), 1.0, "--" + option.replace("_", "-"))
-    exaggerate = recorded_exaggeration(rec.metadata, args.exaggerate)
-    with open_sink(args, f"{rec.name}-replay", recordings_dir=args.out) as sink:
+    exaggerate = recorded_exaggeration(recording.metadata, args.exaggerate)
+    with open_sink(args, f"{recording.name}-replay", recordings_dir=args.out) as sink:
         info = show_run(sink, run_, envelope, branches, exaggerate=exaggerate, exaggerate_turn=args.exaggerate_turn,
-                        analytic=args.analytic, name=f"{rec.name} · replay", notes=notes)
+                        analytic=args.analytic, name=f"{recording.name} · replay", notes=notes)
         print(f"  viewer: {info.decimation}; 3D angles ×{info.exaggerate:g} (1 = true scale); "
               f"logged in {info.elapsed_s:.1f} s")
     return 0

@@ -73,14 +73,14 @@ def register(sub) -> None:
                    help="polynomial roots (j4 = 0 only) or arclength continuation (default: auto)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--csv", metavar="FILE", help="also write every steady state as CSV")
-    p.set_defaults(func=run)
+    p.set_defaults(func=execute)
 
 
 def _point(s, a1, a2) -> dict:
     return {"sigma": float(s), "a1": float(a1), "a2": float(a2)}
 
 
-def run(args) -> int:
+def execute(args) -> int:
     from gyroviz.core.response import frequency_response
 
     params = params_from_args(args)

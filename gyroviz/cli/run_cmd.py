@@ -47,7 +47,7 @@ def register(sub) -> None:
     from gyroviz.viewer.sink import add_viewer_args
 
     add_viewer_args(p)
-    p.set_defaults(func=run)
+    p.set_defaults(func=execute)
 
 
 def _positive(name: str, value):
@@ -56,7 +56,7 @@ def _positive(name: str, value):
     return value
 
 
-def run(args) -> int:
+def execute(args) -> int:
     from gyroviz.core.simulate import simulate
     from gyroviz.recording import Recorder
     from gyroviz.viewer import log as vlog

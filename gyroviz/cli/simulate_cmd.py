@@ -28,7 +28,7 @@ def register(sub) -> None:
     r.add_argument("--record", action="store_true", help="record the run to OUT/NAME.mcap while it runs")
     r.add_argument("--name", default=None, help="recording name (default: PRESET-YYYYMMDD-HHMMSS)")
     r.add_argument("--out", default="recordings", metavar="DIR", help="folder of the recording (default recordings)")
-    p.set_defaults(func=run)
+    p.set_defaults(func=execute)
 
 
 def summary(run, periods: int = 200) -> dict:
@@ -58,14 +58,15 @@ def _simulate_recorded(args, params, tau_end):
     from gyroviz.recording import Recorder
 
     solver = {"tau_end": tau_end, "samples_per_period": args.samples_per_period, "rtol": args.rtol, "atol": args.atol}
+    config = {"command": "simulate", "preset": args.preset, "config": args.config, "set": args.sets}
     with Recorder(args.out, args.name, params=params, preset=args.preset, model=args.model, solver=solver,
-                  config={"command": "simulate", "preset": args.preset, "config": args.config, "set": args.sets}) as rec:
+                  config=config) as recorder:
         result = simulate(params, tau_end, model=args.model, samples_per_period=args.samples_per_period,
-                          rtol=args.rtol, atol=args.atol, callback=rec.on_samples)
-        return result, rec.finish(result)
+                          rtol=args.rtol, atol=args.atol, callback=recorder.on_samples)
+        return result, recorder.finish(result)
 
 
-def run(args) -> int:
+def execute(args) -> int:
     params = params_from_args(args)
     if getattr(args, "record", False):
         result, recording = _simulate_recorded(args, params, tau_end_from_args(args))

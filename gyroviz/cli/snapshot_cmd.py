@@ -19,10 +19,10 @@ def register(sub) -> None:
     p.add_argument("--view", default=None, metavar="NAME",
                    help="capture only the view whose name starts with NAME (e.g. 'device 3D')")
     p.add_argument("--timeout", type=float, default=120.0, metavar="S", help="give up after S seconds (120)")
-    p.set_defaults(func=run)
+    p.set_defaults(func=execute)
 
 
-def run(args) -> int:
+def execute(args) -> int:
     from gyroviz.errors import ParameterError
     from gyroviz.viewer.snapshot import parse_size, snapshot
 

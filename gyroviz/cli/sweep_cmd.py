@@ -26,10 +26,10 @@ def register(sub) -> None:
     p.add_argument("--rtol", type=float, default=1e-9, help="full models: relative tolerance (default 1e-9)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--csv", metavar="FILE", help="also write the sweep points as CSV")
-    p.set_defaults(func=run)
+    p.set_defaults(func=execute)
 
 
-def run(args) -> int:
+def execute(args) -> int:
     from gyroviz.core.sweep import sweep
 
     params = params_from_args(args)

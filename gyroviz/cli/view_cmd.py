@@ -21,10 +21,10 @@ def register(sub) -> None:
     p.add_argument("--grpc-port", type=int, default=9877, metavar="PORT", help="gRPC port of the data server (9877)")
     p.add_argument("--serve-for", type=seconds, default=None, metavar="S",
                    help="stop serving after S seconds (default: until Ctrl-C)")
-    p.set_defaults(func=run)
+    p.set_defaults(func=execute)
 
 
-def run(args) -> int:
+def execute(args) -> int:
     from gyroviz.viewer.sink import has_display, rerun_executable, start_web_server, stop_process, wait_server
 
     path = Path(args.file)

@@ -12,7 +12,7 @@ from functools import cached_property
 import numpy as np
 
 from gyroviz.core import dop853
-from gyroviz.core.beside import Beside
+from gyroviz.core.callback_thread import CallbackThread
 from gyroviz.core.equations import MODELS, barriers, energies
 from gyroviz.core.kinematics import Orientations, orientations
 from gyroviz.core.params import Params
@@ -150,7 +150,7 @@ def simulate(params: Params, tau_end: float, *, model: str = "cubic", samples_pe
     callback : callable, optional
         ``callback(start, stop, tau, y)`` after each filled block of samples, with the new
         columns ``y[:, start:stop]`` (rows phi, dphi, theta, dtheta): for writing while running.
-        It runs on a helper thread while the next blocks are integrated (`Beside`): calls
+        It runs on a helper thread while the next blocks are integrated (`CallbackThread`): calls
         come in order, one at a time, at most three blocks behind, and all have returned
         when `simulate` returns or raises; the first exception one raises is raised by
         `simulate`. Being off the main thread, it cannot install signal handlers, and
@@ -195,7 +195,7 @@ def simulate(params: Params, tau_end: float, *, model: str = "cubic", samples_pe
     bar = Progress(f"simulate {model}", t_end, enabled=progress)
     k_done = 0
     elapsed = 0.0
-    call = Beside(callback) if callback is not None else None
+    call = CallbackThread(callback) if callback is not None else None
     try:
         with call or contextlib.nullcontext():
             while True:

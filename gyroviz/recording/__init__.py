@@ -8,31 +8,31 @@ Recording API (the contract `gyroviz run` and `gyroviz simulate --record` use)
 
     with Recorder("recordings", name=None, preset="paper", params=params, model="cubic",
                   solver={"tau_end": 4e5, "samples_per_period": 32, "rtol": 1e-10, "atol": 1e-14},
-                  config={...}) as rec:
-        run = simulate(params, 4e5, model="cubic", callback=rec.on_samples)
-        rec.finish(run, envelope)          # envelope: slow-flow Envelope, or None
-    print(rec.path)                        # recordings/paper-20250101-120000.mcap
+                  config={...}) as recorder:
+        run = simulate(params, 4e5, model="cubic", callback=recorder.on_samples)
+        recorder.finish(run, envelope)          # envelope: slow-flow Envelope, or None
+    print(recorder.path)                        # recordings/paper-20250101-120000.mcap
 
 - ``Recorder(...)`` checks and reserves the name at once, before anything is simulated:
   an explicit ``name`` whose ``NAME.mcap`` or ``NAME.mcap.part`` exists raises
   `RecordingError`; a name made from the preset and a timestamp gets a ``-2``, ``-3``...
-  suffix instead. ``rec.path`` is the final ``NAME.mcap``, ``rec.part_path`` the
+  suffix instead. ``recorder.path`` is the final ``NAME.mcap``, ``recorder.part_path`` the
   ``NAME.mcap.part`` being written.
 - Entering the block creates ``NAME.mcap.part`` (exclusively) and writes the header, the
   Metadata record ``gyroviz`` (parameters as exact float reprs, preset, model, solver
   settings, gyroviz version), the ``config.json`` attachment and the mesh scene.
-- ``rec.on_samples(start, stop, tau, y)`` is the `simulate` callback: it writes the new columns
+- ``recorder.on_samples(start, stop, tau, y)`` is the `simulate` callback: it writes the new columns
   ``y[:, start:stop]`` (rows phi, dphi, theta, dtheta) as they come; a chunk goes to disk as
   soon as it fills, with the decimated plot and /tf messages among those samples. `tau`
   and `y` are the run's whole arrays (the same length at every call: it sets the views'
   stride), kept by reference until written, so they must not be overwritten (simulate's
   output never is). It may be called from another thread (simulate's helper thread);
   closing waits for a call under way.
-- ``rec.finish(run, envelope=None)`` writes the last samples and views, the envelope
+- ``recorder.finish(run, envelope=None)`` writes the last samples and views, the envelope
   channel (``envelope=None``: the slow flow is computed, or the per-period harmonic envelope
   of the run if no slow flow is available), the closing Metadata record ``gyroviz.status``
   with ``status=complete`` and the solver statistics, the summary; fsyncs, and moves
-  ``NAME.mcap.part`` to ``NAME.mcap`` without overwriting anything. It returns ``rec.path``.
+  ``NAME.mcap.part`` to ``NAME.mcap`` without overwriting anything. It returns ``recorder.path``.
 - ``exaggerate=K`` scales phi and theta in the /tf frames only (`gyroviz run` passes the
   viewer's factor); the samples are always exact.
 - If the block exits with an exception (a `SimulationError`, Ctrl-C...), or without

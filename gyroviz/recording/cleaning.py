@@ -14,8 +14,8 @@ import os
 import re
 
 from gyroviz.errors import ParameterError
+from gyroviz.livefile import writer_of
 from gyroviz.recording.listing import RecordingInfo, list_recordings, stem
-from gyroviz.recording.lock import writer_of
 
 _AGE = re.compile(r"(\d+(?:\.\d*)?)([smhdw]?)")
 _UNIT = {"s": 1, "m": 60, "h": 3600, "d": 86400, "w": 7 * 86400, "": 86400}

@@ -45,11 +45,11 @@ def export(path: str | os.PathLike, fmt: str, out: str | os.PathLike | None = No
     final = Path(out) if out is not None else path.with_name(path.name.split(".mcap")[0] + f".{fmt}")
     if final.exists():
         raise RecordingError(f"{final} exists; it is never overwritten (give another --out)")
-    rec = load(path)
-    run = rec.run
+    recording = load(path)
+    run = recording.run
     columns: dict[str, Any] = {"tau": run.tau, "t": run.t, "phi": run.phi, "dphi": run.dphi, "theta": run.theta,
                "dtheta": run.dtheta}
-    info = {"metadata": rec.metadata, "status": rec.status}
+    info = {"metadata": recording.metadata, "status": recording.status}
     part = final.with_name(final.name + ".part")
     try:
         if fmt == "npz":

@@ -28,8 +28,8 @@ from mcap.stream_reader import CRCValidationError, StreamReader
 from gyroviz.core.params import PARAM_NAMES, Params
 from gyroviz.core.simulate import Run, SolverStats
 from gyroviz.errors import GyrovizError, RecordingError
-from gyroviz.recording import layout, schema
-from gyroviz.recording.lock import check_not_live
+from gyroviz.livefile import check_not_live
+from gyroviz.recording import channels, schema
 
 try:
     import zstandard
@@ -299,7 +299,7 @@ def scan(f, path: Path, *, tolerate_truncation: bool = False, salvage: bool = Fa
         return damaged(str(exc).removeprefix(f"{path}: is "))
     if not content.metadata:
         raise RecordingError(f"{path}: is an MCAP file but not a gyroviz recording (no sealed "
-                             f"'{layout.META_RUN}' metadata)")
+                             f"'{channels.META_RUN}' metadata)")
     return content
 
 
@@ -388,7 +388,7 @@ def _verify(c: Content, path: Path, whole: bool) -> None:
         if crc is not None and zlib.crc32(sch.data) != crc:
             raise RecordingError(f"{bad}the schema {name} of {topic} fails its CRC check")
     for cid, ch in c.data_channels.items():
-        if cid not in c.promised and ch.topic != layout.TOPIC_ENVELOPE:
+        if cid not in c.promised and ch.topic != channels.TOPIC_ENVELOPE:
             raise RecordingError(f"{bad}a channel record reads {ch.topic!r} (id {cid}), which a gyroviz recording "
                                  "does not have")
     for what, data, summary in (("channel", c.data_channels, c.summary_channels),
@@ -398,9 +398,9 @@ def _verify(c: Content, path: Path, whole: bool) -> None:
                 raise RecordingError(f"{bad}the {what} record {key} differs from its copy in the summary")
     if whole:
         if not c.status:
-            raise RecordingError(f"{bad}its closing '{layout.META_STATUS}' record is missing")
+            raise RecordingError(f"{bad}its closing '{channels.META_STATUS}' record is missing")
         if "config_crc32" in c.metadata and c.config_bytes is None:
-            raise RecordingError(f"{bad}its {layout.CONFIG_ATTACHMENT} attachment is missing")
+            raise RecordingError(f"{bad}its {channels.CONFIG_ATTACHMENT} attachment is missing")
     if c.status:
         n = sum(len(b[1].get(2, ())) for b in c.blocks)
         want = c.status.get("samples")
@@ -429,7 +429,7 @@ def _take(c: Content, record, path: Path) -> None:
     elif isinstance(record, Channel):
         (c.summary_channels if c.data_end else c.data_channels)[record.id] = record
         c.channels[record.id] = record
-        if record.topic == layout.TOPIC_ENVELOPE and record.id not in c.promised:
+        if record.topic == channels.TOPIC_ENVELOPE and record.id not in c.promised:
             c.envelope_channel = record
     elif isinstance(record, Message):
         topic = c.topic(record.channel_id)
@@ -438,43 +438,43 @@ def _take(c: Content, record, path: Path) -> None:
         c.counts[record.channel_id] = c.counts.get(record.channel_id, 0) + 1
         if not c.metadata:
             return  # not (yet) a gyroviz recording: counted, not decoded
-        if topic == layout.TOPIC_SAMPLES:
+        if topic == channels.TOPIC_SAMPLES:
             scalars, arrays = _decode(record.data, path, topic)
             c.blocks.append((scalars.get(1, 0), arrays, record))
             if any(len(arrays.get(k, ())) != len(arrays.get(2, ())) for k in range(2, 8)):
                 raise RecordingError(f"{path}: is damaged: a sample block with columns of unequal length")
-        elif topic == layout.TOPIC_SCENE:
+        elif topic == channels.TOPIC_SCENE:
             c.scene = record
-        elif topic == layout.TOPIC_ENVELOPE:
+        elif topic == channels.TOPIC_ENVELOPE:
             c.envelope.append(_decode(record.data, path, topic)[1])
     elif isinstance(record, Metadata):
-        if record.name in (layout.META_RUN, layout.META_STATUS):
+        if record.name in (channels.META_RUN, channels.META_STATUS):
             meta = dict(record.metadata)
             if "crc32" not in meta:
-                if record.name == layout.META_RUN:
+                if record.name == channels.META_RUN:
                     return  # unsealed: not written by gyroviz (or its seal is damaged): foreign
                 raise RecordingError(f"{path}: is damaged: the '{record.name}' metadata has lost its seal (crc32)")
-            if str(layout.seal(meta)) != meta["crc32"]:
+            if str(channels.seal(meta)) != meta["crc32"]:
                 raise RecordingError(f"{path}: is damaged: the '{record.name}' metadata fails its CRC check")
             meta.pop("crc32", None)
-            if record.name == layout.META_RUN:
+            if record.name == channels.META_RUN:
                 try:
-                    c.promised = layout.parse_promise(meta.get("channels"))
+                    c.promised = channels.parse_promise(meta.get("channels"))
                 except ValueError:
                     raise RecordingError(f"{path}: is damaged: its channel list {meta.get('channels')!r} "
                                          "cannot be read") from None
                 c.metadata = meta
             else:
                 c.status = meta
-    elif isinstance(record, Attachment) and record.name == layout.CONFIG_ATTACHMENT:
+    elif isinstance(record, Attachment) and record.name == channels.CONFIG_ATTACHMENT:
         want = c.metadata.get("config_crc32")
         if want is not None and str(zlib.crc32(record.data)) != want:
-            raise RecordingError(f"{path}: is damaged: the {layout.CONFIG_ATTACHMENT} attachment fails its CRC check")
+            raise RecordingError(f"{path}: is damaged: the {channels.CONFIG_ATTACHMENT} attachment fails its CRC check")
         c.config_bytes = record.data
         try:
             c.config = json.loads(record.data)
         except (ValueError, RecursionError):
-            raise RecordingError(f"{path}: is damaged: {layout.CONFIG_ATTACHMENT} is not valid JSON") from None
+            raise RecordingError(f"{path}: is damaged: {channels.CONFIG_ATTACHMENT} is not valid JSON") from None
     elif isinstance(record, DataEnd):
         c.data_end = True
     elif isinstance(record, Statistics):

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from gyroviz.errors import RecordingError
-from gyroviz.recording import layout
+from gyroviz.recording import channels
 from gyroviz.recording.mcapfile import create_exclusive
 from gyroviz.recording.reader import _open, load, params_from_metadata, samples_per_period, scan
 from gyroviz.recording.writer import PART, SUFFIX, open_writer, publish
@@ -97,24 +97,24 @@ def recover(path: str | os.PathLike, out: str | os.PathLike | None = None, *, ke
     try:
         w = open_writer(fd)
         # the channels this file has (the schemas of this installation)
-        w.add_metadata(layout.META_RUN, layout.sealed({**c.metadata, "channels": layout.promise()}))
+        w.add_metadata(channels.META_RUN, channels.sealed({**c.metadata, "channels": channels.promise()}))
         if c.config_bytes is not None:
-            w.add_attachment(layout.CONFIG_ATTACHMENT, "application/json", c.config_bytes)
-        ch = layout.register(w, exaggerate)
+            w.add_attachment(channels.CONFIG_ATTACHMENT, "application/json", c.config_bytes)
+        ch = channels.register(w, exaggerate)
         if c.scene is not None:
             w.add_chunk([(ch.scene, c.scene.log_time, 0, [c.scene.data])])
         blocks = [(ch.samples, m.log_time, m.sequence, [m.data]) for start, _, m in c.blocks if start < n]
-        for i in range(0, len(blocks), layout.CHUNK_BLOCKS):
-            w.add_chunk(blocks[i:i + layout.CHUNK_BLOCKS])
+        for i in range(0, len(blocks), channels.CHUNK_BLOCKS):
+            w.add_chunk(blocks[i:i + channels.CHUNK_BLOCKS])
         status = {"status": "recovered", "message": f"recovered from {path.name} ({how})",
                   "samples": str(n), "tau_last": repr(float(tau[n - 1])),
                   "original_status": c.status.get("status", "damaged" if c.damage else "killed"),
                   "finished": _dt.datetime.now().astimezone().isoformat()}
-        stride = layout.views_stride(tau, samples_per_period(c.metadata, path), params.drive_period)
+        stride = channels.views_stride(tau, samples_per_period(c.metadata, path), params.drive_period)
         status["stride"] = str(stride)
-        layout.write_views(w, ch, tau, y, 0, n, params, stride, exaggerate)
+        channels.write_views(w, ch, tau, y, 0, n, params, stride, exaggerate)
         status["messages"] = json.dumps(w.counts_by_topic(), sort_keys=True)
-        w.add_metadata(layout.META_STATUS, layout.sealed(status))
+        w.add_metadata(channels.META_STATUS, channels.sealed(status))
         w.finish()
         w.close()
         publish(tmp, final)

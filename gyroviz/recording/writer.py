@@ -1,6 +1,6 @@
 """`Recorder`: writes a run to ``NAME.mcap`` while `simulate` produces it.
 
-The samples are written in the callback, a chunk as soon as `layout.CHUNK_SAMPLES` of them
+The samples are written in the callback, a chunk as soon as `channels.CHUNK_SAMPLES` of them
 have come, straight from simulate's arrays (`mcapfile.McapWriter`: no copies), together with
 the decimated views (plot samples, 3D frames) among them. `simulate` runs the callback on a
 helper thread, so all this overlaps the integration; `finish` adds the envelope and the
@@ -24,9 +24,10 @@ from typing import Any, Literal
 
 import numpy as np
 
+from gyroviz import livefile
 from gyroviz.core.params import PARAM_NAMES, Params
 from gyroviz.errors import ParameterError, RecordingError
-from gyroviz.recording import layout, lock, scene
+from gyroviz.recording import channels, foxglove_scene
 from gyroviz.recording.mcapfile import McapWriter, create_exclusive
 
 SUFFIX, PART = ".mcap", ".mcap.part"
@@ -51,10 +52,10 @@ def check_name(name) -> None:
     if name is None:
         return
     if not (isinstance(name, str) and _NAME_OK.fullmatch(name)):
-        raise RecordingError(f"name={name!r} is not allowed: letters, digits and . _ + = - "
+        raise ParameterError(f"name={name!r} is not allowed: letters, digits and . _ + = - "
                              "(starting with a letter or digit), no path separators or spaces")
     if len(name.encode()) > MAX_NAME:
-        raise RecordingError(f"name of {len(name.encode())} bytes is not allowed: at most {MAX_NAME}")
+        raise ParameterError(f"name of {len(name.encode())} bytes is not allowed: at most {MAX_NAME}")
 
 
 def open_writer(fd: int, compression: str = "") -> McapWriter:
@@ -106,20 +107,20 @@ class Recorder:
     def __init__(self, out_dir: str | os.PathLike = "recordings", name: str | None = None, *,
                  params: Params, preset: str | None = None, model: str = "cubic",
                  solver: Mapping[str, Any] | None = None, config: Mapping[str, Any] | None = None,
-                 exaggerate: float = 1.0, max_frames: int = layout.MAX_FRAMES,
+                 exaggerate: float = 1.0, max_frames: int = channels.MAX_FRAMES,
                  meshes: Mapping[str, bytes] | None = None, compression: str = "") -> None:
         if not isinstance(params, Params):
-            raise RecordingError(f"params={params!r} is not allowed: a gyroviz Params is required")
+            raise ParameterError(f"params={params!r} is not allowed: a gyroviz Params is required")
         if isinstance(exaggerate, bool) or not (isinstance(exaggerate, (int, float)) and math.isfinite(exaggerate)
                                                 and exaggerate > 0):
-            raise RecordingError(f"exaggerate={exaggerate!r} is not allowed: a finite number > 0")
+            raise ParameterError(f"exaggerate={exaggerate!r} is not allowed: a finite number > 0")
         if isinstance(max_frames, bool) or not isinstance(max_frames, int) or max_frames < 2:
-            raise RecordingError(f"max_frames={max_frames!r} is not allowed: an integer >= 2")
+            raise ParameterError(f"max_frames={max_frames!r} is not allowed: an integer >= 2")
         check_name(name)
         if solver and "tau_end" in solver:  # before any file exists: a run whose log times overflow is refused
-            layout.check_time_span(solver["tau_end"], params.omega1)
+            channels.check_time_span(solver["tau_end"], params.omega1)
         if compression not in COMPRESSIONS:
-            raise RecordingError(f"compression={compression!r} is not allowed: one of {', '.join(map(repr, COMPRESSIONS))}")
+            raise ParameterError(f"compression={compression!r} is not allowed: one of {', '.join(map(repr, COMPRESSIONS))}")
         self.compression = compression
         self.out_dir = Path(out_dir)
         self.params, self.preset, self.model = params, preset, model
@@ -133,7 +134,7 @@ class Recorder:
         self.name = self._unique(name or default_name(preset, self.created.replace(tzinfo=None)))
         self.status = ""
         self._writer: McapWriter | None = None
-        self._channels: layout.Channels | None = None
+        self._channels: channels.Channels | None = None
         self._tau: np.ndarray | None = None
         self._y: np.ndarray | None = None
         self._lock = threading.Lock()  # on_samples may come from simulate's helper thread
@@ -194,7 +195,7 @@ class Recorder:
             while True:
                 try:
                     fd = create_exclusive(self.part_path)
-                    lock.hold(fd)  # until the file is closed: readers see it is live
+                    livefile.hold(fd)  # until the file is closed: readers see it is live
                     break
                 except FileExistsError:
                     if not self._auto_name:
@@ -209,11 +210,12 @@ class Recorder:
             w = open_writer(fd, self.compression)
             config = json.dumps(self._configuration(), indent=2).encode()
             # The mcap reader skips attachment CRCs: keep one in the sealed metadata.
-            w.add_metadata(layout.META_RUN, layout.sealed({**self._metadata(), "config_crc32": str(zlib.crc32(config))}))
-            w.add_attachment(layout.CONFIG_ATTACHMENT, "application/json", config,
-                             create_time=layout.ns(self.created.timestamp()))
-            self._channels = layout.register(w, self.exaggerate)
-            layout.write_scene(w, self._channels, dict(self.meshes) if self.meshes is not None else scene.mesh_glbs()[0])
+            w.add_metadata(channels.META_RUN, channels.sealed({**self._metadata(), "config_crc32": str(zlib.crc32(config))}))
+            w.add_attachment(channels.CONFIG_ATTACHMENT, "application/json", config,
+                             create_time=channels.ns(self.created.timestamp()))
+            self._channels = channels.register(w, self.exaggerate)
+            glbs = dict(self.meshes) if self.meshes is not None else foxglove_scene.mesh_glbs()[0]
+            channels.write_scene(w, self._channels, glbs)
         except BaseException as exc:
             # nothing recorded yet: leave no file behind
             try:
@@ -246,16 +248,16 @@ class Recorder:
                 raise RecordingError(f"recording {str(self.part_path)!r} is not open: "
                                      "use it inside 'with Recorder(...)'")
             if start != self._written or stop <= start:
-                raise RecordingError(f"samples {start}..{stop} are not allowed: they must follow on from {self._written}")
+                raise ParameterError(f"samples {start}..{stop} are not allowed: they must follow on from {self._written}")
             if self._stride is None:
                 self._n = len(tau)
-                self._stride = layout.views_stride(tau, self.solver.get("samples_per_period"),
+                self._stride = channels.views_stride(tau, self.solver.get("samples_per_period"),
                                                    self.params.drive_period, self.max_frames)
             elif len(tau) != self._n:
-                raise RecordingError(f"tau of {len(tau)} samples is not allowed: the first call's had {self._n}; "
+                raise ParameterError(f"tau of {len(tau)} samples is not allowed: the first call's had {self._n}; "
                                      "pass the run's whole time grid at every call, as simulate does")
             self._tau, self._y, self._written = tau, y, stop
-            full = stop - stop % layout.CHUNK_SAMPLES  # whole chunks only: a kill loses at most one
+            full = stop - stop % channels.CHUNK_SAMPLES  # whole chunks only: a kill loses at most one
             if full > self._flushed:
                 try:
                     self._flush(full)
@@ -268,9 +270,9 @@ class Recorder:
         assert w is not None and ch is not None and self._tau is not None and self._y is not None
         assert self._stride is not None
         if stop > self._flushed:
-            layout.write_samples(w, ch, self._flushed, stop, self._tau, self._y, self.params.omega1)
+            channels.write_samples(w, ch, self._flushed, stop, self._tau, self._y, self.params.omega1)
             self._flushed = stop  # before the views: if they fail, closing must not write these again
-        layout.write_views(w, ch, self._tau, self._y, self._viewed, stop, self.params, self._stride, self.exaggerate)
+        channels.write_views(w, ch, self._tau, self._y, self._viewed, stop, self.params, self._stride, self.exaggerate)
         self._viewed = stop
 
     # Closing --------------------------------------------------------------------------------
@@ -355,9 +357,9 @@ class Recorder:
                 info["stride"] = str(self._stride)
             if envelope is not None:
                 kind, env = envelope
-                layout.write_envelope(w, ch, kind, env, self.params.omega1)
+                channels.write_envelope(w, ch, kind, env, self.params.omega1)
             info["messages"] = json.dumps(w.counts_by_topic(), sort_keys=True)
-            w.add_metadata(layout.META_STATUS, layout.sealed(info))
+            w.add_metadata(channels.META_STATUS, channels.sealed(info))
             w.finish()
         except OSError as exc:
             self._fail(exc)
@@ -376,9 +378,9 @@ class Recorder:
     # Records -----------------------------------------------------------------------------------
     def _metadata(self) -> dict[str, str]:
         meta = {"name": self.name, "created": self.created.isoformat(), "gyroviz_version": _version(),
-                "schema_version": layout.SCHEMA_VERSION, "preset": self.preset or "", "model": self.model,
-                "exaggerate": repr(self.exaggerate), "block_samples": str(layout.BLOCK),
-                "channels": layout.promise()}
+                "schema_version": channels.SCHEMA_VERSION, "preset": self.preset or "", "model": self.model,
+                "exaggerate": repr(self.exaggerate), "block_samples": str(channels.BLOCK),
+                "channels": channels.promise()}
         # repr of a float is the shortest string that reads back to the same double
         meta.update({f"params.{k}": repr(getattr(self.params, k)) for k in PARAM_NAMES})
         meta.update({f"solver.{k}": repr(v) for k, v in self.solver.items()})

@@ -25,8 +25,8 @@ import numpy as np
 
 from gyroviz.errors import ParameterError
 from gyroviz.viewer import entities as E
+from gyroviz.viewer.body_meshes import BodyMesh, device_meshes, flat
 from gyroviz.viewer.decimate import stride
-from gyroviz.viewer.scene import BodyMesh, device_meshes, flat
 
 MAX_TRANSFORMS = 1_000_000  # 3D poses per body on the t timeline, before striding
 TARGET_ANGLE = 0.35        # rad: the automatic exaggeration aims the peak angle at about 20 degrees

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gyroviz.errors import ParameterError
-from gyroviz.recording import scene, schema
+from gyroviz.recording import foxglove_scene, schema
 from gyroviz.recording.mcapfile import McapWriter
 
 TOPIC_SAMPLES = "/gyroviz/samples"
@@ -136,7 +136,7 @@ def register(w: McapWriter, exaggerate: float) -> Channels:
 
 
 def write_scene(w: McapWriter, ch: Channels, glbs: Mapping[str, bytes]) -> None:
-    w.add_chunk([(ch.scene, 0, 0, [scene.scene_update(glbs)])])
+    w.add_chunk([(ch.scene, 0, 0, [foxglove_scene.scene_update(glbs)])])
 
 
 def write_samples(w: McapWriter, ch: Channels, start: int, stop: int, tau: np.ndarray, y: np.ndarray,
@@ -164,7 +164,7 @@ def write_views(w: McapWriter, ch: Channels, tau: np.ndarray, y: np.ndarray, sta
         return
     t = tau[idx] / params.omega1
     plot = schema.encode_samples(idx, (tau[idx], t, y[0, idx], y[1, idx], y[2, idx], y[3, idx]))
-    tfs = scene.frame_transforms(t, params.omega_z * tau[idx], exaggerate * y[0, idx], exaggerate * y[2, idx])
+    tfs = foxglove_scene.frame_transforms(t, params.omega_z * tau[idx], exaggerate * y[0, idx], exaggerate * y[2, idx])
     size = schema.SAMPLE_SIZE
     stamps = np.round(t * 1e9).astype(np.int64).tolist()  # ns(), vectorised
     messages: list[tuple[int, int, int, list[bytes]]] = []

@@ -14,7 +14,7 @@ def register(sub) -> None:
                                    "being written is shown as live, with its writer's PID, and not read.")
     p.add_argument("dir", nargs="?", default="recordings", metavar="DIR", help="folder (default recordings)")
     p.add_argument("--json", action="store_true", help="print a JSON list")
-    p.set_defaults(func=run)
+    p.set_defaults(func=execute)
 
 
 def _g(x: float) -> str:
@@ -47,7 +47,7 @@ def table(infos) -> list[str]:
     return ["  ".join(cell.ljust(w) for cell, w in zip(r, widths)).rstrip() for r in rows]
 
 
-def run(args) -> int:
+def execute(args) -> int:
     from gyroviz.cli.common import print_json
     from gyroviz.recording import list_recordings
 

@@ -1,4 +1,4 @@
-"""`Beside`: run a callback on a helper thread, beside the integration that feeds it.
+"""`CallbackThread`: run a callback on a helper thread, beside the integration that feeds it.
 
 The compiled integrator releases the GIL, so while it fills block k+1 the helper can spend
 block k (write it to a file, say) on the other core. Calls keep their order and never
@@ -16,8 +16,8 @@ _STOP = object()
 GIVE_UP = 2  # signals while waiting for the calls under way after which __exit__ stops waiting
 
 
-class Beside:
-    """``with Beside(fn) as call: call(*args)`` runs ``fn(*args)`` on a helper thread.
+class CallbackThread:
+    """``with CallbackThread(fn) as call: call(*args)`` runs ``fn(*args)`` on a helper thread.
 
     At most `depth` calls wait; a further call blocks until one starts, so the helper never
     falls far behind. Leaving the block waits for every submitted call, also when it is left
@@ -34,7 +34,7 @@ class Beside:
         self._done = threading.Event()
         self._thread = threading.Thread(target=self._serve, name="gyroviz-callback", daemon=True)
 
-    def __enter__(self) -> Beside:
+    def __enter__(self) -> CallbackThread:
         self._thread.start()
         return self
 
