@@ -5,6 +5,7 @@ from __future__ import annotations
 from collections.abc import Iterable
 from pathlib import Path
 
+from gyroviz.core.checks import is_number
 from gyroviz.core.params import PARAM_NAMES, Params, parse_value
 from gyroviz.errors import ParameterError
 from gyroviz.presets import get_preset
@@ -20,7 +21,7 @@ def load_toml(path: str | Path) -> dict[str, float]:
     for key, value in data.items():
         if key not in PARAM_NAMES:
             raise ParameterError(f"unknown parameter {key!r} in {str(path)!r}; allowed: {', '.join(PARAM_NAMES)}")
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
+        if not is_number(value):
             raise ParameterError(f"{key}={value!r} in {str(path)!r} is not a number; a finite real number is allowed")
         values[key] = parse_value(key, str(value))
     return values

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from gyroviz.core.periods import by_period
 from gyroviz.errors import GyrovizError, ParameterError
 from gyroviz.files import replacing
 
@@ -44,8 +45,7 @@ def _save(fig, out: Path, name: str, formats) -> list[Path]:
 
 
 def _per_period_max(tau, y, n):
-    m = len(y) // n
-    return tau[:m * n].reshape(m, n).mean(axis=1), np.abs(y[:m * n]).reshape(m, n).max(axis=1)
+    return by_period(tau, n).mean(axis=1), np.abs(by_period(y, n)).max(axis=1)
 
 
 def figure3(plt, tau_end: float = 4.0e5):
@@ -67,10 +67,9 @@ def figure3(plt, tau_end: float = 4.0e5):
         phi[i:i + k], theta[i:i + k] = sol.phi[-k:], sol.theta[-k:]
     env = slow_flow(params, tau_end)
     fig, axes = plt.subplots(2, 1, figsize=(7.0, 4.6), sharex=True)
-    m = len(tau) // n
-    t_mid = tau[:m * n].reshape(m, n).mean(axis=1)
+    t_mid = by_period(tau, n).mean(axis=1)
     for ax, y, a, label in ((axes[0], phi, env.a1, r"$\varphi$"), (axes[1], theta, env.a2, r"$\vartheta$")):
-        blocks = y[:m * n].reshape(m, n)
+        blocks = by_period(y, n)
         ax.fill_between(t_mid, blocks.min(axis=1), blocks.max(axis=1), color=GREY, lw=0, rasterized=True,
                         label="(30)-(31)")
         ax.plot(env.tau, a, color=BLACK, lw=1.8)

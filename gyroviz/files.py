@@ -1,11 +1,15 @@
-"""Files that appear whole or not at all."""
+"""Files that appear whole or not at all: `replacing` for outputs that may be rewritten,
+`publish` for recordings, which are never overwritten."""
 
 from __future__ import annotations
 
+import errno
 import os
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
+
+from gyroviz.errors import RecordingError
 
 
 @contextmanager
@@ -22,3 +26,43 @@ def replacing(path: str | Path) -> Iterator[Path]:
     except BaseException:
         part.unlink(missing_ok=True)
         raise
+
+
+def publish(part: str | Path, final: str | Path) -> None:
+    """Move a closed, fsynced `part` to `final`, refusing to replace an existing file.
+
+    A hard link fails atomically if the target exists; filesystems without hard links get
+    a check followed by `os.replace`. The directory is fsynced, so the name survives a crash.
+
+    Raises
+    ------
+    RecordingError
+        `final` exists (`part` is kept, whole), or the move failed.
+    """
+    part, final = Path(part), Path(final)
+    exists = f"{str(final)!r} already exists and is never overwritten; the data is kept in {str(part)!r}"
+    try:
+        os.link(part, final)
+        os.unlink(part)
+    except FileExistsError:
+        raise RecordingError(exists) from None
+    except OSError as exc:
+        if exc.errno not in (errno.EPERM, errno.EOPNOTSUPP, errno.ENOTSUP, errno.EXDEV, errno.EMLINK, errno.EACCES):
+            raise RecordingError(f"cannot rename {str(part)!r} to {str(final)!r}: {exc.strerror}") from None
+        if final.exists():
+            raise RecordingError(exists) from None
+        os.replace(part, final)
+    _fsync_dir(final.parent)
+
+
+def _fsync_dir(path: Path) -> None:
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)

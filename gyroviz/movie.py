@@ -26,8 +26,10 @@ from typing import Any
 
 import numpy as np
 
+from gyroviz.core.checks import is_real, is_whole
 from gyroviz.core.strobe import hermite
 from gyroviz.errors import ParameterError
+from gyroviz.palette import BODY_RGB
 
 CARRIER_HZ = 1.0        # the carrier's apparent rate on screen
 MAX_SIDE = 3840
@@ -36,8 +38,6 @@ MAX_DURATION_S = 600.0
 VIEW = (1.05, -1.3, 0.95)  # eye direction, as the Rerun blueprint's camera
 LIGHT = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
 BACKGROUND = "#16181e"
-BODY_RGB = {"substrate": (58, 60, 66), "anchors": (112, 128, 144), "gimbal": (70, 120, 190),
-            "plate": (235, 125, 30), "proof mass": (255, 200, 40)}
 
 
 @dataclass(frozen=True)
@@ -72,15 +72,15 @@ class MovieSpec:
     def __post_init__(self) -> None:
         for name in ("width", "height"):
             v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not (64 <= v <= MAX_SIDE) or v % 2:
+            if not is_whole(v) or not (64 <= v <= MAX_SIDE) or v % 2:
                 raise ParameterError(f"{name}={v!r} is not allowed: an even number of pixels from 64 to {MAX_SIDE}")
-        if not (isinstance(self.fps, (int, float)) and math.isfinite(self.fps) and 1 <= self.fps <= MAX_FPS):
+        if not (is_real(self.fps) and 1 <= self.fps <= MAX_FPS):
             raise ParameterError(f"fps={self.fps!r} is not allowed: a number from 1 to {MAX_FPS}")
-        if not (isinstance(self.duration_s, (int, float)) and math.isfinite(self.duration_s)
+        if not (is_real(self.duration_s)
                 and 0 < self.duration_s <= MAX_DURATION_S and self.duration_s * self.fps >= 2):
             raise ParameterError(f"duration={self.duration_s!r} s is not allowed: more than 0, at most "
                                  f"{MAX_DURATION_S:g} s, and at least 2 frames at {self.fps:g} fps")
-        if not (isinstance(self.carrier_hz, (int, float)) and math.isfinite(self.carrier_hz)
+        if not (is_real(self.carrier_hz)
                 and 0 <= self.carrier_hz < 0.5 * self.fps):
             raise ParameterError(f"carrier rate {self.carrier_hz!r} Hz is not allowed: from 0 to below half the "
                                  f"frame rate ({0.5 * self.fps:g} Hz)")
@@ -153,7 +153,7 @@ def device_boxes(geometry) -> dict[str, list[tuple[np.ndarray, np.ndarray, tuple
     for body, boxes in (("substrate", b["substrate"]), ("anchors", b["anchors"] + bars_out),
                         ("gimbal", b["frame"] + bars_in), ("plate", b["plate"])):
         for part in boxes:
-            color = BODY_RGB["proof mass" if part.name == "proof mass" else body]
+            color = BODY_RGB["proof_mass" if part.name == "proof mass" else body]
             out[body].append((np.array(part.center), np.array(part.half), color))
     return out
 

@@ -177,3 +177,39 @@ def test_bad_arguments_are_refused():
         slow_flow(preset("paper"), tau=[3.0, 1.0])
     with pytest.raises(ParameterError, match="equations='printed' is not allowed"):
         slow_flow(preset("paper"), 10.0, equations="printed")
+
+
+def test_the_rk45_tableau_is_scipys_value_for_value():
+    from scipy.integrate._ivp.rk import RK45 as theirs
+
+    from gyroviz.core import rk45_coefficients as ours
+
+    for name in ("A", "B", "C", "E", "P"):
+        np.testing.assert_array_equal(getattr(ours, name), getattr(theirs, name), err_msg=name)
+    assert (ours.N_STAGES, ours.ORDER, ours.ERROR_ESTIMATOR_ORDER) == \
+        (theirs.n_stages, theirs.order, theirs.error_estimator_order)
+
+
+def test_the_slow_flow_integrator_takes_scipys_rk45_steps():
+    """Same tableau, starting step and step control as scipy's RK45: the same number of
+    accepted and rejected steps, and the end state to rounding, on a real transient."""
+    from gyroviz.core.slowflow import integrate
+
+    p = preset("paper")
+    q = mod.coefficients(p, p.sigma)
+    A1, A2 = mod.initial_amplitudes(p)
+    x0 = np.array([A1.real, A1.imag, A2.real, A2.imag])
+    t_out = np.array([0.0, 2e5])
+    out, stats = np.empty((4, 2)), np.zeros(3, dtype=np.int64)
+    assert integrate(q, x0, t_out, 1e-8, 1e-12, out, stats) == 0
+
+    def f(t, x):
+        dx = np.empty(4)
+        mod.rhs(x, q, dx)
+        return dx
+
+    ref = solve_ivp(f, (0.0, 2e5), x0, method="RK45", rtol=1e-8, atol=1e-12, first_step=None)
+    # scipy's own first step is Hairer's full estimate; ours is the first guess, floored at 1e-3
+    assert abs(int(stats[0]) - (ref.t.size - 1)) <= 2 and stats[1] == 0
+    # the rounding of a hundred steps apart, on a state of 2e-3 that the tolerances allow 2e-11 to
+    np.testing.assert_allclose(out[:, -1], ref.y[:, -1], rtol=1e-12, atol=1e-20)

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 from typing import Any
 
 from gyroviz.config import load_toml, resolve_params
+from gyroviz.core.jsonable import jsonable
 from gyroviz.core.params import PARAM_NAMES, Params
 from gyroviz.presets import PRESETS, default_tau_end, get_preset
 
@@ -58,19 +58,6 @@ def params_source(args: argparse.Namespace) -> str:
     if getattr(args, "sets", None):
         text += " with " + ", ".join(args.sets)
     return text
-
-
-def jsonable(value: Any) -> Any:
-    """Floats that JSON can carry: nan and inf become null."""
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, dict):
-        return {k: jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [jsonable(v) for v in value]
-    if hasattr(value, "item"):
-        return jsonable(value.item())
-    return value
 
 
 def print_json(obj: Any) -> None:

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gyroviz.core.params import Params
+from gyroviz.core.periods import by_period, whole_periods
 
 
 @dataclass(frozen=True)
@@ -53,12 +54,11 @@ class Beat:
 def peak_envelope(run) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(tau at mid-period, max |phi|, max |theta|) over each whole drive period of a run."""
     spp = run.samples_per_period
-    m = (len(run) - 1) // spp
+    m = whole_periods(len(run), spp)
     if m < 1:
         return np.empty(0), np.empty(0), np.empty(0)
-    tau = run.tau[: m * spp].reshape(m, spp)[:, spp // 2]
-    return (tau, np.abs(run.phi[: m * spp]).reshape(m, spp).max(axis=1),
-            np.abs(run.theta[: m * spp]).reshape(m, spp).max(axis=1))
+    return (by_period(run.tau, spp, m)[:, spp // 2], np.abs(by_period(run.phi, spp, m)).max(axis=1),
+            np.abs(by_period(run.theta, spp, m)).max(axis=1))
 
 
 def measure_beat(tau: np.ndarray, a1: np.ndarray, a2: np.ndarray, params: Params) -> Beat:

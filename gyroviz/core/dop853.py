@@ -21,9 +21,9 @@ import numpy as np
 from numba import njit
 
 from gyroviz.core.equations import CUBIC, EXACT, rhs_scalar
+from gyroviz.core.step_control import accepted_factor, first_step_guess, rejected_factor
 
 N = 4
-SAFETY, MIN_FACTOR, MAX_FACTOR = 0.9, 0.2, 10.0
 ERROR_EXPONENT = -1.0 / 8.0
 
 # status codes of `integrate`
@@ -35,15 +35,7 @@ STEPS, REJECTED, NFEV = 0, 1, 2
 @njit(cache=True)
 def initial_step(model, q, t0, y0, f0, t_end, rtol, atol):
     """Hairer's starting step (as scipy's `select_initial_step`, order 7); y0, f0 are 4-tuples."""
-    d0 = 0.0
-    d1 = 0.0
-    for i in range(N):
-        sc = atol + abs(y0[i]) * rtol
-        d0 += (y0[i] / sc) ** 2
-        d1 += (f0[i] / sc) ** 2
-    d0 = math.sqrt(d0 / N)
-    d1 = math.sqrt(d1 / N)
-    h0 = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
+    h0, _, d1 = first_step_guess(y0, f0, rtol, atol)
     h0 = min(h0, t_end - t0)
     f1 = rhs_scalar(model, t0 + h0, y0[0] + h0 * f0[0], y0[1] + h0 * f0[1], y0[2] + h0 * f0[2],
                     y0[3] + h0 * f0[3], q)
@@ -361,15 +353,9 @@ def _integrate(model, q, state, out, dtau, k_stop, rtol, atol, limits, stats):
             else:
                 err = h_abs * e5 / math.sqrt((e5 + 0.01 * e3) * N)
             if err < 1.0:
-                factor = MAX_FACTOR if err == 0.0 else min(MAX_FACTOR, SAFETY * err**ERROR_EXPONENT)
-                if rejected:
-                    factor = min(1.0, factor)
-                h_abs *= factor
+                h_abs *= accepted_factor(err, ERROR_EXPONENT, rejected)
                 break
-            if not math.isfinite(err):
-                h_abs *= MIN_FACTOR
-            else:
-                h_abs *= max(MIN_FACTOR, SAFETY * err**ERROR_EXPONENT)
+            h_abs *= rejected_factor(err, ERROR_EXPONENT)
             rejected = True
             rejections += 1
         if status != RUNNING:

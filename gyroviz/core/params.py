@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from gyroviz.core.checks import is_number, is_real
 from gyroviz.errors import ParameterError
 
 # A nominal drive resonance for the paper's cases, which give none: 3 kHz is typical of
@@ -71,7 +72,7 @@ class Params:
     def __post_init__(self) -> None:
         for f in fields(self):
             value = getattr(self, f.name)
-            if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+            if not is_number(value):
                 raise ParameterError(f"{f.name}={value!r} is not a number; a finite real number is allowed")
             value = float(value)
             if not math.isfinite(value):
@@ -197,7 +198,7 @@ class Device:
     def __post_init__(self) -> None:
         for f in fields(self):
             value = getattr(self, f.name)
-            if not isinstance(value, (int, float, np.floating, np.integer)) or not math.isfinite(value):
+            if not is_real(value):
                 raise ParameterError(f"{f.name}={value!r} is not allowed: a finite real number is required")
         for name in ("Ix", "Iy", "Iz", "Jx", "Jy", "Jz", "k11", "k21", "P"):
             _require(getattr(self, name) > 0, name, getattr(self, name), "must be > 0")

@@ -13,19 +13,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numba import njit
-from scipy.integrate._ivp.rk import RK45 as _RK45
 
 from gyroviz.core import modulation as mod
+from gyroviz.core import rk45_coefficients as rk
+from gyroviz.core.checks import is_real
 from gyroviz.core.params import Params
 from gyroviz.core.reprs import short_repr
 from gyroviz.core.simulate import SolverStats
+from gyroviz.core.step_control import accepted_factor, first_step_guess, rejected_factor
 from gyroviz.errors import ParameterError, SimulationError
 
-_C = np.ascontiguousarray(_RK45.C, dtype=np.float64)
-_A = np.ascontiguousarray(_RK45.A, dtype=np.float64)
-_B = np.ascontiguousarray(_RK45.B, dtype=np.float64)
-_E = np.ascontiguousarray(_RK45.E, dtype=np.float64)
-_P = np.ascontiguousarray(_RK45.P, dtype=np.float64)
+_C, _A, _B, _E, _P = rk.C, rk.A, rk.B, rk.E, rk.P
+ERROR_EXPONENT = -1.0 / (rk.ERROR_ESTIMATOR_ORDER + 1)
 DEFAULT_SAMPLES = 2001
 MAX_STEPS = 10_000_000
 OK, TOO_MANY_STEPS, STEP_TOO_SMALL = 0, 1, 2
@@ -33,7 +32,8 @@ OK, TOO_MANY_STEPS, STEP_TOO_SMALL = 0, 1, 2
 
 @njit(cache=True)
 def integrate(q, x0, t_out, rtol, atol, out, stats):
-    """RK45 (scipy's coefficients and step control) from tau = 0 to t_out[-1].
+    """RK45 (scipy's coefficients, `gyroviz.core.rk45_coefficients`, and its step control,
+    `gyroviz.core.step_control`) from tau = 0 to t_out[-1].
 
     Fills out[:, k] = x(t_out[k]) by dense output (t_out ascending, >= 0). stats = [steps,
     rejected, nfev]. Returns OK, TOO_MANY_STEPS or STEP_TOO_SMALL.
@@ -50,16 +50,7 @@ def integrate(q, x0, t_out, rtol, atol, out, stats):
     while k < len(t_out) and t_out[k] <= 0.0:
         out[:, k] = x
         k += 1
-    # Hairer's starting step
-    d0 = 0.0
-    d1 = 0.0
-    for i in range(n):
-        sc = atol + abs(x[i]) * rtol
-        d0 += (x[i] / sc) ** 2
-        d1 += (K[0, i] / sc) ** 2
-    d0 = math.sqrt(d0 / n)
-    d1 = math.sqrt(d1 / n)
-    h = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
+    h, _, _ = first_step_guess(x, K[0], rtol, atol)
     h = min(max(h, 1e-3), t_end)
     t = 0.0
     status = OK
@@ -99,12 +90,9 @@ def integrate(q, x0, t_out, rtol, atol, out, stats):
                 err += (hh * e / sc) ** 2
             err = math.sqrt(err / n)
             if err < 1.0:
-                factor = 10.0 if err == 0.0 else min(10.0, 0.9 * err ** -0.2)
-                if rejected:
-                    factor = min(1.0, factor)
-                h = hh * factor
+                h = hh * accepted_factor(err, ERROR_EXPONENT, rejected)
                 break
-            h = hh * max(0.2, 0.9 * err ** -0.2) if math.isfinite(err) else hh * 0.2
+            h = hh * rejected_factor(err, ERROR_EXPONENT)
             rejected = True
             stats[1] += 1
         if status != OK:
@@ -193,8 +181,7 @@ class Envelope:
 
 
 def _check(tau_end, rtol, atol):
-    if isinstance(tau_end, bool) or not isinstance(tau_end, (int, float, np.floating)) \
-            or not math.isfinite(tau_end) or tau_end <= 0:
+    if not is_real(tau_end) or tau_end <= 0:
         raise ParameterError(f"tau_end={tau_end!r} is not allowed: the end time must be a finite number > 0")
     if not (isinstance(rtol, (int, float)) and 1e-14 <= rtol < 1):
         raise ParameterError(f"rtol={rtol!r} is not allowed: 1e-14 <= rtol < 1")

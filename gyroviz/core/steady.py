@@ -17,6 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gyroviz.core.checks import is_whole
+from gyroviz.core.periods import by_period, whole_periods
 from gyroviz.core.reprs import short_repr
 from gyroviz.errors import ParameterError
 
@@ -110,16 +112,15 @@ def harmonic_envelope(tau: np.ndarray, phi: np.ndarray, theta: np.ndarray, p: fl
     """Per-period first-harmonic amplitudes of phi and theta on a grid of `samples_per_period`
     samples per drive period (the grid of `simulate`), one value per whole period."""
     n = samples_per_period
-    m = (len(tau) - 1) // n
+    m = whole_periods(len(tau), n)
     if m < 1:
         empty = np.empty(0)
         return HarmonicEnvelope(empty, empty, empty, empty, empty)
     # exactly one period per block, so the bin-1 projection is an exact harmonic fit
-    blocks = slice(0, m * n)
-    tb = tau[blocks].reshape(m, n)
+    tb = by_period(tau, n, m)
     e = np.exp(-1j * p * tb)
-    A1 = (phi[blocks].reshape(m, n) * e).mean(axis=1)
-    A2 = (theta[blocks].reshape(m, n) * e).mean(axis=1)
+    A1 = (by_period(phi, n, m) * e).mean(axis=1)
+    A2 = (by_period(theta, n, m) * e).mean(axis=1)
     mid = tb[:, 0] + 0.5 * (2.0 * math.pi / p)
     return HarmonicEnvelope(mid, 2 * np.abs(A1), 2 * np.abs(A2), -np.angle(A1), -np.angle(A2))
 
@@ -165,7 +166,7 @@ def steady_state(tau, phi, theta, p: float, samples_per_period: int, periods: in
     SteadyState
     """
     period = 2.0 * math.pi / p
-    if isinstance(periods, bool) or not isinstance(periods, (int, np.integer)) or periods < 1:
+    if not is_whole(periods) or periods < 1:
         raise ParameterError(f"periods={periods!r} is not allowed: a whole number of drive periods >= 1")
     if tau[-1] - tau[0] < periods * period * (1 - 1e-9):
         raise ParameterError(

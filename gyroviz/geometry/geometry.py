@@ -19,6 +19,7 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
+from gyroviz.core.checks import is_real
 from gyroviz.errors import ParameterError
 from gyroviz.tomlfile import read_toml
 
@@ -28,7 +29,7 @@ def _check_numbers(obj: Any, what: str, optional: tuple[str, ...] = ()) -> None:
         value = getattr(obj, f.name)
         if value is None and f.name in optional:
             continue
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        if not is_real(value):
             raise ParameterError(f"{what}.{f.name}={value!r} is not allowed: a finite number is required")
         object.__setattr__(obj, f.name, float(value))
 
@@ -259,7 +260,7 @@ def _table(data: Mapping[str, Any], name: str, where: str) -> dict[str, float]:
     allowed = _TABLES[name]
     for key, value in table.items():
         _refuse(key in allowed, f"unknown {name} key {key!r} in {where}; allowed: {', '.join(allowed)}")
-        _refuse(not isinstance(value, bool) and isinstance(value, (int, float)) and math.isfinite(value),
+        _refuse(is_real(value),
                 f"{name}.{key}={value!r} in {where} is not allowed: a finite number is required")
     return dict(table)
 

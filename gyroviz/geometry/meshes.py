@@ -23,18 +23,13 @@ import trimesh
 
 from gyroviz.files import replacing
 from gyroviz.geometry.geometry import Geometry
+from gyroviz.palette import BODY_RGBA
 
 UM = 1e-6  # meshes are built in um and stored in metres (glTF's unit)
 
 #: RGBA colours of the parts; the plate's orange and the proof mass's gold are the warm
 #: colours of the moving sensing element, the gimbal is steel blue, fixed parts are grey.
-COLORS: dict[str, tuple[int, int, int, int]] = {
-    "substrate": (58, 60, 66, 255),
-    "anchors": (112, 128, 144, 255),
-    "gimbal": (70, 120, 190, 255),
-    "plate": (235, 125, 30, 255),
-    "proof_mass": (255, 200, 40, 255),
-}
+COLORS: dict[str, tuple[int, int, int, int]] = BODY_RGBA
 
 #: body -> parts drawn in its frame
 BODIES: dict[str, tuple[str, ...]] = {

@@ -11,7 +11,6 @@ file layout.
 from __future__ import annotations
 
 import datetime as _dt
-import errno
 import json
 import math
 import os
@@ -25,8 +24,10 @@ from typing import Any, Literal
 import numpy as np
 
 from gyroviz import livefile
+from gyroviz.core.jsonable import jsonable
 from gyroviz.core.params import PARAM_NAMES, Params
 from gyroviz.errors import ParameterError, RecordingError
+from gyroviz.files import publish
 from gyroviz.recording import channels, foxglove_scene
 from gyroviz.recording.mcapfile import McapWriter, create_exclusive
 
@@ -388,70 +389,21 @@ class Recorder:
 
     def _configuration(self) -> dict:
         return {"name": self.name, "preset": self.preset, "model": self.model,
-                "params": self.params.to_dict(), "solver": _jsonable(self.solver),
-                "config": _jsonable(self.config), "exaggerate": self.exaggerate,
+                "params": self.params.to_dict(), "solver": jsonable(self.solver, nonfinite="repr"),
+                "config": jsonable(self.config, nonfinite="repr"), "exaggerate": self.exaggerate,
                 "gyroviz_version": _version(), "created": self.created.isoformat()}
-
-
-def publish(part: Path, final: Path) -> None:
-    """Move a closed, fsynced `part` to `final`, refusing to replace an existing file.
-
-    A hard link fails atomically if the target exists; filesystems without hard links get
-    a check followed by `os.replace`.
-    """
-    try:
-        os.link(part, final)
-        os.unlink(part)
-    except FileExistsError:
-        raise RecordingError(f"recording {str(final)!r} already exists; the run is kept in {str(part)!r}") from None
-    except OSError as exc:
-        if exc.errno not in (errno.EPERM, errno.EOPNOTSUPP, errno.ENOTSUP, errno.EXDEV, errno.EMLINK, errno.EACCES):
-            raise RecordingError(f"cannot rename {str(part)!r} to {str(final)!r}: {exc.strerror}") from None
-        if final.exists():
-            raise RecordingError(f"recording {str(final)!r} already exists; the run is kept in {str(part)!r}") from None
-        os.replace(part, final)
-    _fsync_dir(final.parent)
 
 
 def _envelope(run, envelope):
     """(kind, envelope) for the envelope channel."""
     if envelope is not None:
         return ("slowflow" if hasattr(envelope, "psi1") else "harmonic"), envelope
-    try:
-        from gyroviz.core.slowflow import slow_flow
-    except ImportError:
-        return "harmonic", run.envelope()
+    from gyroviz.core.slowflow import slow_flow
+
     return "slowflow", slow_flow(run.params, float(run.tau[-1]))
-
-
-def _jsonable(value):
-    if isinstance(value, Mapping):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, float) and not math.isfinite(value):
-        return repr(value)
-    if isinstance(value, (str, int, float, bool)) or value is None:
-        return value
-    if isinstance(value, np.generic):
-        return _jsonable(value.item())
-    return str(value)
 
 
 def _version() -> str:
     from gyroviz import __version__
 
     return __version__
-
-
-def _fsync_dir(path: Path) -> None:
-    try:
-        fd = os.open(path, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)

@@ -12,14 +12,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from gyroviz.assets import body_parts
+from gyroviz.palette import BODY_RGB
 
 # RGB; the plots reuse the body colours (drive = gimbal, sense = plate)
-COLORS: dict[str, tuple[int, int, int]] = {
-    "substrate": (88, 94, 108),
-    "anchors": (150, 156, 168),
-    "gimbal": (66, 135, 245),
-    "plate": (245, 166, 35),
-}
+COLORS: dict[str, tuple[int, int, int]] = {body: BODY_RGB[body] for body in ("substrate", "anchors", "gimbal", "plate")}
 
 
 @dataclass(frozen=True)

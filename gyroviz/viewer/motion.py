@@ -25,7 +25,7 @@ import numpy as np
 
 from gyroviz.errors import ParameterError
 from gyroviz.viewer import entities as E
-from gyroviz.viewer.body_meshes import BodyMesh, device_meshes, flat
+from gyroviz.viewer.body_meshes import COLORS, BodyMesh, device_meshes, flat
 from gyroviz.viewer.decimate import stride
 
 MAX_TRANSFORMS = 1_000_000  # 3D poses per body on the t timeline, before striding
@@ -177,11 +177,9 @@ def time_columns(rr, t: np.ndarray, idx: np.ndarray) -> list:
 
 
 def _drawing(run, k: float, sel: np.ndarray, strobe_phi: np.ndarray, strobe_theta: np.ndarray):
-    try:
-        from gyroviz.geometry import Geometry
-        from gyroviz.geometry.clearance import drawing
-    except ImportError:  # placeholder boxes: no geometry to bound the factor
-        return None
+    from gyroviz.geometry import Geometry
+    from gyroviz.geometry.clearance import drawing
+
     angles_phi = np.concatenate([run.phi[sel], strobe_phi])
     angles_theta = np.concatenate([run.theta[sel], strobe_theta])
     return drawing(Geometry(), k, angles_phi, angles_theta)
@@ -229,7 +227,7 @@ def log_motion(rr, rec, P, run, *, exaggerate="auto", exaggerate_turn="auto", ma
     gap = d.limit.gap_um if d is not None else math.nan
     true_gap = d.true_limit.gap_um if d is not None else math.nan
     meshes, mesh_source = drawn_meshes(gap if d is not None and d.deepened else None)
-    colors = {"gimbal": (66, 135, 245), "plate": (245, 166, 35), **{b: m.color for b, m in meshes.items()}}
+    colors = {"gimbal": COLORS["gimbal"], "plate": COLORS["plate"], **{b: m.color for b, m in meshes.items()}}
     size = scene_size()
 
     label = f"φ, θ ×{k:g} · Ω_z·t ×{kt:g} (1 = true scale)"

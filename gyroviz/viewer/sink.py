@@ -38,6 +38,7 @@ from pathlib import Path
 from typing import Any
 
 from gyroviz.errors import ParameterError, RecordingError
+from gyroviz.files import publish
 
 APPLICATION_ID = "gyroviz"
 DEFAULT_VIEWER_PORT = 9876
@@ -174,9 +175,7 @@ class Sink:
             self.rec.flush()
             self.rec.disconnect()
             self._unlock()
-            if self.path.exists():
-                raise RecordingError(f"{self.path} appeared while logging; the data is in {self._part}")
-            os.replace(self._part, self.path)
+            publish(self._part, self.path)
             self.say(f"  {self.reason}: saved {self.path} ({self.path.stat().st_size / 1e6:.1f} MB)")
             self.say(f"  open it with:   {viewer_command(self.path)}     (or: gyroviz view {_quote(str(self.path))})")
             self.say(f"  a picture:      gyroviz snapshot {_quote(str(self.path))} --out {_quote(self.path.stem)}.png")
