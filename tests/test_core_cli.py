@@ -79,7 +79,7 @@ def test_params_refuse_non_numbers_directly():
 def test_simulate_json_reports_the_steady_state_and_solver_statistics(cli):
     out = cli("simulate", "--set", "c1=0.02", "--set", "c2=0.02", "--tau-end", "3000", "--json", check_rc=0)
     s = json.loads(out.stdout)
-    for key in ("a1", "a2", "psi1", "psi2", "settle_tau_phi", "settle_tau_theta", "steps", "nfev",
+    for key in ("a1", "a2", "phase_lag1", "phase_lag2", "settle_tau_phi", "settle_tau_theta", "steps", "nfev",
                 "elapsed_s", "params"):
         assert key in s
     assert s["params"]["c1"] == 0.02

@@ -117,7 +117,7 @@ def test_load_gives_the_run_back_bit_exact(recorded):
 
     env = slow_flow(run.params, float(run.tau[-1]))
     np.testing.assert_array_equal(recording.envelope.a1, env.a1)
-    np.testing.assert_array_equal(recording.envelope.psi2, env.psi2)
+    np.testing.assert_array_equal(recording.envelope.phase2, env.phase2)
     # derived quantities work on the loaded run
     assert recording.run.steady_state(periods=100).a1 == run.steady_state(periods=100).a1
 

@@ -12,7 +12,8 @@ def test_response_json_shape(capsys):
     assert main(["response", "--preset", "paper-small-damping", "--points", "61", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert {"points", "folds"} <= set(out)
-    assert all(set(p) == {"sigma", "a1", "a2", "psi1", "psi2", "stable"} for p in out["points"])
+    assert all(set(p) == {"sigma", "a1", "a2", "phase_lag1", "phase_lag2", "stable", "growth", "branch"}
+               for p in out["points"])
     assert len({p["sigma"] for p in out["points"]}) == 61
     assert len(out["points"]) > 61  # multi-valued somewhere
     assert len(out["folds"]) == 4 and all(set(f) == {"sigma", "a1", "a2"} for f in out["folds"])
@@ -51,7 +52,7 @@ def test_sweep_json(capsys):
     out = json.loads(capsys.readouterr().out)
     pts = out["points"]
     assert len(pts) == 10 and {p["direction"] for p in pts} == {"up", "down"}
-    assert {"sigma", "a1", "a2", "psi1", "psi2", "settled"} <= set(pts[0])
+    assert {"sigma", "a1", "a2", "phase_lag1", "phase_lag2", "settled"} <= set(pts[0])
 
 
 def test_negative_detunings_need_no_equals_sign(capsys):

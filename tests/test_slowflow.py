@@ -107,7 +107,7 @@ def test_initial_state_follows_eq_11():
     assert p.p * e.a1[0] * math.sin(e.Psi1[0]) == pytest.approx(p.dphi0, rel=1e-12)
     assert e.a2[0] * math.cos(e.Psi2[0]) == pytest.approx(p.theta0, rel=1e-12)
     assert p.p * e.a2[0] * math.sin(e.Psi2[0]) == pytest.approx(p.dtheta0, rel=1e-12)
-    assert np.allclose(e.psi1, p.sigma * e.tau - e.Psi1)
+    assert np.allclose(e.phase1, p.sigma * e.tau - e.Psi1)
 
 
 @pytest.fixture(scope="module")
@@ -186,8 +186,8 @@ def test_the_rk45_tableau_is_scipys_value_for_value():
 
     for name in ("A", "B", "C", "E", "P"):
         np.testing.assert_array_equal(getattr(ours, name), getattr(theirs, name), err_msg=name)
-    assert (ours.N_STAGES, ours.ORDER, ours.ERROR_ESTIMATOR_ORDER) == \
-        (theirs.n_stages, theirs.order, theirs.error_estimator_order)
+    assert (theirs.n_stages, theirs.order, theirs.error_estimator_order) == \
+        (ours.N_STAGES, ours.ORDER, ours.ERROR_ESTIMATOR_ORDER)
 
 
 def test_the_slow_flow_integrator_takes_scipys_rk45_steps():

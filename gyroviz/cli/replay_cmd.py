@@ -30,7 +30,7 @@ def register(sub) -> None:
 def slow_envelope(recording):
     """The recorded envelope if it is a slow flow (what the viewer draws and fits against)."""
     env = recording.envelope
-    return env if env is not None and hasattr(env, "psi1") else None
+    return env if env is not None and hasattr(env, "phase1") else None
 
 
 def execute(args) -> int:

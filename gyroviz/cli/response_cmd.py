@@ -65,7 +65,7 @@ def register(sub) -> None:
     p = sub.add_parser("response", help="steady-state amplitudes vs detuning, with stability and folds",
                        description="Every steady state of the slow flow (docs/equations.md §5) at each sigma, "
                                    "its stability (slow-flow Jacobian eigenvalues), the fold (jump) points "
-                                   "and the Hopf points. psi1/psi2 are the constant phase lags Psi1, Psi2 "
+                                   "and the Hopf points. phase_lag1/phase_lag2 are the constant phase lags Psi1, Psi2 "
                                    "(phi ~ a1 cos(p tau - Psi1)).")
     add_param_args(p)
     add_sigma_args(p, 601)
@@ -86,7 +86,7 @@ def execute(args) -> int:
     params = params_from_args(args)
     b = frequency_response(params, sigma_from_args(args), method=args.method, backbone=False)
     if args.csv:
-        write_csv(args.csv, ["sigma", "a1", "a2", "psi1", "psi2", "stable", "branch", "growth"],
+        write_csv(args.csv, ["sigma", "a1", "a2", "phase_lag1", "phase_lag2", "stable", "branch", "growth"],
                   ((repr(float(s)), repr(float(a)), repr(float(c)), repr(float(p1)), repr(float(p2)), int(st),
                     int(br), repr(float(g)))
                    for s, a, c, p1, p2, st, br, g in zip(b.sigma, b.a1, b.a2, b.Psi1, b.Psi2, b.stable,

@@ -35,7 +35,7 @@ def summary(run, periods: int = 200) -> dict:
     ss = run.end_state(periods)  # None (JSON null) for a run shorter than one drive period
     get = lambda name: getattr(ss, name) if ss is not None else None  # noqa: E731
     return {
-        "a1": get("a1"), "a2": get("a2"), "psi1": get("Psi1"), "psi2": get("Psi2"),
+        "a1": get("a1"), "a2": get("a2"), "phase_lag1": get("Psi1"), "phase_lag2": get("Psi2"),
         "settle_tau_phi": get("settle_tau_phi"), "settle_tau_theta": get("settle_tau_theta"),
         "settled_phi": get("settled_phi"), "settled_theta": get("settled_theta"),
         "drift_phi": get("drift_phi"), "drift_theta": get("drift_theta"),
@@ -91,7 +91,7 @@ def execute(args) -> int:
     else:
         both = s["settled_phi"] and s["settled_theta"]
         print(f"  {'steady state' if both else 'first harmonic'}, fit over the last {s['fit_periods']} drive periods "
-              f"(phi ~ a cos(p tau - psi)){'' if both else '; NOT a steady state yet, run longer'}:")
+              f"(phi ~ a cos(p tau - Psi)){'' if both else '; NOT a steady state yet, run longer'}:")
         for k, (ang, mode) in enumerate((("phi", "drive"), ("theta", "sense")), start=1):
             if s[f"settled_{ang}"]:
                 state = f"settled since tau = {s[f'settle_tau_{ang}']:.6g}"
@@ -99,7 +99,7 @@ def execute(args) -> int:
                 drift = s[f"drift_{ang}"]
                 state = "NOT settled: " + (f"amplitude moves {100 * drift:.3g} % in the last quarter of the run"
                                            if drift is not None else "no amplitude to settle to")
-            print(f"    a{k} = {s[f'a{k}']:.6g} rad   psi{k} = {s[f'psi{k}']:+.6f} rad   ({mode}) {state}")
+            print(f"    a{k} = {s[f'a{k}']:.6g} rad   Psi{k} = {s[f'phase_lag{k}']:+.6f} rad   ({mode}) {state}")
         print(f"  envelope peaks: a1 = {s['peak_a1']:.6g}, a2 = {s['peak_a2']:.6g}")
     print(f"  solver: {s['steps']} steps ({s['rejected']} rejected), {s['nfev']} RHS evaluations, "
           f"{s['elapsed_s']:.3f} s (rtol {s['rtol']:g}, atol {s['atol']:g})")

@@ -10,8 +10,8 @@ from gyroviz.cli.response_cmd import add_sigma_args, sigma_from_args, write_csv
 def register(sub) -> None:
     p = sub.add_parser("sweep", help="quasi-static sweep of sigma up and/or down (hysteresis, jumps)",
                        description="Step sigma up or down, carrying the state from each step to the next "
-                                   "and running each until the amplitudes settle. psi1/psi2 are the phase "
-                                   "lags Psi1, Psi2 (phi ~ a1 cos(p tau - Psi1)).")
+                                   "and running each until the amplitudes settle. phase_lag1/phase_lag2 are the "
+                                   "phase lags Psi1, Psi2 (phi ~ a1 cos(p tau - Psi1)).")
     add_param_args(p)
     add_sigma_args(p, 41)
     p.add_argument("--direction", default="both", choices=("up", "down", "both"), help="default: both")
@@ -40,7 +40,7 @@ def execute(args) -> int:
                     tol=args.tol, rtol=args.rtol) for d in directions]
     records = [r for sw in sweeps for r in sw.records()]
     if args.csv:
-        keys = ["direction", "sigma", "a1", "a2", "psi1", "psi2", "settled", "tau"]
+        keys = ["direction", "sigma", "a1", "a2", "phase_lag1", "phase_lag2", "settled", "tau"]
         write_csv(args.csv, keys, ([r[k] if not isinstance(r[k], float) else repr(r[k]) for k in keys]
                                    for r in records))
     if args.json:

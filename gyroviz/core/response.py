@@ -15,6 +15,7 @@ from __future__ import annotations
 import itertools
 import math
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 from numba import njit
@@ -24,17 +25,22 @@ from gyroviz.core import modulation as mod
 from gyroviz.core import polynomial
 from gyroviz.core.params import Params
 from gyroviz.core.reprs import short_repr
+from gyroviz.core.results import AmplitudePhase
 from gyroviz.errors import ParameterError
 
 METHODS = ("auto", "polynomial", "continuation")
 
 
 @dataclass(frozen=True, eq=False)
-class Curve:
+class Curve(AmplitudePhase):
     """One continuous solution curve, ordered along its arclength (for plotting).
 
-    `fold` holds the indices of its fold points; `closed` is True for an isola.
+    `fold` holds the indices of its fold points; `closed` is True for an isola. `records`,
+    `to_dict` and `plot` come from `gyroviz.core.results.AmplitudePhase`.
     """
+
+    COLUMNS: ClassVar[tuple[str, ...]] = ("sigma", "a1", "a2", "Psi1", "Psi2", "stable")
+    SETTINGS: ClassVar[tuple[str, ...]] = ("fold", "closed")
 
     sigma: np.ndarray
     a1: np.ndarray
@@ -70,7 +76,7 @@ class Backbone:
 
 
 @dataclass(frozen=True, eq=False)
-class Branches:
+class Branches(AmplitudePhase):
     """Steady states of the slow flow at the requested sigma.
 
     Flat arrays, one entry per steady state per sigma (sorted by sigma, then a1):
@@ -97,7 +103,13 @@ class Branches:
     method : str
         "polynomial" or "continuation".
     params : Params
+
+    `records`, `to_dict` and `plot` (stable states as dots, unstable ones as crosses) come
+    from `gyroviz.core.results.AmplitudePhase`.
     """
+
+    COLUMNS: ClassVar[tuple[str, ...]] = ("sigma", "a1", "a2", "Psi1", "Psi2", "stable", "growth", "branch")
+    SETTINGS: ClassVar[tuple[str, ...]] = ("method", "folds", "hopf")
 
     sigma: np.ndarray
     a1: np.ndarray
@@ -133,11 +145,11 @@ class Branches:
         s = [c.sigma[i] for c in self.curves for i in c.fold]
         return (float(min(s)), float(max(s))) if s else None
 
-    def records(self) -> list[dict]:
-        """One dict per steady state: sigma, a1, a2, psi1, psi2 (the phases Psi), stable."""
-        return [{"sigma": float(s), "a1": float(a), "a2": float(b), "psi1": float(p1), "psi2": float(p2),
-                 "stable": bool(st)}
-                for s, a, b, p1, p2, st in zip(self.sigma, self.a1, self.a2, self.Psi1, self.Psi2, self.stable)]
+    def _draw(self, ax, x, y, **kw) -> None:
+        stable = np.asarray(self.stable, dtype=bool)
+        ax.plot(x[stable], y[stable], linestyle="none", marker="o", markersize=2.5, **kw)
+        kw.pop("label", None)
+        ax.plot(x[~stable], y[~stable], linestyle="none", marker="x", markersize=3, **kw)
 
 
 def stability(x: np.ndarray, q: np.ndarray) -> np.ndarray:

@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 from numba import njit
@@ -19,6 +21,7 @@ from gyroviz.core import rk45_coefficients as rk
 from gyroviz.core.checks import is_real
 from gyroviz.core.params import Params
 from gyroviz.core.reprs import short_repr
+from gyroviz.core.results import AmplitudePhase
 from gyroviz.core.simulate import SolverStats
 from gyroviz.core.step_control import accepted_factor, first_step_guess, rejected_factor
 from gyroviz.errors import ParameterError, SimulationError
@@ -120,11 +123,11 @@ def integrate(q, x0, t_out, rtol, atol, out, stats):
 
 
 @dataclass(frozen=True, eq=False)
-class Envelope:
+class Envelope(AmplitudePhase):
     """Amplitude and phase envelopes of phi and theta from the slow flow.
 
     phi ~ a1 cos(p tau - Psi1) = a1 cos(tau + psi1), theta ~ a2 cos(p tau - Psi2), with the
-    phases psi_k = sigma tau - Psi_k of eq. (25).
+    phases psi_k = sigma tau - Psi_k of eq. (25), held as `phase1`, `phase2`.
 
     Attributes
     ----------
@@ -133,22 +136,28 @@ class Envelope:
     a1, a2 : ndarray
         Amplitudes of phi and theta (rad).
     Psi1, Psi2 : ndarray
-        Phase lags behind the drive (continuous, unwrapped).
-    psi1, psi2 : ndarray
-        The phases of eq. (25), sigma tau - Psi_k.
+        Phase lags behind the drive (continuous, unwrapped); keys ``phase_lag1``, ``phase_lag2``.
+    phase1, phase2 : ndarray
+        The phases psi_k = sigma tau - Psi_k of eq. (25) (``psi1``, ``psi2`` before: deprecated
+        aliases, easily confused with Psi_k).
     params : Params
     equations : str
         "corrected" (docs/equations.md §5) or "paper" (the printed eqs. 26-27).
     stats : SolverStats
+
+    `records`, `to_dict` and `plot` come from `gyroviz.core.results.AmplitudePhase`.
     """
+
+    COLUMNS: ClassVar[tuple[str, ...]] = ("tau", "a1", "a2", "Psi1", "Psi2", "phase1", "phase2")
+    SETTINGS: ClassVar[tuple[str, ...]] = ("equations", "refined")
 
     tau: np.ndarray
     a1: np.ndarray
     a2: np.ndarray
     Psi1: np.ndarray
     Psi2: np.ndarray
-    psi1: np.ndarray
-    psi2: np.ndarray
+    phase1: np.ndarray
+    phase2: np.ndarray
     params: Params
     equations: str = "corrected"
     refined: bool = False
@@ -156,6 +165,20 @@ class Envelope:
 
     def __repr__(self) -> str:
         return short_repr(self)
+
+    @property
+    def psi1(self) -> np.ndarray:
+        """Deprecated name of `phase1` (psi_1 = sigma tau - Psi_1)."""
+        warnings.warn("Envelope.psi1 is deprecated: use Envelope.phase1 (and Psi1 for the phase lag)",
+                      DeprecationWarning, stacklevel=2)
+        return self.phase1
+
+    @property
+    def psi2(self) -> np.ndarray:
+        """Deprecated name of `phase2` (psi_2 = sigma tau - Psi_2)."""
+        warnings.warn("Envelope.psi2 is deprecated: use Envelope.phase2 (and Psi2 for the phase lag)",
+                      DeprecationWarning, stacklevel=2)
+        return self.phase2
 
     @property
     def A1(self) -> np.ndarray:

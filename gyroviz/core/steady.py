@@ -14,12 +14,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
 from gyroviz.core.checks import is_whole
 from gyroviz.core.periods import by_period, whole_periods
 from gyroviz.core.reprs import short_repr
+from gyroviz.core.results import AmplitudePhase
 from gyroviz.errors import ParameterError
 
 #: the trailing fraction of a run over which the envelope must stay within tolerance
@@ -27,11 +29,14 @@ SETTLED_FRACTION = 0.25
 
 
 @dataclass(frozen=True)
-class HarmonicEnvelope:
+class HarmonicEnvelope(AmplitudePhase):
     """First-harmonic amplitude and phase of phi and theta, one value per drive period.
 
     `tau` is the middle of each period window; `a1`, `Psi1` belong to phi, `a2`, `Psi2` to theta.
+    `records`, `to_dict` and `plot` come from `gyroviz.core.results.AmplitudePhase`.
     """
+
+    COLUMNS: ClassVar[tuple[str, ...]] = ("tau", "a1", "a2", "Psi1", "Psi2")
 
     tau: np.ndarray
     a1: np.ndarray

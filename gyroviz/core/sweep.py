@@ -16,6 +16,7 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -24,6 +25,7 @@ from gyroviz.core.params import Params
 from gyroviz.core.progress import Progress
 from gyroviz.core.reprs import short_repr
 from gyroviz.core.response import check_sigma
+from gyroviz.core.results import AmplitudePhase
 from gyroviz.core.simulate import simulate
 from gyroviz.core.slowflow import integrate_states, settle
 from gyroviz.core.steady import fit_harmonic
@@ -34,7 +36,7 @@ DIRECTIONS = ("up", "down")
 
 
 @dataclass(frozen=True, eq=False)
-class Sweep:
+class Sweep(AmplitudePhase):
     """Settled first-harmonic response at each sigma of a quasi-static sweep, in sweep order.
 
     Attributes
@@ -54,7 +56,13 @@ class Sweep:
         "slowflow", "cubic" or "exact".
     params : Params
     elapsed_s : float
+
+    `records` (each with the direction), `to_dict` and `plot` (points joined in sweep order)
+    come from `gyroviz.core.results.AmplitudePhase`.
     """
+
+    COLUMNS: ClassVar[tuple[str, ...]] = ("sigma", "a1", "a2", "Psi1", "Psi2", "settled", "tau")
+    SETTINGS: ClassVar[tuple[str, ...]] = ("direction", "model", "elapsed_s", "a1_range", "a2_range")
 
     sigma: np.ndarray
     a1: np.ndarray
@@ -76,11 +84,12 @@ class Sweep:
     def __len__(self) -> int:
         return len(self.sigma)
 
-    def records(self) -> list[dict]:
-        return [{"sigma": float(s), "a1": float(a), "a2": float(b), "psi1": float(p1), "psi2": float(p2),
-                 "settled": bool(ok), "tau": float(t), "direction": self.direction}
-                for s, a, b, p1, p2, ok, t in zip(self.sigma, self.a1, self.a2, self.Psi1, self.Psi2,
-                                                  self.settled, self.tau)]
+    def records(self) -> list[dict[str, Any]]:
+        """One dict per sigma, in sweep order, with the sweep's direction."""
+        return [{**r, "direction": self.direction} for r in super().records()]
+
+    def _draw(self, ax, x, y, **kw) -> None:
+        ax.plot(x, y, marker="o", markersize=2.5, linewidth=0.8, **kw)
 
 
 def on_state(params: Params, sigma: float, a1: float, Psi1: float, a2: float, Psi2: float) -> Params:

@@ -397,7 +397,7 @@ class Recorder:
 def _envelope(run, envelope):
     """(kind, envelope) for the envelope channel."""
     if envelope is not None:
-        return ("slowflow" if hasattr(envelope, "psi1") else "harmonic"), envelope
+        return ("slowflow" if hasattr(envelope, "phase1") else "harmonic"), envelope
     from gyroviz.core.slowflow import slow_flow
 
     return "slowflow", slow_flow(run.params, float(run.tau[-1]))
