@@ -189,24 +189,8 @@ class McapWriter:
             crc = crc32(p, crc)
         if self.compression and size >= _SMALL * 16:  # small chunks (views, scene) gain nothing
             return self._add_compressed(buffers, size, crc, index, times)
-        start, end = min(times), max(times)
-        self._span = [min(self._span[0], start), max(self._span[1], end)] if self._span else [start, end]
-        buffers[0] = _CHUNK_HEAD.pack(Opcode.CHUNK, 40 + size, start, end, size, crc, 0, size)
-        chunk_start, chunk_length = self.pos, _CHUNK_HEAD.size + size
-        index_records: list[bytes] = []
-        offsets: dict[int, int] = {}  # the message indexes follow the chunk, in the same system call
-        at = chunk_start + chunk_length
-        for channel, records in index.items():
-            body = np.asarray(records, dtype="<u8").tobytes()  # (log time, offset) pairs
-            offsets[channel] = at
-            index_records += (_INDEX_HEAD.pack(Opcode.MESSAGE_INDEX, 6 + len(body), channel, len(body)), body)
-            at += _INDEX_HEAD.size + len(body)
-        indexes = b"".join(index_records)
-        self._write([*buffers, indexes])
-        self._chunks.append(ChunkIndex(message_start_time=start, message_end_time=end, chunk_start_offset=chunk_start,
-                                       chunk_length=chunk_length, message_index_offsets=offsets,
-                                       message_index_length=len(indexes), compression="",
-                                       compressed_size=size, uncompressed_size=size))
+        buffers[0] = _CHUNK_HEAD.pack(Opcode.CHUNK, 40 + size, min(times), max(times), size, crc, 0, size)
+        self._emit(buffers, index, times, size, size, "")
 
     def _add_compressed(self, buffers: list, size: int, crc: int, index, times) -> None:
         """The chunk of `buffers` (records, `size` bytes, CRC `crc`) compressed; the message
@@ -224,25 +208,27 @@ class McapWriter:
         name = self.compression.encode()
         head = struct.pack("<BQQQQII", Opcode.CHUNK, 8 + 8 + 8 + 4 + 4 + len(name) + 8 + len(data),
                            min(times), max(times), size, crc, len(name)) + name + struct.pack("<Q", len(data))
-        self._emit(head, data, index, times, size, len(data))
+        self._emit([head, data], index, times, size, len(data), self.compression)
 
-    def _emit(self, head: bytes, data, index, times, size: int, stored: int) -> None:
+    def _emit(self, pieces: list, index, times, size: int, stored: int, compression: str) -> None:
+        """Write a chunk (`pieces`: its head, then its `stored` bytes of records, `size` bytes
+        uncompressed) and its message indexes, in one system call, and note it for the summary."""
         start, end = min(times), max(times)
         self._span = [min(self._span[0], start), max(self._span[1], end)] if self._span else [start, end]
-        chunk_start, chunk_length = self.pos, len(head) + stored
+        chunk_start, chunk_length = self.pos, len(pieces[0]) + stored
         index_records: list[bytes] = []
         offsets: dict[int, int] = {}
         at = chunk_start + chunk_length
         for channel, records in index.items():
-            body = np.asarray(records, dtype="<u8").tobytes()
+            body = np.asarray(records, dtype="<u8").tobytes()  # (log time, offset) pairs
             offsets[channel] = at
             index_records += (_INDEX_HEAD.pack(Opcode.MESSAGE_INDEX, 6 + len(body), channel, len(body)), body)
             at += _INDEX_HEAD.size + len(body)
         indexes = b"".join(index_records)
-        self._write([head, data, indexes])
+        self._write([*pieces, indexes])
         self._chunks.append(ChunkIndex(message_start_time=start, message_end_time=end, chunk_start_offset=chunk_start,
                                        chunk_length=chunk_length, message_index_offsets=offsets,
-                                       message_index_length=len(indexes), compression=self.compression,
+                                       message_index_length=len(indexes), compression=compression,
                                        compressed_size=stored, uncompressed_size=size))
 
     def counts_by_topic(self) -> dict[str, int]:
