@@ -13,13 +13,18 @@ in A1, A2. The derivatives are exact: A' is the slow flow itself and A'' = J A'.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from gyroviz.core import modulation as mod
 from gyroviz.core.params import Params
 from gyroviz.core.slowflow import Envelope, slow_flow
 from gyroviz.errors import ParameterError
+
+if TYPE_CHECKING:
+    from gyroviz.core.simulate import Run
 
 
 class Jet:
@@ -98,7 +103,7 @@ class SolutionError:
     rel_theta: float
 
 
-def analytic_solution(envelope: Envelope, tau=None, *, harmonics: str | None = None) -> AnalyticSolution:
+def analytic_solution(envelope: Envelope, tau: ArrayLike | None = None, *, harmonics: str | None = None) -> AnalyticSolution:
     """Eqs. (30)-(31) (corrected third harmonics) on `tau`, default the envelope's samples.
 
     At other times the slow flow is integrated again from the same parameters (exact and
@@ -133,7 +138,7 @@ def analytic_solution(envelope: Envelope, tau=None, *, harmonics: str | None = N
     return AnalyticSolution(tau, *phi.real(), *theta.real(), params, envelope.equations)
 
 
-def residuals(params: Params, tau, phi, theta) -> Residuals:
+def residuals(params: Params, tau: ArrayLike, phi: Any, theta: Any) -> Residuals:
     """Substitute phi, theta into the cubic equations (9)-(10) as corrected (docs/equations.md §4).
 
     Parameters
@@ -159,7 +164,7 @@ def residuals(params: Params, tau, phi, theta) -> Residuals:
     return Residuals(np.asarray(tau), d1, d2)
 
 
-def solution_error(run, solution: AnalyticSolution | None = None, *, skip: float = 0.0) -> SolutionError:
+def solution_error(run: Run, solution: AnalyticSolution | None = None, *, skip: float = 0.0) -> SolutionError:
     """Error of the analytic solution against a numerical `Run` at its samples (docs/errata.md, E20).
 
     A small residual does not by itself make a solution accurate; this measures the distance.

@@ -12,11 +12,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from gyroviz.core.params import Params
 from gyroviz.core.periods import by_period, whole_periods
+
+if TYPE_CHECKING:
+    from gyroviz.core.simulate import Run
 
 
 @dataclass(frozen=True)
@@ -51,7 +55,7 @@ class Beat:
         return self.predicted_tau / self.omega1
 
 
-def peak_envelope(run) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def peak_envelope(run: Run) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(tau at mid-period, max |phi|, max |theta|) over each whole drive period of a run."""
     spp = run.samples_per_period
     m = whole_periods(len(run), spp)
@@ -70,7 +74,7 @@ def measure_beat(tau: np.ndarray, a1: np.ndarray, a2: np.ndarray, params: Params
                 params.omega1)
 
 
-def run_beat(run) -> Beat:
+def run_beat(run: Run) -> Beat:
     """`measure_beat` of a run's own peak envelope."""
     return measure_beat(*peak_envelope(run), run.params)
 

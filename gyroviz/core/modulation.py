@@ -26,6 +26,7 @@ import math
 
 import numpy as np
 from numba import njit
+from numpy.typing import ArrayLike
 
 from gyroviz.core.params import Params
 from gyroviz.errors import ParameterError
@@ -140,18 +141,18 @@ def _field_and_jacobian(x, q):
     return f.reshape((*shape, 4)), J.reshape((*shape, 4, 4))
 
 
-def field_real(x, q):
+def field_real(x: ArrayLike, q: ArrayLike) -> np.ndarray:
     """The slow flow at states x (..., 4) = [Re A1, Im A1, Re A2, Im A2], coefficients q (12,)
     or (..., 12)."""
     return _field_and_jacobian(x, q)[0]
 
 
-def jacobian(x, q):
+def jacobian(x: ArrayLike, q: ArrayLike) -> np.ndarray:
     """Real 4x4 Jacobian of the slow flow at states x (..., 4)."""
     return _field_and_jacobian(x, q)[1]
 
 
-def polar(x):
+def polar(x: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(a1, a2, Psi1, Psi2) of states x (..., 4): A_k = (a_k/2) e^{-i Psi_k}."""
     x = np.asarray(x, dtype=float)
     A1 = x[..., 0] + 1j * x[..., 1]
@@ -159,7 +160,7 @@ def polar(x):
     return 2 * np.abs(A1), 2 * np.abs(A2), -np.angle(A1), -np.angle(A2)
 
 
-def from_polar(a1, a2, Psi1, Psi2):
+def from_polar(a1: ArrayLike, a2: ArrayLike, Psi1: ArrayLike, Psi2: ArrayLike) -> np.ndarray:
     """States x (..., 4) from amplitudes and phases."""
     A1 = 0.5 * np.asarray(a1) * np.exp(-1j * np.asarray(Psi1))
     A2 = 0.5 * np.asarray(a2) * np.exp(-1j * np.asarray(Psi2))

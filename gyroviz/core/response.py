@@ -19,6 +19,7 @@ from typing import ClassVar
 
 import numpy as np
 from numba import njit
+from numpy.typing import ArrayLike
 
 from gyroviz.core import continuation as cont
 from gyroviz.core import modulation as mod
@@ -54,7 +55,7 @@ class Curve(AmplitudePhase):
     def __repr__(self) -> str:
         return short_repr(self)
 
-    def segments(self):
+    def segments(self) -> list[tuple[int, int]]:
         """(start, stop) index pairs of the runs of equal stability, end points shared."""
         edges = np.flatnonzero(np.diff(self.stable.astype(int))) + 1
         bounds = np.concatenate([[0], edges, [len(self.sigma)]])
@@ -159,7 +160,7 @@ def stability(x: np.ndarray, q: np.ndarray) -> np.ndarray:
     return np.linalg.eigvals(mod.jacobian(x, q)).real.max(axis=-1)
 
 
-def check_sigma(sigma, unique: bool = True) -> np.ndarray:
+def check_sigma(sigma: ArrayLike, unique: bool = True) -> np.ndarray:
     """The detunings sorted ascending (duplicates merged if `unique`); refuses non-finite or <= -1."""
     s = np.atleast_1d(np.asarray(sigma, dtype=float))
     if s.ndim != 1 or len(s) == 0:
@@ -290,7 +291,7 @@ def _curve(P: cont.Problem, tr: cont.Trace) -> Curve:
     return Curve(np.asarray(s), a1, a2, np.unwrap(Psi1), np.unwrap(Psi2), st, np.array(tr.folds, dtype=int), tr.closed)
 
 
-def frequency_response(params: Params, sigma, *, method: str = "auto", equations: str = "corrected",
+def frequency_response(params: Params, sigma: ArrayLike, *, method: str = "auto", equations: str = "corrected",
                        refined: bool = False, backbone: bool = True) -> Branches:
     """Every real steady state (a1, a2, Psi1, Psi2) of the slow flow at each sigma.
 

@@ -149,7 +149,7 @@ def drift(tau: np.ndarray, a: np.ndarray, final: float, fraction: float = SETTLE
     return float(np.max(np.abs(a[tail] / final - 1.0)))
 
 
-def steady_state(tau, phi, theta, p: float, samples_per_period: int, periods: int = 200,
+def steady_state(tau: np.ndarray, phi: np.ndarray, theta: np.ndarray, p: float, samples_per_period: int, periods: int = 200,
                  tolerance: float = 0.01) -> SteadyState:
     """First-harmonic fit over the last `periods` drive periods, and whether it is steady.
 

@@ -14,17 +14,18 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from gyroviz.core import modulation as mod
 from gyroviz.core.params import Params
 from gyroviz.core.progress import Progress
 from gyroviz.core.reprs import short_repr
-from gyroviz.core.response import check_sigma
+from gyroviz.core.response import Branches, check_sigma
 from gyroviz.core.results import AmplitudePhase
 from gyroviz.core.simulate import simulate
 from gyroviz.core.slowflow import integrate_states, settle
@@ -101,7 +102,8 @@ def on_state(params: Params, sigma: float, a1: float, Psi1: float, a2: float, Ps
                           theta0=a2 * math.cos(Psi2), dtheta0=p * a2 * math.sin(Psi2))
 
 
-def unvisited(branches, sweeps, rel: float = 0.05) -> list[tuple[float, float, float, float, float]]:
+def unvisited(branches: Branches, sweeps: Sequence[Sweep],
+              rel: float = 0.05) -> list[tuple[float, float, float, float, float]]:
     """Stable stretches of `branches` that no sweep point lies on (within `rel` of a1), inside
     the sweeps' sigma range: one (sigma, a1, Psi1, a2, Psi2) from the middle of each.
 
@@ -139,7 +141,7 @@ def _chunk_tau(params: Params, model: str) -> float:
     return min((4.0 if model == "slowflow" else 1.0) / c, 4e6)
 
 
-def sweep(params: Params, sigma, direction: str = "up", model: str = "slowflow", *,
+def sweep(params: Params, sigma: ArrayLike, direction: str = "up", model: str = "slowflow", *,
           chunk_tau: float | None = None, max_chunks: int | None = None, tol: float | None = None, fit_periods: int = 200,
           samples_per_period: int = 8, rtol: float = 1e-9, atol: float = 1e-14, progress: bool | None = None,
           callback: Callable[[int, float, float, float], None] | None = None) -> Sweep:
@@ -236,16 +238,16 @@ def _slow_step(params, sig, state, T, max_chunks, tol, **_):
         A1, A2 = mod.initial_amplitudes(params.replace(sigma=sig))
         state = np.array([A1.real, A1.imag, A2.real, A2.imag])
     check = _Settling(tol)
-    check.update(*mod.polar(state)[:2])
+    check.update(*map(float, mod.polar(state)[:2]))
     ok = False
     for k in range(max_chunks):  # noqa: B007  (k, read after the loop, counts the chunks spent)
         last = state
         state = settle(q, state, T)
-        ok = check.update(*mod.polar(state)[:2])
+        ok = check.update(*map(float, mod.polar(state)[:2]))
         if ok:
             break
     xs, _states = integrate_states(q, last, np.linspace(0.0, T, 101))
-    a1s, a2s, _, _ = mod.polar(xs)
+    a1s, a2s = mod.polar(xs)[:2]
     a1, a2, P1, P2 = mod.polar(state)
     return state, (a1, a2, P1, P2, ok, (k + 1) * T, a1s.min(), a1s.max(), a2s.min(), a2s.max())
 
