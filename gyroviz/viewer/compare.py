@@ -1,0 +1,245 @@
+"""Two or more runs in one Rerun recording, every one visible in every panel, and their differences.
+
+Each run is logged by `log_run` under ``/runs/<label>`` in its own hue (`RUN_COLORS`); every
+series of a run carries the same legend name, so a panel's legend has one entry per run.
+Carrier bands are drawn translucent, and the envelopes that are compared (each run's on the
+common grid of `gyroviz.core.comparison`) are logged under ``/compare/envelope``, after every
+band in the entity tree, so they are drawn over all bands. The differences against the first
+run are under ``/compare/diff/<label>`` and in a tab of their own.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import numpy as np
+
+from gyroviz.errors import ParameterError
+from gyroviz.viewer import entities as E
+
+# Okabe-Ito: distinct hues for colour-blind readers, all readable on the dark background
+RUN_COLORS = ((86, 180, 233), (230, 159, 0), (0, 158, 115), (204, 121, 167), (240, 228, 66), (213, 94, 0),
+              (150, 150, 255), (200, 200, 200))
+BAND_ALPHA = 110  # translucent carrier bands: a band behind another stays visible
+ENVELOPE = "compare/envelope"
+DIFF = "compare/diff"
+SUMMARY = "compare/summary"
+RUNS = "runs"
+
+
+def run_color(i: int) -> tuple[int, int, int]:
+    """The hue of the i-th run (0 = the reference)."""
+    if not 0 <= i < len(RUN_COLORS):
+        raise ParameterError(f"run {i + 1} is not allowed: compare shows at most {len(RUN_COLORS)} runs, "
+                             "one distinct colour each")
+    return RUN_COLORS[i]
+
+
+def _shade(c, f: float) -> tuple[int, int, int]:
+    return tuple(int(min(255, max(0, round(v * f)))) for v in c)
+
+
+def run_styles(label: str, color) -> dict:
+    """`log_run` styles for one run: every series in the run's hue and named with its label."""
+    band = (*color, BAND_ALPHA)
+    pale = _shade(color, 0.55)
+    styles = {f"{E.PHI}/phi": band, f"{E.THETA}/theta": band, f"{E.RATES}/dphi": band, f"{E.RATES}/dtheta": band,
+              f"{E.ENERGY}/drive": color, f"{E.ENERGY}/sense": pale,
+              f"{E.ENERGY_PARTS}/kin_drive": color, f"{E.ENERGY_PARTS}/pot_drive": _shade(color, 0.6),
+              f"{E.ENERGY_PARTS}/kin_sense": _shade(color, 1.4), f"{E.ENERGY_PARTS}/pot_sense": _shade(color, 0.35)}
+    out = {path: (c, label) for path, c in styles.items()}
+    # the parts of one run are told apart by name, each run's panel holds only that run
+    for path in (f"{E.ENERGY_PARTS}/kin_drive", f"{E.ENERGY_PARTS}/pot_drive", f"{E.ENERGY_PARTS}/kin_sense",
+                 f"{E.ENERGY_PARTS}/pot_sense"):
+        out[path] = (styles[path], E.SERIES[path][0])
+    out.update({path: (color, label) for path in E.ENVELOPES})
+    return out
+
+
+def legend_names(labels: Sequence[str], runs) -> list[str]:
+    """One legend name per run: its label and what sets it apart from the reference."""
+    from gyroviz.core.comparison import parameter_diff
+
+    names = []
+    for i, (label, r) in enumerate(zip(labels, runs)):
+        if i == 0:
+            diff = parameter_diff(runs[1], r) if len(runs) > 1 else []
+        else:
+            diff = parameter_diff(runs[0], r)
+        what = ", ".join(f"{n}={v:.3g}" if isinstance(v, float) else f"{n}={v}" for n, _, v in diff[:2])
+        names.append(f"{label}: {what}" if what else label)
+    return names
+
+
+def legend_corner(series: Sequence[np.ndarray]) -> str:
+    """The top corner the data reaches least: left if the first fifth of the time is quieter
+    than the last fifth (a run from rest), else right (a free decay)."""
+    early = max((float(np.max(np.abs(x[: max(len(x) // 5, 1)]))) for x in series if len(x)), default=0.0)
+    late = max((float(np.max(np.abs(x[-max(len(x) // 5, 1):]))) for x in series if len(x)), default=0.0)
+    return "LeftTop" if early <= late else "RightTop"
+
+
+def log_comparison(recording, recordings: Sequence, cmp, *, labels: Sequence[str], exaggerate="auto",
+                   paths: Sequence[str] = ()) -> dict:
+    """Log every run and the comparison `cmp` (`gyroviz.core.comparison.Comparison`).
+
+    Parameters
+    ----------
+    recording : rerun.RecordingStream
+    recordings : sequence of Recording
+        The runs, in the order of `cmp.labels`.
+    cmp : Comparison
+    labels : sequence of str
+    exaggerate : float or "auto"
+        One factor for every 3D view ("auto": the smallest of the runs' automatic factors).
+    paths : sequence of str
+        The files, for the summaries.
+
+    Returns
+    -------
+    dict
+        ``{"info": [LogInfo per run], "names": legend names, "colors": colours, "corners": ...}``
+    """
+    import rerun as rr
+
+    from gyroviz.recording.comparison import slow_flow_of
+    from gyroviz.viewer.decimate import minmax_indices
+    from gyroviz.viewer.log import MAX_POINTS, auto_exaggeration, log_run
+
+    runs = [r.run for r in recordings]
+    colors = [run_color(i) for i in range(len(runs))]
+    names = legend_names(labels, runs)
+    k = exaggerate if exaggerate != "auto" else min(auto_exaggeration(r)[0] for r in runs)
+    infos = []
+    for i, (label, r) in enumerate(zip(labels, recordings)):
+        note = [f"{label} = {paths[i]}" if i < len(paths) else label, r.state]
+        infos.append(log_run(r.run, slow_flow_of(r), exaggerate=k, recording=recording, prefix=f"/{RUNS}/{label}",
+                             name=f"{label}: {r.name}", notes=note, styles=run_styles(names[i], colors[i])))
+    w1 = runs[0].params.omega1
+    t_env = cmp.envelope_tau / w1
+    dtau = runs[0].params.drive_period / runs[0].samples_per_period
+    env_index = [rr.TimeColumn(E.TIMELINE_T, duration=t_env),
+                 rr.TimeColumn(E.TIMELINE_SAMPLE, sequence=np.round(cmp.envelope_tau / dtau).astype(np.int64))]
+
+    def series(path: str, y: np.ndarray, color, name, width: float, index=env_index) -> None:
+        cols = 1 if y.ndim == 1 else y.shape[1]
+        rr.log(path, rr.SeriesLines(colors=[color] * cols, widths=[width] * cols, names=[name] * cols,
+                                    aggregation_policy="MinMax"), static=True, recording=recording)
+        rr.send_columns(path, indexes=index, columns=rr.Scalars.columns(scalars=y), recording=recording)
+
+    for label, env, c, name in zip(labels, cmp.envelopes, colors, names):
+        series(f"/{ENVELOPE}/{label}/a1", np.column_stack([env.a1, -env.a1]), c, name, 3.0)
+        series(f"/{ENVELOPE}/{label}/a2", np.column_stack([env.a2, -env.a2]), c, name, 3.0)
+    for d in cmp.differences:
+        i = labels.index(d.label)
+        c, name = colors[i], f"{names[i]} − {labels[0]}"
+        series(f"/{DIFF}/{d.label}/d_a1", d.d_a1, c, name, 2.0)
+        series(f"/{DIFF}/{d.label}/d_a2", d.d_a2, c, name, 2.0)
+        pw = d.pointwise
+        if pw is not None and len(pw.tau):
+            keep = minmax_indices(pw.delta_phi, MAX_POINTS)
+            index = [rr.TimeColumn(E.TIMELINE_T, duration=pw.tau[keep] / w1),
+                     rr.TimeColumn(E.TIMELINE_SAMPLE, sequence=np.round(pw.tau[keep] / dtau).astype(np.int64))]
+            series(f"/{DIFF}/{d.label}/dphi_aligned", pw.delta_phi[keep], c, name, 1.0, index)
+            series(f"/{DIFF}/{d.label}/dtheta_aligned", pw.delta_theta[keep], c, name, 1.0, index)
+    rr.log(f"/{SUMMARY}", rr.TextDocument(differences_markdown(cmp, names), media_type=rr.MediaType.MARKDOWN),
+           static=True, recording=recording)
+    corners = {"a1": legend_corner([e.a1 for e in cmp.envelopes]), "a2": legend_corner([e.a2 for e in cmp.envelopes])}
+    energy = [r.energy for r in runs]
+    corners["energy"] = legend_corner([e.kin_drive + e.pot_drive for e in energy] +
+                                      [e.kin_sense + e.pot_sense for e in energy])
+    return {"info": infos, "names": names, "colors": colors, "corners": corners}
+
+
+def _g(x: float, unit: str = "") -> str:
+    return "—" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:+.3g}{unit}"
+
+
+def differences_markdown(cmp, names: Sequence[str]) -> str:
+    """The differences against the first run, as short markdown lines."""
+    s = cmp.summary()
+    lines = [f"## Differences against {cmp.reference}", ""]
+    for run, name in zip(s["runs"], names):
+        lines.append(f"- **{name}**: steady a₁ {run['steady_a1']:.4g}, a₂ {run['steady_a2']:.4g} rad "
+                     f"({run['envelope']})")
+    for d in s["differences"]:
+        e, st, se = d["envelope"], d["steady"], d["settling"]
+        lines += ["", f"### {d['label']} − {d['against']}",
+                  "settings: " + (", ".join(f"{p['name']} {p['reference']!r} → {p['value']!r}"
+                                            for p in d["params_differ"]) or "identical"),
+                  "",
+                  f"- envelope: max Δa₁ {_g(e['max_d_a1'])}, max Δa₂ {_g(e['max_d_a2'])} rad",
+                  f"- steady: Δa₁ {_g(st['d_a1'])}, Δa₂ {_g(st['d_a2'])} rad",
+                  f"- settling: Δτ φ {_g(se['d_tau_phi'])}, θ {_g(se['d_tau_theta'])}"]
+        pw = d["pointwise"]
+        if pw is None:
+            lines.append(f"- pointwise Δφ left out: {d['pointwise_note']}")
+        else:
+            lines.append(f"- phase-aligned: max |Δφ| {pw['max_abs_dphi']:.3g}, |Δθ| {pw['max_abs_dtheta']:.3g} rad "
+                         f"(unaligned {pw['raw_max_abs_dphi']:.3g}); {d['pointwise_note']}")
+    return "\n".join(lines)
+
+
+def compare_blueprint(labels: Sequence[str], cmp, logged: dict, *, drive_period_s: float | None = None):
+    """The layout of a comparison: a tab of the runs overlaid, one of the differences against the
+    first run, one of each run's energy parts.
+
+    Parameters
+    ----------
+    labels : sequence of str
+    cmp : Comparison
+    logged : dict
+        What `log_comparison` returned.
+    drive_period_s : float, optional
+        One drive period in seconds (the playback speed).
+    """
+    import rerun.blueprint as rrb
+
+    info = logged["info"][0]
+    corners = logged["corners"]
+    size = info.size
+    eye = rrb.EyeControls3D(position=[1.05 * size, -1.3 * size, 0.95 * size], look_target=[0.0, 0.0, -0.06 * size],
+                            eye_up=[0.0, 0.0, 1.0])
+    views3d = [rrb.Spatial3DView(origin=E.join(f"{RUNS}/{lab}", E.WORLD), name=f"{name} · device 3D ×{info.exaggerate:g}",
+                                 background=(22, 24, 30), eye_controls=eye, line_grid=rrb.LineGrid3D(visible=False))
+               for lab, name in zip(labels, logged["names"])]
+
+    def plot(name: str, contents: list[str], corner: str = "LeftTop", legend: bool = True):
+        return rrb.TimeSeriesView(name=name, origin="/", contents=contents,
+                                  plot_legend=rrb.PlotLegend(corner=corner, visible=legend))
+
+    def each(path: str) -> list[str]:
+        return [f"/{RUNS}/{lab}/{path}" for lab in labels]
+
+    phi = plot("φ (rad): every run's band, envelopes ±a₁ on top", each(f"{E.PHI}/phi") + [f"/{ENVELOPE}/*/a1"],
+               corners["a1"])
+    theta = plot("θ (rad): every run's band, envelopes ±a₂ on top", each(f"{E.THETA}/theta") + [f"/{ENVELOPE}/*/a2"],
+                 corners["a2"])
+    energy = plot("energy (I0 ω1²): drive T₁+V₁ bright, sense T₂+V₂ dark", each(f"{E.ENERGY}/**"),
+                  corners["energy"])
+    envelopes = rrb.Vertical(plot("a₁ (rad): drive envelopes of every run", [f"/{ENVELOPE}/*/a1"], corners["a1"]),
+                             plot("a₂ (rad): sense envelopes of every run", [f"/{ENVELOPE}/*/a2"], corners["a2"]),
+                             name="envelopes")
+    overlay = rrb.Tabs(rrb.Vertical(phi, theta, energy, name="bands"), envelopes)
+    texts = [rrb.TextDocumentView(name=f"summary {lab}", origin=f"/{RUNS}/{lab}/{E.SUMMARY}") for lab in labels]
+    side = rrb.Tabs(rrb.TextDocumentView(name="differences", origin=f"/{SUMMARY}"), *texts)
+    runs_tab = rrb.Horizontal(rrb.Vertical(*views3d), overlay, side, column_shares=[4, 5, 3], name="runs")
+
+    ref = labels[0]
+    diff_views = [plot(f"Δa₁ = a₁ − a₁[{ref}] (rad), envelopes", [f"/{DIFF}/*/d_a1"]),
+                  plot(f"Δa₂ = a₂ − a₂[{ref}] (rad), envelopes", [f"/{DIFF}/*/d_a2"])]
+    if any(d.pointwise is not None for d in cmp.differences):
+        diff_views += [plot(f"Δφ phase-aligned to {ref} (rad)", [f"/{DIFF}/*/dphi_aligned"]),
+                       plot(f"Δθ phase-aligned to {ref} (rad)", [f"/{DIFF}/*/dtheta_aligned"])]
+    diff_tab = rrb.Horizontal(rrb.Vertical(*diff_views),
+                              rrb.TextDocumentView(name=f"differences against {ref}", origin=f"/{SUMMARY}"),
+                              column_shares=[3, 1], name=f"differences against {ref}")
+    parts = [plot(f"{name}: kinetic T, potential V (I0 ω1²)", [f"/{RUNS}/{lab}/{E.ENERGY_PARTS}/**"], "RightTop")
+             for lab, name in zip(labels, logged["names"])]
+    parts_tab = rrb.Vertical(*parts, name="energy parts")
+    speed = None if not drive_period_s else 0.5 * drive_period_s
+    return rrb.Blueprint(
+        rrb.Tabs(runs_tab, diff_tab, parts_tab),
+        rrb.TimePanel(timeline=E.TIMELINE_T, playback_speed=speed, play_state="paused", state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"), rrb.BlueprintPanel(state="collapsed"), collapse_panels=False)
