@@ -26,6 +26,7 @@ ENVELOPE = "compare/envelope"
 DIFF = "compare/diff"
 SUMMARY = "compare/summary"
 RUNS = "runs"
+COLOR_NAMES = ("blue", "orange", "green", "pink", "yellow", "red", "lavender", "grey")
 
 
 def run_color(i: int) -> tuple[int, int, int]:
@@ -146,6 +147,8 @@ def log_comparison(recording, recordings: Sequence, cmp, *, labels: Sequence[str
     rr.log(f"/{SUMMARY}", rr.TextDocument(differences_markdown(cmp, names), media_type=rr.MediaType.MARKDOWN),
            static=True, recording=recording)
     corners = {"a1": legend_corner([e.a1 for e in cmp.envelopes]), "a2": legend_corner([e.a2 for e in cmp.envelopes])}
+    corners["d_a1"] = legend_corner([d.d_a1 for d in cmp.differences])
+    corners["d_a2"] = legend_corner([d.d_a2 for d in cmp.differences])
     energy = [r.energy for r in runs]
     corners["energy"] = legend_corner([e.kin_drive + e.pot_drive for e in energy] +
                                       [e.kin_sense + e.pot_sense for e in energy])
@@ -160,8 +163,8 @@ def differences_markdown(cmp, names: Sequence[str]) -> str:
     """The differences against the first run, as short markdown lines."""
     s = cmp.summary()
     lines = [f"## Differences against {cmp.reference}", ""]
-    for run, name in zip(s["runs"], names):
-        lines.append(f"- **{name}**: steady a₁ {run['steady_a1']:.4g}, a₂ {run['steady_a2']:.4g} rad "
+    for i, (run, name) in enumerate(zip(s["runs"], names)):
+        lines.append(f"- **{name}** ({COLOR_NAMES[i]}): steady a₁ {run['steady_a1']:.4g}, a₂ {run['steady_a2']:.4g} rad "
                      f"({run['envelope']})")
     for d in s["differences"]:
         e, st, se = d["envelope"], d["steady"], d["settling"]
@@ -209,17 +212,19 @@ def compare_blueprint(labels: Sequence[str], cmp, logged: dict, *, drive_period_
         return rrb.TimeSeriesView(name=name, origin="/", contents=contents,
                                   plot_legend=rrb.PlotLegend(corner=corner, visible=legend))
 
-    def each(path: str) -> list[str]:
-        return [f"/{RUNS}/{lab}/{path}" for lab in labels]
+    def each(path: str, labs: Sequence[str] = labels, root: str = RUNS) -> list[str]:
+        return [f"/{root}/{lab}/{path}" for lab in labs]
 
-    phi = plot("φ (rad): every run's band, envelopes ±a₁ on top", each(f"{E.PHI}/phi") + [f"/{ENVELOPE}/*/a1"],
-               corners["a1"])
-    theta = plot("θ (rad): every run's band, envelopes ±a₂ on top", each(f"{E.THETA}/theta") + [f"/{ENVELOPE}/*/a2"],
-                 corners["a2"])
-    energy = plot("energy (I0 ω1²): drive T₁+V₁ bright, sense T₂+V₂ dark", each(f"{E.ENERGY}/**"),
-                  corners["energy"])
-    envelopes = rrb.Vertical(plot("a₁ (rad): drive envelopes of every run", [f"/{ENVELOPE}/*/a1"], corners["a1"]),
-                             plot("a₂ (rad): sense envelopes of every run", [f"/{ENVELOPE}/*/a2"], corners["a2"]),
+    # three stacked plots leave no room for a legend off the data: the colours are in the titles
+    key = ", ".join(f"{lab} {COLOR_NAMES[i]}" for i, lab in enumerate(labels))
+    phi = plot(f"φ (rad) · {key} · envelopes ±a₁ on top", each(f"{E.PHI}/phi") + each("a1", root=ENVELOPE),
+               legend=False)
+    theta = plot(f"θ (rad) · {key} · envelopes ±a₂ on top", each(f"{E.THETA}/theta") + each("a2", root=ENVELOPE),
+                 legend=False)
+    energy = plot(f"energy (I0 ω1²) · {key} · drive T₁+V₁ bright, sense T₂+V₂ dark", each(f"{E.ENERGY}/**"),
+                  legend=False)
+    envelopes = rrb.Vertical(plot("a₁ (rad): drive envelopes of every run", each("a1", root=ENVELOPE), corners["a1"]),
+                             plot("a₂ (rad): sense envelopes of every run", each("a2", root=ENVELOPE), corners["a2"]),
                              name="envelopes")
     overlay = rrb.Tabs(rrb.Vertical(phi, theta, energy, name="bands"), envelopes)
     texts = [rrb.TextDocumentView(name=f"summary {lab}", origin=f"/{RUNS}/{lab}/{E.SUMMARY}") for lab in labels]
@@ -227,11 +232,13 @@ def compare_blueprint(labels: Sequence[str], cmp, logged: dict, *, drive_period_
     runs_tab = rrb.Horizontal(rrb.Vertical(*views3d), overlay, side, column_shares=[4, 5, 3], name="runs")
 
     ref = labels[0]
-    diff_views = [plot(f"Δa₁ = a₁ − a₁[{ref}] (rad), envelopes", [f"/{DIFF}/*/d_a1"]),
-                  plot(f"Δa₂ = a₂ − a₂[{ref}] (rad), envelopes", [f"/{DIFF}/*/d_a2"])]
-    if any(d.pointwise is not None for d in cmp.differences):
-        diff_views += [plot(f"Δφ phase-aligned to {ref} (rad)", [f"/{DIFF}/*/dphi_aligned"]),
-                       plot(f"Δθ phase-aligned to {ref} (rad)", [f"/{DIFF}/*/dtheta_aligned"])]
+    others = labels[1:]
+    diff_views = [plot(f"Δa₁ = a₁ − a₁[{ref}] (rad), envelopes", each("d_a1", others, DIFF), corners["d_a1"]),
+                  plot(f"Δa₂ = a₂ − a₂[{ref}] (rad), envelopes", each("d_a2", others, DIFF), corners["d_a2"])]
+    aligned = [d.label for d in cmp.differences if d.pointwise is not None]
+    if aligned:
+        diff_views += [plot(f"Δφ phase-aligned to {ref} (rad)", each("dphi_aligned", aligned, DIFF), "RightTop"),
+                       plot(f"Δθ phase-aligned to {ref} (rad)", each("dtheta_aligned", aligned, DIFF), "RightTop")]
     diff_tab = rrb.Horizontal(rrb.Vertical(*diff_views),
                               rrb.TextDocumentView(name=f"differences against {ref}", origin=f"/{SUMMARY}"),
                               column_shares=[3, 1], name=f"differences against {ref}")
