@@ -240,7 +240,7 @@ def compare_blueprint(labels: Sequence[str], cmp, logged: dict, *, drive_period_
         diff_views += [plot(f"Δφ phase-aligned to {ref} (rad)", each("dphi_aligned", aligned, DIFF), "RightTop"),
                        plot(f"Δθ phase-aligned to {ref} (rad)", each("dtheta_aligned", aligned, DIFF), "RightTop")]
     diff_tab = rrb.Horizontal(rrb.Vertical(*diff_views),
-                              rrb.TextDocumentView(name=f"differences against {ref}", origin=f"/{SUMMARY}"),
+                              rrb.TextDocumentView(name=f"figures against {ref}", origin=f"/{SUMMARY}"),
                               column_shares=[3, 1], name=f"differences against {ref}")
     parts = [plot(f"{name}: kinetic T, potential V (I0 ω1²)", [f"/{RUNS}/{lab}/{E.ENERGY_PARTS}/**"], "RightTop")
              for lab, name in zip(labels, logged["names"])]

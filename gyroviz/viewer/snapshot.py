@@ -4,17 +4,23 @@ A headless ``rerun`` process (no window; on a machine without GPU it renders wit
 software Vulkan, package ``mesa-vulkan-drivers``) opens the .rrd; the time cursor is put
 at `time`, and screenshots are taken until two in a row are identical: the viewer fetches
 chunks lazily, so the first frames of a large file are still filling in.
+
+One view (`view=`) is captured by maximising it in the viewer's blueprint, with the top and
+time panels hidden, whatever tab it sits in; the window is then made larger by the view's
+frame (its title bar and margins), so the PNG of the view has the size asked for.
 """
 
 from __future__ import annotations
 
 import hashlib
 import os
+import struct
 import re
 import socket
 import subprocess
 import tempfile
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 from gyroviz.errors import ParameterError, RecordingError
@@ -56,6 +62,11 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+# window minus view, in points, of a maximised view with the top and time panels hidden
+# (measured on rerun 0.41: the view's title bar and the margins); corrected after one try
+VIEW_FRAME = (7, 71)
+
+
 def snapshot(rrd: str | Path, out: str | Path, *, time_s: float | None = None, timeline: str = "t",
              size: tuple[int, int] = (1600, 900), view: str | None = None, timeout: float = 120.0,
              max_size: int | None = None) -> Path:
@@ -71,9 +82,12 @@ def snapshot(rrd: str | Path, out: str | Path, *, time_s: float | None = None, t
         Time cursor on `timeline` (seconds for the duration timeline ``t``, an index for
         ``sample``); default the end of the recording.
     size : (int, int)
-        Window size in points (the PNG may have twice the pixels on a HiDPI setting).
+        Size of the picture in points: of the window, or of the one view asked for (the PNG
+        may have more pixels on a HiDPI setting).
     view : str, optional
-        Name of one view to capture instead of the whole window (e.g. "device 3D ...").
+        Name of one view to capture instead of the whole window: its exact name, or the start
+        of exactly one view's name (`list_views` lists them). Views in background tabs work;
+        the name of a tab captures the whole tab at `size`.
     timeout : float
         Give up after this many seconds.
     max_size : int, optional
@@ -86,14 +100,89 @@ def snapshot(rrd: str | Path, out: str | Path, *, time_s: float | None = None, t
 
     Raises
     ------
+    ParameterError
+        No such file or view, a time outside the recording.
     SnapshotError
         No Vulkan driver, or the viewer failed or timed out.
     """
-    from rerun.experimental import ViewerClient
-
-    from gyroviz.viewer.sink import rerun_executable, stop_process
-
     rrd, out = Path(rrd), Path(out)
+    _check_rrd(rrd)
+    deadline = time.monotonic() + timeout
+    frame = VIEW_FRAME if view else (0, 0)
+    for attempt in range(2):
+        window = (size[0] + frame[0], size[1] + frame[1])
+        with _viewer(rrd, window, deadline) as (client, proc, log):
+            state = _wait_recording(client, proc, deadline, log)
+            view_id = None
+            if view:
+                target = find_view(_views(client, deadline) + _tabs(client), view)
+                if target.view_class == TAB:
+                    frame = (0, 0)  # the whole window shows the tab
+                    _show_tab(client, target.view_id)
+                else:
+                    view_id = target.view_id
+                    _maximise(client, view_id)
+            _set_time(client, state, timeline, time_s)
+            png = _stable_png(client, proc, deadline, log, view_id, max_size)
+        got = png_size(png)
+        if view_id is None or max_size is not None or got == size or attempt == 1:
+            break
+        # a frame other than the measured one (another viewer version): resize once to fit
+        frame = (window[0] - got[0], window[1] - got[1])
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with replacing(out) as part:
+        part.write_bytes(png)
+    return out
+
+
+def list_views(rrd: str | Path, *, timeout: float = 120.0) -> list[tuple[str, str, str]]:
+    """(name, kind, origin) of every view in the layout of `rrd`, as the viewer reports it, and
+    of every named tab (kind "tab": a snapshot of it shows the whole tab)."""
+    rrd = Path(rrd)
+    _check_rrd(rrd)
+    deadline = time.monotonic() + timeout
+    with _viewer(rrd, (1280, 720), deadline) as (client, proc, log):
+        _wait_recording(client, proc, deadline, log)
+        views = _views(client, deadline) + _tabs(client)
+    return sorted(((v.name, v.view_class, v.origin) for v in views), key=lambda v: v[0])
+
+
+def _views(client, deadline: float, settle: float = 1.0) -> list:
+    """The views of the layout once the blueprint has arrived (the list stops changing)."""
+    start = time.monotonic()
+    last, since = None, time.monotonic()
+    while True:
+        views = client.get_state().views
+        key = sorted(v.view_id for v in views)
+        if key != last:
+            last, since = key, time.monotonic()
+        now = time.monotonic()
+        if (views and now - since >= settle) or now > deadline or (not views and now - start > 10 * settle):
+            return views
+        time.sleep(0.2)
+
+
+def find_view(views, name: str):
+    """The view named `name`, or the one whose name starts with it; one clear error otherwise."""
+    exact = [v for v in views if v.name == name]
+    if len(exact) == 1:
+        return exact[0]
+    start = [v for v in views if v.name.startswith(name)]
+    if len(start) == 1 and not exact:
+        return start[0]
+    listed = "; ".join(repr(v.name) for v in sorted(views, key=lambda v: v.name))
+    what = "matches several views" if (exact or start) else "is not in the layout"
+    raise ParameterError(f"view {name!r} {what}; give one of: {listed}")
+
+
+def png_size(png: bytes) -> tuple[int, int]:
+    """(width, height) from a PNG's header."""
+    if png[:8] != b"\x89PNG\r\n\x1a\n" or len(png) < 24:
+        raise SnapshotError("the viewer returned no PNG image")
+    return struct.unpack(">II", png[16:24])
+
+
+def _check_rrd(rrd: Path) -> None:
     if not rrd.is_file():
         raise ParameterError(f"{str(rrd)!r} is not a file; give a saved .rrd recording")
     with open(rrd, "rb") as f:
@@ -102,26 +191,95 @@ def snapshot(rrd: str | Path, out: str | Path, *, time_s: float | None = None, t
     ok, where = vulkan_available()
     if not ok:
         raise SnapshotError(f"no Vulkan driver found ({where}); {VULKAN_HINT}")
-    port = _free_port()
-    cmd = [rerun_executable(), "--headless", "--port", str(port), "--window-size", f"{size[0]}x{size[1]}",
-           "--hide-welcome-screen", "--memory-limit", "75%"]
-    log = tempfile.TemporaryFile()
-    env = {**os.environ, "NO_COLOR": "1", "RUST_LOG_STYLE": "never"}  # plain text for error lines
-    proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=log, stderr=log, start_new_session=True, env=env)
-    deadline = time.monotonic() + timeout
-    try:
-        client = _connect(ViewerClient, port, proc, deadline, log)
-        client.open(str(rrd.resolve()))
-        state = _wait_recording(client, proc, deadline, log)
-        _set_time(client, state, timeline, time_s)
-        view_id = _view_id(state, view) if view else None
-        png = _stable_png(client, proc, deadline, log, view_id, max_size)
-    finally:
-        stop_process(proc)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    with replacing(out) as part:
-        part.write_bytes(png)
+
+
+class _viewer:
+    """A headless viewer with `rrd` open: ``with _viewer(...) as (client, proc, log)``."""
+
+    def __init__(self, rrd: Path, window: tuple[int, int], deadline: float):
+        self.rrd, self.window, self.deadline = rrd, window, deadline
+
+    def __enter__(self):
+        from rerun.experimental import ViewerClient
+
+        from gyroviz.viewer.sink import rerun_executable
+
+        port = _free_port()
+        cmd = [rerun_executable(), "--headless", "--port", str(port), "--window-size",
+               f"{self.window[0]}x{self.window[1]}", "--hide-welcome-screen", "--memory-limit", "75%"]
+        self.log = tempfile.TemporaryFile()
+        env = {**os.environ, "NO_COLOR": "1", "RUST_LOG_STYLE": "never"}  # plain text for error lines
+        self.proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=self.log, stderr=self.log,
+                                     start_new_session=True, env=env)
+        try:
+            client = _connect(ViewerClient, port, self.proc, self.deadline, self.log)
+            client.open(str(self.rrd.resolve()))
+        except BaseException:
+            self.__exit__(None, None, None)
+            raise
+        return client, self.proc, self.log
+
+    def __exit__(self, *exc) -> None:
+        from gyroviz.viewer.sink import stop_process
+
+        stop_process(self.proc)
+        self.log.close()
+
+
+TAB = "tab"
+
+
+@dataclass(frozen=True)
+class _Tab:
+    """A named container of the layout (a tab), listed and captured like a view."""
+
+    view_id: str
+    name: str
+    origin: str = ""
+    view_class: str = TAB
+
+
+def _tabs(client) -> list[_Tab]:
+    """The named containers of the layout (tabs such as "runs" or "differences ...")."""
+    doc = client.get_blueprint().blueprint
+    out = []
+    for path, value in doc.items():
+        c = value.get("ContainerBlueprint") if isinstance(value, dict) else None
+        if path.startswith("/container/") and c and c.get("display_name"):
+            out.append(_Tab(path.removeprefix("/container/"), c["display_name"]))
     return out
+
+
+def _show_tab(client, container_id: str) -> None:
+    """Make container `container_id` the whole layout, with the top and time panels hidden."""
+    bp = client.get_blueprint()
+    doc = dict(bp.blueprint)
+    viewport = dict(doc.get("/viewport", {}).get("ViewportBlueprint", {}))
+    viewport["root_container"] = container_id
+    viewport.pop("maximized", None)
+    doc["/viewport"] = {"ViewportBlueprint": viewport}
+    _hide_panels(doc)
+    client.set_blueprint(doc, store_id=bp.store_id)
+
+
+def _hide_panels(doc: dict) -> None:
+    doc["/top_panel"] = {"PanelBlueprint": {"state": "Hidden"}}
+    time_panel = dict(doc.get("/time_panel", {}).get("TimePanelBlueprint", {}))
+    time_panel["state"] = "Hidden"
+    doc["/time_panel"] = {"TimePanelBlueprint": time_panel}
+    for panel in ("/blueprint_panel", "/selection_panel"):
+        doc[panel] = {"PanelBlueprint": {"state": "Hidden"}}
+
+
+def _maximise(client, view_id: str) -> None:
+    """Show only `view_id`, filling the window: maximised, top and time panels hidden."""
+    bp = client.get_blueprint()
+    doc = dict(bp.blueprint)
+    viewport = dict(doc.get("/viewport", {}).get("ViewportBlueprint", {}))
+    viewport["maximized"] = view_id
+    doc["/viewport"] = {"ViewportBlueprint": viewport}
+    _hide_panels(doc)
+    client.set_blueprint(doc, store_id=bp.store_id)
 
 
 def _fail(proc, log, what: str) -> SnapshotError:
@@ -179,13 +337,6 @@ def _set_time(client, state, timeline: str, time_s: float | None) -> None:
         if not (tl.start <= value <= tl.end):
             raise ParameterError(f"--time {value} is not allowed: {timeline} spans {tl.start} ... {tl.end}")
         client.set_time(timeline, sequence=value, play_state="paused")
-
-
-def _view_id(state, name: str) -> str:
-    for v in state.views:
-        if v.name == name or v.name.startswith(name):
-            return v.view_id
-    raise ParameterError(f"view {name!r} is not in the layout; views: {', '.join(v.name for v in state.views)}")
 
 
 def _stable_png(client, proc, deadline: float, log, view_id, max_size, repeats: int = 3,
