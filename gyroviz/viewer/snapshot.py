@@ -12,6 +12,7 @@ frame (its title bar and margins), so the PNG of the view has the size asked for
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import struct
@@ -111,13 +112,12 @@ def snapshot(rrd: str | Path, out: str | Path, *, time_s: float | None = None, t
     frame = VIEW_FRAME if view else (0, 0)
     for attempt in range(2):
         window = (size[0] + frame[0], size[1] + frame[1])
-        with _viewer(rrd, window, deadline) as (client, proc, log):
+        with _viewer(rrd, window, deadline) as (client, proc, log), _viewer_errors():
             state = _wait_recording(client, proc, deadline, log)
             view_id = None
             if view:
                 target = find_view(_views(client, deadline) + _tabs(client), view)
-                if target.view_class == TAB:
-                    frame = (0, 0)  # the whole window shows the tab
+                if target.view_class == TAB:  # the whole window shows the tab
                     _show_tab(client, target.view_id)
                 else:
                     view_id = target.view_id
@@ -125,7 +125,7 @@ def snapshot(rrd: str | Path, out: str | Path, *, time_s: float | None = None, t
             _set_time(client, state, timeline, time_s)
             png = _stable_png(client, proc, deadline, log, view_id, max_size)
         got = png_size(png)
-        if view_id is None or max_size is not None or got == size or attempt == 1:
+        if not view or max_size is not None or got == size or attempt == 1:
             break
         # a frame other than the measured one (another viewer version): resize once to fit
         frame = (window[0] - got[0], window[1] - got[1])
@@ -141,7 +141,7 @@ def list_views(rrd: str | Path, *, timeout: float = 120.0) -> list[tuple[str, st
     rrd = Path(rrd)
     _check_rrd(rrd)
     deadline = time.monotonic() + timeout
-    with _viewer(rrd, (1280, 720), deadline) as (client, proc, log):
+    with _viewer(rrd, (1280, 720), deadline) as (client, proc, log), _viewer_errors():
         _wait_recording(client, proc, deadline, log)
         views = _views(client, deadline) + _tabs(client)
     return sorted(((v.name, v.view_class, v.origin) for v in views), key=lambda v: v[0])
@@ -191,6 +191,16 @@ def _check_rrd(rrd: Path) -> None:
     ok, where = vulkan_available()
     if not ok:
         raise SnapshotError(f"no Vulkan driver found ({where}); {VULKAN_HINT}")
+
+
+@contextlib.contextmanager
+def _viewer_errors():
+    """A request the viewer refuses (its control API raises ConnectionError) as one line."""
+    try:
+        yield
+    except ConnectionError as exc:
+        first = next((ln.strip() for ln in str(exc).splitlines() if ln.strip()), "no detail")
+        raise SnapshotError(f"the headless viewer refused a request: {first[:200]}") from None
 
 
 class _viewer:
@@ -251,11 +261,26 @@ def _tabs(client) -> list[_Tab]:
 
 
 def _show_tab(client, container_id: str) -> None:
-    """Make container `container_id` the whole layout, with the top and time panels hidden."""
+    """Bring container `container_id` to the front (the active tab of every Tabs container on the
+    way to it), with the top and time panels hidden."""
     bp = client.get_blueprint()
     doc = dict(bp.blueprint)
+    target = f"/container/{container_id}"
+    changed = True
+    while changed:  # walk up: the tab that holds the target, then the tab holding that one...
+        changed = False
+        for path, value in doc.items():
+            c = value.get("ContainerBlueprint") if isinstance(value, dict) else None
+            if not c:
+                continue
+            contents = c.get("contents") or []
+            contents = [contents] if isinstance(contents, str) else contents
+            if target in contents:
+                if c.get("container_kind") == "Tabs" and c.get("active_tab") != target:
+                    doc[path] = {**value, "ContainerBlueprint": {**c, "active_tab": target}}
+                target, changed = path, True
+                break
     viewport = dict(doc.get("/viewport", {}).get("ViewportBlueprint", {}))
-    viewport["root_container"] = container_id
     viewport.pop("maximized", None)
     doc["/viewport"] = {"ViewportBlueprint": viewport}
     _hide_panels(doc)
