@@ -422,6 +422,8 @@ def _pointwise(a, b) -> Pointwise | None:
     zb = (cb[0][blocks] * e).reshape(m, n).mean(axis=1)
     cross = np.sum(zb * np.conj(za))
     shift = float(-np.angle(cross)) if cross != 0 else 0.0
+    if abs(shift) < 1e-12:  # rounding of the products, not a phase: keep the exact sample grid
+        shift = 0.0
     dt = shift / p
     raw = (tau, cb[0] - ca[0], cb[1] - ca[1])
     if shift == 0.0:

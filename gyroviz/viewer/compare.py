@@ -48,7 +48,8 @@ def run_styles(label: str, color) -> dict:
     styles = {f"{E.PHI}/phi": band, f"{E.THETA}/theta": band, f"{E.RATES}/dphi": band, f"{E.RATES}/dtheta": band,
               f"{E.ENERGY}/drive": color, f"{E.ENERGY}/sense": pale,
               f"{E.ENERGY_PARTS}/kin_drive": color, f"{E.ENERGY_PARTS}/pot_drive": _shade(color, 0.6),
-              f"{E.ENERGY_PARTS}/kin_sense": _shade(color, 1.4), f"{E.ENERGY_PARTS}/pot_sense": _shade(color, 0.35)}
+              f"{E.ENERGY_PARTS}/kin_sense": _shade(color, 1.4), f"{E.ENERGY_PARTS}/pot_sense": _shade(color, 0.35),
+              f"{E.RESIDUAL}/delta1": color, f"{E.RESIDUAL}/delta2": pale}
     out = {path: (c, label) for path, c in styles.items()}
     # the parts of one run are told apart by name, each run's panel holds only that run
     for path in (f"{E.ENERGY_PARTS}/kin_drive", f"{E.ENERGY_PARTS}/pot_drive", f"{E.ENERGY_PARTS}/kin_sense",

@@ -239,7 +239,8 @@ def log_run(run, envelope=None, branches=None, *, exaggerate="auto", exaggerate_
         at, logs = residual
         for (path, color), y in zip(((f"{E.RESIDUAL}/delta1", cd), (f"{E.RESIDUAL}/delta2", cs)), logs):
             ok = np.isfinite(y)  # from rest, Delta is exactly 0 at tau = 0
-            rr.log(P(path), rr.SeriesLines(colors=_rgb(color), widths=1.5, names=names[path]), static=True,
+            color, label = styles.get(path, (color, names[path]))
+            rr.log(P(path), rr.SeriesLines(colors=_rgb(color), widths=1.5, names=label), static=True,
                    recording=rec)
             rr.send_columns(P(path), indexes=_index(rr, t, at[ok]), columns=rr.Scalars.columns(scalars=y[ok]),
                             recording=rec)
