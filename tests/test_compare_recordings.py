@@ -132,13 +132,13 @@ def test_compare_needs_two_runs(files):
     with pytest.raises(ParameterError, match="at least 2"):
         compare(load(files["paper"]))
     out = subprocess.run([sys.executable, "-m", "gyroviz", "compare", str(files["paper"]), "--no-view"],
-                         capture_output=True, text=True)
+                         capture_output=True, text=True, check=False)
     assert out.returncode == 2 and "two or more" in out.stderr and "Traceback" not in out.stderr
 
 
 def test_compare_cli_json_of_three_runs(files):
     out = subprocess.run([sys.executable, "-m", "gyroviz", "compare", str(files["s1"]), str(files["s2"]),
-                          str(files["s3"]), "--json"], capture_output=True, text=True)
+                          str(files["s3"]), "--json"], capture_output=True, text=True, check=False)
     assert out.returncode == 0, out.stderr
     s = json.loads(out.stdout)
     assert s["reference"] == "A" and [r["label"] for r in s["runs"]] == ["A", "B", "C"]
@@ -152,11 +152,11 @@ def test_compare_cli_json_of_three_runs(files):
         assert d["pointwise"] is None and "drive frequencies differ" in d["pointwise_note"]
     assert s["identical"] is False
     same = subprocess.run([sys.executable, "-m", "gyroviz", "compare", str(files["paper"]), str(files["paper"]),
-                           "--json"], capture_output=True, text=True)
+                           "--json"], capture_output=True, text=True, check=False)
     t = json.loads(same.stdout)
     assert t["identical"] is True and t["differences"][0]["pointwise"]["max_abs_dphi"] == 0.0
     text = subprocess.run([sys.executable, "-m", "gyroviz", "compare", str(files["s1"]), str(files["s2"]),
-                           "--no-view"], capture_output=True, text=True).stdout
+                           "--no-view"], capture_output=True, text=True, check=False).stdout
     assert "differences are against the first (A)" in text and "pointwise Δphi left out" in text
 
 
@@ -180,7 +180,7 @@ def test_every_run_has_its_own_colour_in_every_series(files, tmp_path):
 
     rrd = tmp_path / "cmp.rrd"
     out = subprocess.run([sys.executable, "-m", "gyroviz", "compare", str(files["s1"]), str(files["s2"]),
-                          str(files["s3"]), "--save", str(rrd)], capture_output=True, text=True)
+                          str(files["s3"]), "--save", str(rrd)], capture_output=True, text=True, check=False)
     assert out.returncode == 0, out.stderr
     colors = _series_colors(rrd)
 

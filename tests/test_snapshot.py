@@ -7,10 +7,10 @@ import pytest
 
 rr = pytest.importorskip("rerun")
 
-from gyroviz.core.simulate import simulate  # noqa: E402
-from gyroviz.presets import get_preset  # noqa: E402
-from gyroviz.viewer import build_blueprint, log_run  # noqa: E402
-from gyroviz.viewer.snapshot import parse_size, snapshot, vulkan_available  # noqa: E402
+from gyroviz.core.simulate import simulate
+from gyroviz.presets import get_preset
+from gyroviz.viewer import build_blueprint, log_run
+from gyroviz.viewer.snapshot import parse_size, snapshot, vulkan_available
 
 ok, where = vulkan_available()
 pytestmark = pytest.mark.skipif(not ok, reason=f"no Vulkan driver in {where}: apt-get install mesa-vulkan-drivers "
@@ -69,7 +69,7 @@ def compare_rrd(tmp_path_factory):
         paths.append(str(rec.path))
     rrd = out / "c.rrd"
     done = subprocess.run([sys.executable, "-m", "gyroviz", "compare", *paths, "--save", str(rrd)],
-                          capture_output=True, text=True)
+                          capture_output=True, text=True, check=False)
     assert done.returncode == 0, done.stderr
     return rrd
 
@@ -108,13 +108,13 @@ def test_unknown_view_is_one_line_listing_the_views(compare_rrd, tmp_path):
     import sys
 
     out = subprocess.run([sys.executable, "-m", "gyroviz", "snapshot", str(compare_rrd), "--out",
-                          str(tmp_path / "x.png"), "--view", "no such view"], capture_output=True, text=True)
+                          str(tmp_path / "x.png"), "--view", "no such view"], capture_output=True, text=True, check=False)
     assert out.returncode == 2
     lines = out.stderr.strip().splitlines()
     assert len(lines) == 1 and "'no such view' is not in the layout" in lines[0] and "'energy parts'" in lines[0]
     assert not (tmp_path / "x.png").exists()
     listed = subprocess.run([sys.executable, "-m", "gyroviz", "snapshot", str(compare_rrd), "--list-views"],
-                            capture_output=True, text=True)
+                            capture_output=True, text=True, check=False)
     assert listed.returncode == 0 and "energy parts\ttab" in listed.stdout
 
 

@@ -63,6 +63,7 @@ def report(cmp, recordings, paths) -> list[str]:
         if d["params_differ"]:
             w = max(len(p["name"]) for p in d["params_differ"])
             lines.append(f"    differing settings ({len(d['params_differ'])}):")
+            lines.append(f"      {'name'.ljust(w)}  {d['against'].ljust(22)}  {d['label']}")
             lines += [f"      {p['name'].ljust(w)}  {_fmt(p['reference']).ljust(22)}  {_fmt(p['value'])}"
                       for p in d["params_differ"]]
         else:

@@ -32,8 +32,9 @@ per period.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -364,7 +365,7 @@ def _envelope_grid(runs, raw) -> np.ndarray:
     if hi <= lo:
         raise ParameterError("the runs' envelopes do not overlap in time; there is nothing to compare")
     step = max(r.params.drive_period for r in runs)
-    n = int(math.floor((hi - lo) / step * (1 + 1e-12))) + 1
+    n = math.floor((hi - lo) / step * (1 + 1e-12)) + 1
     return lo + step * np.arange(max(n, 2)) if n >= 2 else np.array([lo, hi])
 
 
@@ -414,7 +415,7 @@ def _pointwise(a, b) -> Pointwise | None:
     # amplitude-weighted mean phase difference of the first harmonics over the last (at most
     # END_PERIODS) whole periods, where a settled run's phase is constant: per period k,
     # Z_k = mean(phi e^{-i p tau}) = (a/2) e^{-i Psi}, so sum Z_B conj(Z_A) has the angle -(Psi_B - Psi_A)
-    n = max(int(round(period / (tau[1] - tau[0]))), 1)
+    n = max(round(period / (tau[1] - tau[0])), 1)
     m = min(len(tau) // n, END_PERIODS)
     blocks = slice(len(tau) - m * n, len(tau))
     e = np.exp(-1j * p * tau[blocks])

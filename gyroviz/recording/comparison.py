@@ -5,7 +5,7 @@ The analysis is `gyroviz.core.comparison`; this module only reads what a `Record
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 from gyroviz.core.comparison import Comparison, compare_runs, parameter_diff
 

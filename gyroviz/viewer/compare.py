@@ -11,7 +11,7 @@ run are under ``/compare/diff/<label>`` and in a tab of their own.
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -222,12 +222,13 @@ def compare_blueprint(labels: Sequence[str], cmp, logged: dict, *, drive_period_
                legend=False)
     theta = plot(f"θ (rad) · {key} · envelopes ±a₂ on top", each(f"{E.THETA}/theta") + each("a2", root=ENVELOPE),
                  legend=False)
-    energy = plot(f"energy (I0 ω1²) · {key} · drive T₁+V₁ bright, sense T₂+V₂ dark", each(f"{E.ENERGY}/**"),
+    energy = plot(f"energy (I0 ω1²) · {key} · drive bright, sense dark", each(f"{E.ENERGY}/**"),
                   legend=False)
-    envelopes = rrb.Vertical(plot("a₁ (rad): drive envelopes of every run", each("a1", root=ENVELOPE), corners["a1"]),
-                             plot("a₂ (rad): sense envelopes of every run", each("a2", root=ENVELOPE), corners["a2"]),
-                             name="envelopes")
-    overlay = rrb.Tabs(rrb.Vertical(phi, theta, energy, name="bands"), envelopes)
+    # every run's envelope as a line first: bands of runs with similar amplitudes cover each other
+    env_a1 = plot(f"a₁ (rad), drive envelope ±a₁ · {key}", each("a1", root=ENVELOPE), legend=False)
+    env_a2 = plot(f"a₂ (rad), sense envelope ±a₂ · {key}", each("a2", root=ENVELOPE), legend=False)
+    overlay = rrb.Tabs(rrb.Vertical(env_a1, env_a2, energy, name="envelopes"),
+                       rrb.Vertical(phi, theta, name="bands"))
     texts = [rrb.TextDocumentView(name=f"summary {lab}", origin=f"/{RUNS}/{lab}/{E.SUMMARY}") for lab in labels]
     side = rrb.Tabs(rrb.TextDocumentView(name="differences", origin=f"/{SUMMARY}"), *texts)
     runs_tab = rrb.Horizontal(rrb.Vertical(*views3d), overlay, side, column_shares=[4, 5, 3], name="runs")

@@ -15,9 +15,9 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import os
-import struct
 import re
 import socket
+import struct
 import subprocess
 import tempfile
 import time
@@ -311,7 +311,7 @@ def _fail(proc, log, what: str) -> SnapshotError:
     log.seek(0)
     text = log.read().decode(errors="replace")
     # every start-up mentions Vulkan; only a missing adapter means the driver is the cause
-    no_adapter = re.search(r"no suitable (graphics )?adapter|failed to (create|find|request) .*adapter", text, re.I)
+    no_adapter = re.search(r"no suitable (graphics )?adapter|failed to (create|find|request) .*adapter", text, re.IGNORECASE)
     hint = f"; {VULKAN_HINT}" if no_adapter else ""
     last = [ln for ln in text.splitlines() if "ERROR" in ln or "panic" in ln.lower()]
     detail = f": {last[-1].strip()[-200:]}" if last else ""
