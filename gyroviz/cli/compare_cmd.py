@@ -61,7 +61,7 @@ def report(cmp, recordings, paths) -> list[str]:
     for d in s["differences"]:
         lines.append(f"  {d['label']} - {d['against']}:")
         if d["params_differ"]:
-            w = max(len(p["name"]) for p in d["params_differ"])
+            w = max(4, *(len(p["name"]) for p in d["params_differ"]))
             lines.append(f"    differing settings ({len(d['params_differ'])}):")
             lines.append(f"      {'name'.ljust(w)}  {d['against'].ljust(22)}  {d['label']}")
             lines += [f"      {p['name'].ljust(w)}  {_fmt(p['reference']).ljust(22)}  {_fmt(p['value'])}"

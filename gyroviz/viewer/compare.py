@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -38,7 +39,8 @@ def run_color(i: int) -> tuple[int, int, int]:
 
 
 def _shade(c, f: float) -> tuple[int, int, int]:
-    return tuple(int(min(255, max(0, round(v * f)))) for v in c)
+    r, g, b = (int(min(255, max(0, round(v * f)))) for v in c)
+    return r, g, b
 
 
 def run_styles(label: str, color) -> dict:
@@ -101,7 +103,8 @@ def log_comparison(recording, recordings: Sequence, cmp, *, labels: Sequence[str
     Returns
     -------
     dict
-        ``{"info": [LogInfo per run], "names": legend names, "colors": colours, "corners": ...}``
+        ``{"info": [LogInfo per run], "names": legend names, "colors": colours,
+        "corners": legend corner of each run's energy-parts panel}``
     """
     import rerun as rr
 
@@ -147,12 +150,9 @@ def log_comparison(recording, recordings: Sequence, cmp, *, labels: Sequence[str
             series(f"/{DIFF}/{d.label}/dtheta_aligned", pw.delta_theta[keep], c, name, 1.0, index)
     rr.log(f"/{SUMMARY}", rr.TextDocument(differences_markdown(cmp, names), media_type=rr.MediaType.MARKDOWN),
            static=True, recording=recording)
-    corners = {"a1": legend_corner([e.a1 for e in cmp.envelopes]), "a2": legend_corner([e.a2 for e in cmp.envelopes])}
-    corners["d_a1"] = legend_corner([d.d_a1 for d in cmp.differences])
-    corners["d_a2"] = legend_corner([d.d_a2 for d in cmp.differences])
-    energy = [r.energy for r in runs]
-    corners["energy"] = legend_corner([e.kin_drive + e.pot_drive for e in energy] +
-                                      [e.kin_sense + e.pot_sense for e in energy])
+    # each run's energy-parts panel: the legend in the top corner its data reaches least
+    corners = {label: legend_corner([e.kin_drive, e.pot_drive, e.kin_sense, e.pot_sense])
+               for label, e in zip(labels, (r.energy for r in runs))}
     return {"info": infos, "names": names, "colors": colors, "corners": corners}
 
 
@@ -201,7 +201,6 @@ def compare_blueprint(labels: Sequence[str], cmp, logged: dict, *, drive_period_
     import rerun.blueprint as rrb
 
     info = logged["info"][0]
-    corners = logged["corners"]
     size = info.size
     eye = rrb.EyeControls3D(position=[1.05 * size, -1.3 * size, 0.95 * size], look_target=[0.0, 0.0, -0.06 * size],
                             eye_up=[0.0, 0.0, 1.0])
@@ -209,7 +208,7 @@ def compare_blueprint(labels: Sequence[str], cmp, logged: dict, *, drive_period_
                                  background=(22, 24, 30), eye_controls=eye, line_grid=rrb.LineGrid3D(visible=False))
                for lab, name in zip(labels, logged["names"])]
 
-    def plot(name: str, contents: list[str], corner: str = "LeftTop", legend: bool = True):
+    def plot(name: str, contents: list[str], corner: Any = "LeftTop", legend: bool = True):
         return rrb.TimeSeriesView(name=name, origin="/", contents=contents,
                                   plot_legend=rrb.PlotLegend(corner=corner, visible=legend))
 
@@ -234,17 +233,26 @@ def compare_blueprint(labels: Sequence[str], cmp, logged: dict, *, drive_period_
     runs_tab = rrb.Horizontal(rrb.Vertical(*views3d), overlay, side, column_shares=[4, 5, 3], name="runs")
 
     ref = labels[0]
-    others = labels[1:]
-    diff_views = [plot(f"Δa₁ = a₁ − a₁[{ref}] (rad), envelopes", each("d_a1", others, DIFF), corners["d_a1"]),
-                  plot(f"Δa₂ = a₂ − a₂[{ref}] (rad), envelopes", each("d_a2", others, DIFF), corners["d_a2"])]
-    aligned = [d.label for d in cmp.differences if d.pointwise is not None]
-    if aligned:
-        diff_views += [plot(f"Δφ phase-aligned to {ref} (rad)", each("dphi_aligned", aligned, DIFF), "RightTop"),
-                       plot(f"Δθ phase-aligned to {ref} (rad)", each("dtheta_aligned", aligned, DIFF), "RightTop")]
-    diff_tab = rrb.Horizontal(rrb.Vertical(*diff_views),
-                              rrb.TextDocumentView(name=f"figures against {ref}", origin=f"/{SUMMARY}"),
-                              column_shares=[3, 1], name=f"differences against {ref}")
-    parts = [plot(f"{name}: kinetic T, potential V (I0 ω1²)", [f"/{RUNS}/{lab}/{E.ENERGY_PARTS}/**"], "RightTop")
+    # one column per run against the reference: each plot scales to its own difference (a small
+    # change next to a large one would be a flat line on a shared axis), one series, no legend
+    columns = []
+    for d in cmp.differences:
+        i = labels.index(d.label)
+        who = f"{d.label} − {ref} ({COLOR_NAMES[i]})"
+        views = [plot(f"{who}: Δa₁ (rad), envelopes", [f"/{DIFF}/{d.label}/d_a1"], legend=False),
+                 plot(f"{who}: Δa₂ (rad), envelopes", [f"/{DIFF}/{d.label}/d_a2"], legend=False)]
+        if d.pointwise is not None:
+            views += [plot(f"{who}: Δφ phase-aligned (rad)", [f"/{DIFF}/{d.label}/dphi_aligned"], legend=False),
+                      plot(f"{who}: Δθ phase-aligned (rad)", [f"/{DIFF}/{d.label}/dtheta_aligned"], legend=False)]
+        columns.append(rrb.Vertical(*views, name=f"{d.label} − {ref}"))
+    text = rrb.TextDocumentView(name=f"figures against {ref}", origin=f"/{SUMMARY}")
+    if len(columns) <= 3:
+        diff_tab = rrb.Horizontal(*columns, text, column_shares=[3] * len(columns) + [2],
+                                  name=f"differences against {ref}")
+    else:
+        diff_tab = rrb.Horizontal(rrb.Tabs(*columns), text, column_shares=[3, 1], name=f"differences against {ref}")
+    parts = [plot(f"{name}: kinetic T, potential V (I0 ω1²)", [f"/{RUNS}/{lab}/{E.ENERGY_PARTS}/**"],
+                  logged["corners"][lab])
              for lab, name in zip(labels, logged["names"])]
     parts_tab = rrb.Vertical(*parts, name="energy parts")
     speed = None if not drive_period_s else 0.5 * drive_period_s
