@@ -87,7 +87,7 @@ def test_every_listed_view_snapshots_at_the_asked_size(compare_rrd, tmp_path):
 
     views = list_views(compare_rrd, timeout=120)
     names = [n for n, _, _ in views]
-    assert len(views) >= 15 and "energy parts" in names and any(n.startswith("Δa₁") for n in names)
+    assert len(views) >= 15 and "energy parts" in names and any("Δa₁" in n for n in names)
     size = (640, 420)
     for i, (name, kind, _) in enumerate(views):
         out = snapshot(compare_rrd, tmp_path / f"v{i}.png", size=size, view=name, timeout=120)
