@@ -193,9 +193,9 @@ def test_every_run_has_its_own_colour_in_every_series(files, tmp_path):
         assert colors[f"/runs/{label}/{E.PHI}/phi"] == {rgba(hue, BAND_ALPHA)}
         assert colors[f"/runs/{label}/{E.THETA}/theta"] == {rgba(hue, BAND_ALPHA)}
         assert colors[f"/runs/{label}/{E.ENERGY}/drive"] == {rgba(hue)}
-        assert colors[f"/compare/envelope/{label}/a1"] == {rgba(hue)}
+        assert colors[f"/vs/envelope/{label}/a1"] == {rgba(hue)}
         if i:
-            assert colors[f"/compare/diff/{label}/d_a1"] == {rgba(hue)}
+            assert colors[f"/vs/diff/{label}/d_a1"] == {rgba(hue)}
     run_paths = {p.split("/", 3)[3] for p in colors if p.startswith("/runs/")}
     assert {f"{E.PHI}/phi", f"{E.ENERGY_PARTS}/pot_sense", f"{E.PHI}/envelope"} <= run_paths
     for path in run_paths:

@@ -127,7 +127,7 @@ def _stderr(msg: str) -> None:
 
 
 def show(args, recordings, labels, cmp, say=print) -> None:
-    """Every run under /runs/<label> in its colour, the comparison under /compare."""
+    """Every run under /runs/<label> in its colour, the comparison under /vs."""
     from gyroviz.viewer import open_sink
     from gyroviz.viewer.compare import compare_blueprint, log_comparison
 
@@ -141,5 +141,5 @@ def show(args, recordings, labels, cmp, say=print) -> None:
         p = recordings[0].run.params
         sink.send_blueprint(compare_blueprint(labels, cmp, logged, drive_period_s=p.drive_period / p.omega1))
         colors = ", ".join(f"{lab} {c}" for lab, c in zip(labels, logged["colors"]))
-        say(f"  viewer: runs under /runs/<label> (colours {colors}), the comparison under /compare; "
+        say(f"  viewer: runs under /runs/<label> (colours {colors}), the comparison under /vs; "
             f"3D angles ×{logged['info'][0].exaggerate:g}")

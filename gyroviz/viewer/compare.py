@@ -3,9 +3,10 @@
 Each run is logged by `log_run` under ``/runs/<label>`` in its own hue (`RUN_COLORS`); every
 series of a run carries the same legend name, so a panel's legend has one entry per run.
 Carrier bands are drawn translucent, and the envelopes that are compared (each run's on the
-common grid of `gyroviz.core.comparison`) are logged under ``/compare/envelope``, after every
-band in the entity tree, so they are drawn over all bands. The differences against the first
-run are under ``/compare/diff/<label>`` and in a tab of their own.
+common grid of `gyroviz.core.comparison`) are logged under ``/vs/envelope/<label>``: Rerun
+draws a plot's series in entity-path order, and ``/vs`` comes after ``/runs``, so they are
+drawn over every band. The differences against the first run are under ``/vs/diff/<label>``
+and in a tab of their own.
 """
 
 from __future__ import annotations
@@ -22,10 +23,10 @@ from gyroviz.viewer import entities as E
 # Okabe-Ito: distinct hues for colour-blind readers, all readable on the dark background
 RUN_COLORS = ((86, 180, 233), (230, 159, 0), (0, 158, 115), (204, 121, 167), (240, 228, 66), (213, 94, 0),
               (150, 150, 255), (200, 200, 200))
-BAND_ALPHA = 110  # translucent carrier bands: a band behind another stays visible
-ENVELOPE = "compare/envelope"
-DIFF = "compare/diff"
-SUMMARY = "compare/summary"
+BAND_ALPHA = 60  # translucent carrier bands: a band behind another stays visible
+ENVELOPE = "vs/envelope"
+DIFF = "vs/diff"
+SUMMARY = "vs/summary"
 RUNS = "runs"
 COLOR_NAMES = ("blue", "orange", "green", "pink", "yellow", "red", "lavender", "grey")
 
@@ -217,9 +218,9 @@ def compare_blueprint(labels: Sequence[str], cmp, logged: dict, *, drive_period_
 
     # three stacked plots leave no room for a legend off the data: the colours are in the titles
     key = ", ".join(f"{lab} {COLOR_NAMES[i]}" for i, lab in enumerate(labels))
-    phi = plot(f"φ (rad) · {key} · envelopes ±a₁ on top", each(f"{E.PHI}/phi") + each("a1", root=ENVELOPE),
+    phi = plot(f"φ (rad) · {key} · envelopes ±a₁ on top", each("a1", root=ENVELOPE) + each(f"{E.PHI}/phi"),
                legend=False)
-    theta = plot(f"θ (rad) · {key} · envelopes ±a₂ on top", each(f"{E.THETA}/theta") + each("a2", root=ENVELOPE),
+    theta = plot(f"θ (rad) · {key} · envelopes ±a₂ on top", each("a2", root=ENVELOPE) + each(f"{E.THETA}/theta"),
                  legend=False)
     energy = plot(f"energy (I0 ω1²) · {key} · drive bright, sense dark", each(f"{E.ENERGY}/**"),
                   legend=False)
