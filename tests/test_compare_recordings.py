@@ -193,7 +193,9 @@ def test_every_run_has_its_own_colour_in_every_series(files, tmp_path):
         assert colors[f"/runs/{label}/{E.PHI}/phi"] == {rgba(hue, BAND_ALPHA)}
         assert colors[f"/runs/{label}/{E.THETA}/theta"] == {rgba(hue, BAND_ALPHA)}
         assert colors[f"/runs/{label}/{E.ENERGY}/drive"] == {rgba(hue)}
-        assert colors[f"/vs/envelope/{label}/a1"] == {rgba(hue)}
+        assert colors[f"/vs/envelope/{label}/a1"] == {rgba(hue)} == colors[f"/vs/amplitude/{label}/a2"]
+        # Rerun draws a plot's series in entity-path order: the envelopes come after every band
+        assert f"/vs/envelope/{label}/a1" > max(p for p in colors if p.startswith("/runs/"))
         if i:
             assert colors[f"/vs/diff/{label}/d_a1"] == {rgba(hue)}
     run_paths = {p.split("/", 3)[3] for p in colors if p.startswith("/runs/")}

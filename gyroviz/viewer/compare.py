@@ -24,7 +24,8 @@ from gyroviz.viewer import entities as E
 RUN_COLORS = ((86, 180, 233), (230, 159, 0), (0, 158, 115), (204, 121, 167), (240, 228, 66), (213, 94, 0),
               (150, 150, 255), (200, 200, 200))
 BAND_ALPHA = 60  # translucent carrier bands: a band behind another stays visible
-ENVELOPE = "vs/envelope"
+ENVELOPE = "vs/envelope"   # +-a in rad, over the bands
+AMPLITUDE = "vs/amplitude"  # a alone, in mrad: the envelope plots (half the range, numbers a person reads)
 DIFF = "vs/diff"
 SUMMARY = "vs/summary"
 RUNS = "runs"
@@ -60,6 +61,17 @@ def run_styles(label: str, color) -> dict:
         out[path] = (styles[path], E.SERIES[path][0])
     out.update({path: (color, label) for path in E.ENVELOPES})
     return out
+
+
+def line_width(i: int, n: int) -> float:
+    """Envelope line width of the i-th of n runs: 2 px for the last, 1.5 px more for each earlier one."""
+    return 2.0 + 1.5 * (n - 1 - i)
+
+
+def angle_unit(*arrays: np.ndarray) -> tuple[str, float]:
+    """(unit, factor from rad) for plotting angles of this size: mrad, or µrad below 0.1 mrad."""
+    peak = max((float(np.max(np.abs(a))) for a in arrays if len(a)), default=0.0)
+    return ("mrad", 1e3) if peak >= 1e-4 else ("µrad", 1e6)
 
 
 def legend_names(labels: Sequence[str], runs) -> list[str]:
@@ -105,7 +117,8 @@ def log_comparison(recording, recordings: Sequence, cmp, *, labels: Sequence[str
     -------
     dict
         ``{"info": [LogInfo per run], "names": legend names, "colors": colours,
-        "corners": legend corner of each run's energy-parts panel}``
+        "corners": legend corner of each run's energy-parts panel, "units": unit of each
+        run's difference plots}``
     """
     import rerun as rr
 
@@ -134,27 +147,39 @@ def log_comparison(recording, recordings: Sequence, cmp, *, labels: Sequence[str
                                     aggregation_policy="MinMax"), static=True, recording=recording)
         rr.send_columns(path, indexes=index, columns=rr.Scalars.columns(scalars=y), recording=recording)
 
-    for label, env, c, name in zip(labels, cmp.envelopes, colors, names):
-        series(f"/{ENVELOPE}/{label}/a1", np.column_stack([env.a1, -env.a1]), c, name, 3.0)
-        series(f"/{ENVELOPE}/{label}/a2", np.column_stack([env.a2, -env.a2]), c, name, 3.0)
+    for i, (label, env, c, name) in enumerate(zip(labels, cmp.envelopes, colors, names)):
+        # the first run drawn first and widest: where runs coincide, each later one lies inside
+        # the earlier ones' lines and all stay visible
+        w = line_width(i, len(labels))
+        series(f"/{ENVELOPE}/{label}/a1", np.column_stack([env.a1, -env.a1]), c, name, w)
+        series(f"/{ENVELOPE}/{label}/a2", np.column_stack([env.a2, -env.a2]), c, name, w)
+        series(f"/{AMPLITUDE}/{label}/a1", env.a1 * 1e3, c, name, w)
+        series(f"/{AMPLITUDE}/{label}/a2", env.a2 * 1e3, c, name, w)
+    units = {}
     for d in cmp.differences:
         i = labels.index(d.label)
         c, name = colors[i], f"{names[i]} − {labels[0]}"
-        series(f"/{DIFF}/{d.label}/d_a1", d.d_a1, c, name, 2.0)
-        series(f"/{DIFF}/{d.label}/d_a2", d.d_a2, c, name, 2.0)
+        units[d.label] = angle_unit(d.d_a1, d.d_a2)
+        k_unit = units[d.label][1]
+        series(f"/{DIFF}/{d.label}/d_a1", d.d_a1 * k_unit, c, name, 2.0)
+        series(f"/{DIFF}/{d.label}/d_a2", d.d_a2 * k_unit, _shade(c, 0.55), name, 2.0)
         pw = d.pointwise
         if pw is not None and len(pw.tau):
+            units[f"{d.label} pointwise"] = angle_unit(pw.delta_phi, pw.delta_theta)
+            k_unit = units[f"{d.label} pointwise"][1]
             keep = minmax_indices(pw.delta_phi, MAX_POINTS)
             index = [rr.TimeColumn(E.TIMELINE_T, duration=pw.tau[keep] / w1),
                      rr.TimeColumn(E.TIMELINE_SAMPLE, sequence=np.round(pw.tau[keep] / dtau).astype(np.int64))]
-            series(f"/{DIFF}/{d.label}/dphi_aligned", pw.delta_phi[keep], c, name, 1.0, index)
-            series(f"/{DIFF}/{d.label}/dtheta_aligned", pw.delta_theta[keep], c, name, 1.0, index)
+            series(f"/{DIFF}/{d.label}/dphi_aligned", pw.delta_phi[keep] * k_unit, c, name, 1.0, index)
+            series(f"/{DIFF}/{d.label}/dtheta_aligned", pw.delta_theta[keep] * k_unit, c, name, 1.0, index)
     rr.log(f"/{SUMMARY}", rr.TextDocument(differences_markdown(cmp, names), media_type=rr.MediaType.MARKDOWN),
            static=True, recording=recording)
     # each run's energy-parts panel: the legend in the top corner its data reaches least
+    energy = [r.energy for r in runs]
     corners = {label: legend_corner([e.kin_drive, e.pot_drive, e.kin_sense, e.pot_sense])
-               for label, e in zip(labels, (r.energy for r in runs))}
-    return {"info": infos, "names": names, "colors": colors, "corners": corners}
+               for label, e in zip(labels, energy)}
+    return {"info": infos, "names": names, "colors": colors, "corners": corners,
+            "units": {k: u for k, (u, _) in units.items()}}
 
 
 def _g(x: float, unit: str = "") -> str:
@@ -225,8 +250,8 @@ def compare_blueprint(labels: Sequence[str], cmp, logged: dict, *, drive_period_
     energy = plot(f"energy (I0 ω1²) · {key} · drive bright, sense dark", each(f"{E.ENERGY}/**"),
                   legend=False)
     # every run's envelope as a line first: bands of runs with similar amplitudes cover each other
-    env_a1 = plot(f"a₁ (rad), drive envelope ±a₁ · {key}", each("a1", root=ENVELOPE), legend=False)
-    env_a2 = plot(f"a₂ (rad), sense envelope ±a₂ · {key}", each("a2", root=ENVELOPE), legend=False)
+    env_a1 = plot(f"a₁ (mrad), drive amplitude · {key}", each("a1", root=AMPLITUDE), legend=False)
+    env_a2 = plot(f"a₂ (mrad), sense amplitude · {key}", each("a2", root=AMPLITUDE), legend=False)
     overlay = rrb.Tabs(rrb.Vertical(env_a1, env_a2, energy, name="envelopes"),
                        rrb.Vertical(phi, theta, name="bands"))
     texts = [rrb.TextDocumentView(name=f"summary {lab}", origin=f"/{RUNS}/{lab}/{E.SUMMARY}") for lab in labels]
@@ -240,11 +265,14 @@ def compare_blueprint(labels: Sequence[str], cmp, logged: dict, *, drive_period_
     for d in cmp.differences:
         i = labels.index(d.label)
         who = f"{d.label} − {ref} ({COLOR_NAMES[i]})"
-        views = [plot(f"{who}: Δa₁ (rad), envelopes", [f"/{DIFF}/{d.label}/d_a1"], legend=False),
-                 plot(f"{who}: Δa₂ (rad), envelopes", [f"/{DIFF}/{d.label}/d_a2"], legend=False)]
-        if d.pointwise is not None:
-            views += [plot(f"{who}: Δφ phase-aligned (rad)", [f"/{DIFF}/{d.label}/dphi_aligned"], legend=False),
-                      plot(f"{who}: Δθ phase-aligned (rad)", [f"/{DIFF}/{d.label}/dtheta_aligned"], legend=False)]
+        u = logged["units"][d.label]
+        # both envelope differences in one plot (one unit, bright and dark): taller plots, with numbers
+        views = [plot(f"{who}: Δa₁ bright, Δa₂ dark ({u}), envelopes",
+                      [f"/{DIFF}/{d.label}/d_a1", f"/{DIFF}/{d.label}/d_a2"], legend=False)]
+        if f"{d.label} pointwise" in logged["units"]:
+            u = logged["units"][f"{d.label} pointwise"]
+            views += [plot(f"{who}: Δφ phase-aligned ({u})", [f"/{DIFF}/{d.label}/dphi_aligned"], legend=False),
+                      plot(f"{who}: Δθ phase-aligned ({u})", [f"/{DIFF}/{d.label}/dtheta_aligned"], legend=False)]
         columns.append(rrb.Vertical(*views, name=f"{d.label} − {ref}"))
     text = rrb.TextDocumentView(name=f"figures against {ref}", origin=f"/{SUMMARY}")
     if len(columns) <= 3:
