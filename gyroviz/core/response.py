@@ -22,6 +22,7 @@ from gyroviz.core import continuation as cont
 from gyroviz.core import modulation as mod
 from gyroviz.core import polynomial
 from gyroviz.core.params import Params
+from gyroviz.core.reprs import short_repr
 from gyroviz.errors import ParameterError
 
 METHODS = ("auto", "polynomial", "continuation")
@@ -43,6 +44,9 @@ class Curve:
     fold: np.ndarray
     closed: bool
 
+    def __repr__(self) -> str:
+        return short_repr(self)
+
     def segments(self):
         """(start, stop) index pairs of the runs of equal stability, end points shared."""
         edges = np.flatnonzero(np.diff(self.stable.astype(int))) + 1
@@ -59,6 +63,9 @@ class Backbone:
     a1: np.ndarray
     a2: np.ndarray
     mode: np.ndarray
+
+    def __repr__(self) -> str:
+        return short_repr(self)
 
 
 @dataclass(frozen=True, eq=False)
@@ -105,6 +112,9 @@ class Branches:
     curves: list = field(repr=False)
     method: str = "polynomial"
     params: Params | None = field(default=None, repr=False)
+
+    def __repr__(self) -> str:
+        return short_repr(self)
 
     def __len__(self) -> int:
         return len(self.sigma)
@@ -282,7 +292,7 @@ def frequency_response(params: Params, sigma, *, method: str = "auto", equations
     equations : {"corrected", "paper"}
         Modulation equations (see `gyroviz.core.modulation`).
     refined : bool
-        Include the O(omega_z^2) shifts of physics.md §3.
+        Include the O(omega_z^2) shifts of docs/equations.md §5.
     backbone : bool
         Compute the backbone curve too.
 

@@ -17,6 +17,7 @@ from scipy.integrate._ivp.rk import RK45 as _RK45
 
 from gyroviz.core import modulation as mod
 from gyroviz.core.params import Params
+from gyroviz.core.reprs import short_repr
 from gyroviz.core.simulate import SolverStats
 from gyroviz.errors import ParameterError, SimulationError
 
@@ -149,7 +150,7 @@ class Envelope:
         The phases of eq. (25), sigma tau - Psi_k.
     params : Params
     equations : str
-        "corrected" (physics.md §3) or "paper" (the printed eqs. 26-27).
+        "corrected" (docs/equations.md §5) or "paper" (the printed eqs. 26-27).
     stats : SolverStats
     """
 
@@ -164,6 +165,9 @@ class Envelope:
     equations: str = "corrected"
     refined: bool = False
     stats: SolverStats | None = field(default=None, repr=False)
+
+    def __repr__(self) -> str:
+        return short_repr(self)
 
     @property
     def A1(self) -> np.ndarray:
@@ -229,9 +233,9 @@ def slow_flow(params: Params, tau_end: float | None = None, *, tau=None, rtol: f
     rtol, atol : float
         Tolerances of the adaptive RK45 step control (atol applies to |A|, ~ a/2).
     equations : {"corrected", "paper"}
-        The corrected modulation equations (physics.md §3) or the paper's printed (26)-(29).
+        The corrected modulation equations (docs/equations.md §5) or the paper's printed (26)-(29).
     refined : bool
-        Add the optional O(omega_z^2) frequency shifts of physics.md §3.
+        Add the optional O(omega_z^2) frequency shifts of docs/equations.md §5.
 
     Returns
     -------
