@@ -81,6 +81,7 @@ def _png_size(path) -> tuple[int, int]:
         return im.size
 
 
+@pytest.mark.slow  # one headless viewer per view: about two minutes
 def test_every_listed_view_snapshots_at_the_asked_size(compare_rrd, tmp_path):
     """Each view and tab `list_views` reports, background tabs included, gives a PNG of --size."""
     from gyroviz.viewer.snapshot import list_views

@@ -128,6 +128,7 @@ def _stderr(msg: str) -> None:
 
 def show(args, recordings, labels, cmp, say=print) -> None:
     """Every run under /runs/<label> in its colour, the comparison under /vs."""
+    from gyroviz.recording.comparison import slow_flow_of
     from gyroviz.viewer import open_sink
     from gyroviz.viewer.compare import compare_blueprint, log_comparison
 
@@ -136,10 +137,10 @@ def show(args, recordings, labels, cmp, say=print) -> None:
     if len(name) > 120:
         name = f"compare-{stems[0]}-and-{len(stems) - 1}-more"
     with open_sink(args, name, recordings_dir=args.out, say=say) as sink:
-        logged = log_comparison(sink.rec, recordings, cmp, labels=labels, exaggerate=args.exaggerate,
+        logged = log_comparison(sink.rec, recordings, cmp, labels=labels,
+                                envelopes=[slow_flow_of(r) for r in recordings], exaggerate=args.exaggerate,
                                 paths=[str(f) for f in args.files])
-        p = recordings[0].run.params
-        sink.send_blueprint(compare_blueprint(labels, cmp, logged, drive_period_s=p.drive_period / p.omega1))
+        sink.send_blueprint(compare_blueprint(labels, cmp, logged))
         colors = ", ".join(f"{lab} {c}" for lab, c in zip(labels, logged["colors"]))
         say(f"  viewer: runs under /runs/<label> (colours {colors}), the comparison under /vs; "
             f"3D angles ×{logged['info'][0].exaggerate:g}")

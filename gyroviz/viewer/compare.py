@@ -19,6 +19,7 @@ import numpy as np
 
 from gyroviz.errors import ParameterError
 from gyroviz.viewer import entities as E
+from gyroviz.viewer.motion import PLAYBACK_SPEED, TIMELINE_STROBE
 
 # Okabe-Ito: distinct hues for colour-blind readers, all readable on the dark background
 RUN_COLORS = ((86, 180, 233), (230, 159, 0), (0, 158, 115), (204, 121, 167), (240, 228, 66), (213, 94, 0),
@@ -97,15 +98,17 @@ def legend_corner(series: Sequence[np.ndarray]) -> str:
     return "LeftTop" if early <= late else "RightTop"
 
 
-def log_comparison(recording, recordings: Sequence, cmp, *, labels: Sequence[str], exaggerate="auto",
-                   paths: Sequence[str] = ()) -> dict:
+def log_comparison(recording, recordings: Sequence, cmp, *, labels: Sequence[str], envelopes: Sequence,
+                   exaggerate="auto", paths: Sequence[str] = ()) -> dict:
     """Log every run and the comparison `cmp` (`gyroviz.core.comparison.Comparison`).
 
     Parameters
     ----------
     recording : rerun.RecordingStream
     recordings : sequence of Recording
-        The runs, in the order of `cmp.labels`.
+        The runs, in the order of `cmp.labels` (anything with ``.run``, ``.name``, ``.state``).
+    envelopes : sequence of Envelope or None
+        Each run's slow flow, drawn by `log_run` (None: its harmonic fit).
     cmp : Comparison
     labels : sequence of str
     exaggerate : float or "auto"
@@ -122,7 +125,6 @@ def log_comparison(recording, recordings: Sequence, cmp, *, labels: Sequence[str
     """
     import rerun as rr
 
-    from gyroviz.recording.comparison import slow_flow_of
     from gyroviz.viewer.decimate import minmax_indices
     from gyroviz.viewer.log import MAX_POINTS, auto_exaggeration, log_run
 
@@ -133,13 +135,15 @@ def log_comparison(recording, recordings: Sequence, cmp, *, labels: Sequence[str
     infos = []
     for i, (label, r) in enumerate(zip(labels, recordings)):
         note = [f"{label} = {paths[i]}" if i < len(paths) else label, r.state]
-        infos.append(log_run(r.run, slow_flow_of(r), exaggerate=k, recording=recording, prefix=f"/{RUNS}/{label}",
+        infos.append(log_run(r.run, envelopes[i], exaggerate=k, recording=recording, prefix=f"/{RUNS}/{label}",
                              name=f"{label}: {r.name}", notes=note, styles=run_styles(names[i], colors[i])))
     w1 = runs[0].params.omega1
     t_env = cmp.envelope_tau / w1
     dtau = runs[0].params.drive_period / runs[0].samples_per_period
+    # every timeline of a logged run, the strobe one (the default for Play) included
     env_index = [rr.TimeColumn(E.TIMELINE_T, duration=t_env),
-                 rr.TimeColumn(E.TIMELINE_SAMPLE, sequence=np.round(cmp.envelope_tau / dtau).astype(np.int64))]
+                 rr.TimeColumn(E.TIMELINE_SAMPLE, sequence=np.round(cmp.envelope_tau / dtau).astype(np.int64)),
+                 rr.TimeColumn(TIMELINE_STROBE, duration=t_env)]
 
     def series(path: str, y: np.ndarray, color, name, width: float, index=env_index) -> None:
         cols = 1 if y.ndim == 1 else y.shape[1]
@@ -169,7 +173,8 @@ def log_comparison(recording, recordings: Sequence, cmp, *, labels: Sequence[str
             k_unit = units[f"{d.label} pointwise"][1]
             keep = minmax_indices(pw.delta_phi, MAX_POINTS)
             index = [rr.TimeColumn(E.TIMELINE_T, duration=pw.tau[keep] / w1),
-                     rr.TimeColumn(E.TIMELINE_SAMPLE, sequence=np.round(pw.tau[keep] / dtau).astype(np.int64))]
+                     rr.TimeColumn(E.TIMELINE_SAMPLE, sequence=np.round(pw.tau[keep] / dtau).astype(np.int64)),
+                     rr.TimeColumn(TIMELINE_STROBE, duration=pw.tau[keep] / w1)]
             series(f"/{DIFF}/{d.label}/dphi_aligned", pw.delta_phi[keep] * k_unit, c, name, 1.0, index)
             series(f"/{DIFF}/{d.label}/dtheta_aligned", pw.delta_theta[keep] * k_unit, c, name, 1.0, index)
     rr.log(f"/{SUMMARY}", rr.TextDocument(differences_markdown(cmp, names), media_type=rr.MediaType.MARKDOWN),
@@ -211,7 +216,7 @@ def differences_markdown(cmp, names: Sequence[str]) -> str:
     return "\n".join(lines)
 
 
-def compare_blueprint(labels: Sequence[str], cmp, logged: dict, *, drive_period_s: float | None = None):
+def compare_blueprint(labels: Sequence[str], cmp, logged: dict):
     """The layout of a comparison: a tab of the runs overlaid, one of the differences against the
     first run, one of each run's energy parts.
 
@@ -221,8 +226,6 @@ def compare_blueprint(labels: Sequence[str], cmp, logged: dict, *, drive_period_
     cmp : Comparison
     logged : dict
         What `log_comparison` returned.
-    drive_period_s : float, optional
-        One drive period in seconds (the playback speed).
     """
     import rerun.blueprint as rrb
 
@@ -284,8 +287,7 @@ def compare_blueprint(labels: Sequence[str], cmp, logged: dict, *, drive_period_
                   logged["corners"][lab])
              for lab, name in zip(labels, logged["names"])]
     parts_tab = rrb.Vertical(*parts, name="energy parts")
-    speed = None if not drive_period_s else 0.5 * drive_period_s
     return rrb.Blueprint(
         rrb.Tabs(runs_tab, diff_tab, parts_tab),
-        rrb.TimePanel(timeline=E.TIMELINE_T, playback_speed=speed, play_state="paused", state="collapsed"),
+        rrb.TimePanel(timeline=TIMELINE_STROBE, playback_speed=PLAYBACK_SPEED, play_state="paused", state="collapsed"),
         rrb.SelectionPanel(state="collapsed"), rrb.BlueprintPanel(state="collapsed"), collapse_panels=False)
