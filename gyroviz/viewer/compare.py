@@ -69,10 +69,8 @@ def line_width(i: int, n: int) -> float:
     return 2.0 + 1.5 * (n - 1 - i)
 
 
-def angle_unit(*arrays: np.ndarray) -> tuple[str, float]:
-    """(unit, factor from rad) for plotting angles of this size: mrad, or µrad below 0.1 mrad."""
-    peak = max((float(np.max(np.abs(a))) for a in arrays if len(a)), default=0.0)
-    return ("mrad", 1e3) if peak >= 1e-4 else ("µrad", 1e6)
+def _peak(*arrays: np.ndarray) -> float:
+    return max((float(np.max(np.abs(a))) for a in arrays if len(a)), default=0.0)
 
 
 def legend_names(labels: Sequence[str], runs) -> list[str]:
@@ -120,23 +118,27 @@ def log_comparison(recording, recordings: Sequence, cmp, *, labels: Sequence[str
     -------
     dict
         ``{"info": [LogInfo per run], "names": legend names, "colors": colours,
-        "corners": legend corner of each run's energy-parts panel, "units": unit of each
-        run's difference plots}``
+        "corners": legend corner of each run's energy-parts panel, "units": the `Scale` of
+        each run's difference plots, "scales": the panels' shared `Scales`}``
     """
     import rerun as rr
 
     from gyroviz.viewer.decimate import minmax_indices
     from gyroviz.viewer.log import MAX_POINTS, auto_exaggeration, log_run
+    from gyroviz.viewer.plots import angle_scale, choose_scales
 
     runs = [r.run for r in recordings]
     colors = [run_color(i) for i in range(len(runs))]
     names = legend_names(labels, runs)
     k = exaggerate if exaggerate != "auto" else min(auto_exaggeration(r)[0] for r in runs)
+    # one unit and range per panel for every run, so their bands and lines can be overlaid
+    scales = choose_scales(runs, envelopes)
     infos = []
     for i, (label, r) in enumerate(zip(labels, recordings)):
         note = [f"{label} = {paths[i]}" if i < len(paths) else label, r.state]
         infos.append(log_run(r.run, envelopes[i], exaggerate=k, recording=recording, prefix=f"/{RUNS}/{label}",
-                             name=f"{label}: {r.name}", notes=note, styles=run_styles(names[i], colors[i])))
+                             name=f"{label}: {r.name}", notes=note, styles=run_styles(names[i], colors[i]),
+                             scales=scales))
     w1 = runs[0].params.omega1
     t_env = cmp.envelope_tau / w1
     dtau = runs[0].params.drive_period / runs[0].samples_per_period
@@ -155,22 +157,22 @@ def log_comparison(recording, recordings: Sequence, cmp, *, labels: Sequence[str
         # the first run drawn first and widest: where runs coincide, each later one lies inside
         # the earlier ones' lines and all stay visible
         w = line_width(i, len(labels))
-        series(f"/{ENVELOPE}/{label}/a1", np.column_stack([env.a1, -env.a1]), c, name, w)
-        series(f"/{ENVELOPE}/{label}/a2", np.column_stack([env.a2, -env.a2]), c, name, w)
-        series(f"/{AMPLITUDE}/{label}/a1", env.a1 * 1e3, c, name, w)
-        series(f"/{AMPLITUDE}/{label}/a2", env.a2 * 1e3, c, name, w)
+        series(f"/{ENVELOPE}/{label}/a1", scales.angle(np.column_stack([env.a1, -env.a1])), c, name, w)
+        series(f"/{ENVELOPE}/{label}/a2", scales.angle(np.column_stack([env.a2, -env.a2])), c, name, w)
+        series(f"/{AMPLITUDE}/{label}/a1", scales.angle(env.a1), c, name, w)
+        series(f"/{AMPLITUDE}/{label}/a2", scales.angle(env.a2), c, name, w)
     units = {}
     for d in cmp.differences:
         i = labels.index(d.label)
         c, name = colors[i], f"{names[i]} − {labels[0]}"
-        units[d.label] = angle_unit(d.d_a1, d.d_a2)
-        k_unit = units[d.label][1]
+        units[d.label] = angle_scale(_peak(d.d_a1, d.d_a2))
+        k_unit = units[d.label].factor
         series(f"/{DIFF}/{d.label}/d_a1", d.d_a1 * k_unit, c, name, 2.0)
         series(f"/{DIFF}/{d.label}/d_a2", d.d_a2 * k_unit, _shade(c, 0.55), name, 2.0)
         pw = d.pointwise
         if pw is not None and len(pw.tau):
-            units[f"{d.label} pointwise"] = angle_unit(pw.delta_phi, pw.delta_theta)
-            k_unit = units[f"{d.label} pointwise"][1]
+            units[f"{d.label} pointwise"] = angle_scale(_peak(pw.delta_phi, pw.delta_theta))
+            k_unit = units[f"{d.label} pointwise"].factor
             keep = minmax_indices(pw.delta_phi, MAX_POINTS)
             index = [rr.TimeColumn(E.TIMELINE_T, duration=pw.tau[keep] / w1),
                      rr.TimeColumn(E.TIMELINE_SAMPLE, sequence=np.round(pw.tau[keep] / dtau).astype(np.int64)),
@@ -183,8 +185,8 @@ def log_comparison(recording, recordings: Sequence, cmp, *, labels: Sequence[str
     energy = [r.energy for r in runs]
     corners = {label: legend_corner([e.kin_drive, e.pot_drive, e.kin_sense, e.pot_sense])
                for label, e in zip(labels, energy)}
-    return {"info": infos, "names": names, "colors": colors, "corners": corners,
-            "units": {k: u for k, (u, _) in units.items()}}
+    return {"info": infos, "names": names, "colors": colors, "corners": corners, "units": units,
+            "scales": scales}
 
 
 def _g(x: float, unit: str = "") -> str:
@@ -237,24 +239,31 @@ def compare_blueprint(labels: Sequence[str], cmp, logged: dict):
                                  background=(22, 24, 30), eye_controls=eye, line_grid=rrb.LineGrid3D(visible=False))
                for lab, name in zip(labels, logged["names"])]
 
-    def plot(name: str, contents: list[str], corner: Any = "LeftTop", legend: bool = True):
+    scales = logged["scales"]
+
+    def plot(name: str, contents: list[str], corner: Any = "LeftTop", legend: bool = True, y=None):
+        # a fixed range whose tick labels show (`gyroviz.viewer.plots`), or Rerun's own
         return rrb.TimeSeriesView(name=name, origin="/", contents=contents,
-                                  plot_legend=rrb.PlotLegend(corner=corner, visible=legend))
+                                  plot_legend=rrb.PlotLegend(corner=corner, visible=legend),
+                                  axis_y=rrb.ScalarAxis(range=y, zoom_lock=False) if y is not None else None)
 
     def each(path: str, labs: Sequence[str] = labels, root: str = RUNS) -> list[str]:
         return [f"/{root}/{lab}/{path}" for lab in labs]
 
     # three stacked plots leave no room for a legend off the data: the colours are in the titles
     key = ", ".join(f"{lab} {COLOR_NAMES[i]}" for i, lab in enumerate(labels))
-    phi = plot(f"φ (rad) · {key} · envelopes ±a₁ on top", each("a1", root=ENVELOPE) + each(f"{E.PHI}/phi"),
-               legend=False)
-    theta = plot(f"θ (rad) · {key} · envelopes ±a₂ on top", each("a2", root=ENVELOPE) + each(f"{E.THETA}/theta"),
-                 legend=False)
-    energy = plot(f"energy (I0 ω1²) · {key} · drive bright, sense dark", each(f"{E.ENERGY}/**"),
-                  legend=False)
+    ua, ue = scales.angle.unit, scales.energy.unit
+    phi = plot(f"φ ({ua}) · {key} · envelopes ±a₁ on top", each("a1", root=ENVELOPE) + each(f"{E.PHI}/phi"),
+               legend=False, y=scales.angle.range)
+    theta = plot(f"θ ({ua}) · {key} · envelopes ±a₂ on top", each("a2", root=ENVELOPE) + each(f"{E.THETA}/theta"),
+                 legend=False, y=scales.angle.range)
+    energy = plot(f"energy ({ue}) · drive bright, sense dark · colours as above", each(f"{E.ENERGY}/**"),
+                  legend=False, y=scales.energy.range)
     # every run's envelope as a line first: bands of runs with similar amplitudes cover each other
-    env_a1 = plot(f"a₁ (mrad), drive amplitude · {key}", each("a1", root=AMPLITUDE), legend=False)
-    env_a2 = plot(f"a₂ (mrad), sense amplitude · {key}", each("a2", root=AMPLITUDE), legend=False)
+    # phi and theta on one scale, as in a run's layout: a 7x larger sense motion is seen as such
+    amplitude = (-0.02 * scales.angle.range[1], scales.angle.range[1])
+    env_a1 = plot(f"a₁ ({ua}), drive amplitude · {key}", each("a1", root=AMPLITUDE), legend=False, y=amplitude)
+    env_a2 = plot(f"a₂ ({ua}), sense amplitude · {key}", each("a2", root=AMPLITUDE), legend=False, y=amplitude)
     overlay = rrb.Tabs(rrb.Vertical(env_a1, env_a2, energy, name="envelopes"),
                        rrb.Vertical(phi, theta, name="bands"))
     texts = [rrb.TextDocumentView(name=f"summary {lab}", origin=f"/{RUNS}/{lab}/{E.SUMMARY}") for lab in labels]
@@ -270,12 +279,14 @@ def compare_blueprint(labels: Sequence[str], cmp, logged: dict):
         who = f"{d.label} − {ref} ({COLOR_NAMES[i]})"
         u = logged["units"][d.label]
         # both envelope differences in one plot (one unit, bright and dark): taller plots, with numbers
-        views = [plot(f"{who}: Δa₁ bright, Δa₂ dark ({u}), envelopes",
-                      [f"/{DIFF}/{d.label}/d_a1", f"/{DIFF}/{d.label}/d_a2"], legend=False)]
+        views = [plot(f"{who}: Δa₁ bright, Δa₂ dark ({u.unit}), envelopes",
+                      [f"/{DIFF}/{d.label}/d_a1", f"/{DIFF}/{d.label}/d_a2"], legend=False, y=u.range)]
         if f"{d.label} pointwise" in logged["units"]:
             u = logged["units"][f"{d.label} pointwise"]
-            views += [plot(f"{who}: Δφ phase-aligned ({u})", [f"/{DIFF}/{d.label}/dphi_aligned"], legend=False),
-                      plot(f"{who}: Δθ phase-aligned ({u})", [f"/{DIFF}/{d.label}/dtheta_aligned"], legend=False)]
+            views += [plot(f"{who}: Δφ phase-aligned ({u.unit})", [f"/{DIFF}/{d.label}/dphi_aligned"],
+                           legend=False, y=u.range),
+                      plot(f"{who}: Δθ phase-aligned ({u.unit})", [f"/{DIFF}/{d.label}/dtheta_aligned"],
+                           legend=False, y=u.range)]
         columns.append(rrb.Vertical(*views, name=f"{d.label} − {ref}"))
     text = rrb.TextDocumentView(name=f"figures against {ref}", origin=f"/{SUMMARY}")
     if len(columns) <= 3:
@@ -283,8 +294,8 @@ def compare_blueprint(labels: Sequence[str], cmp, logged: dict):
                                   name=f"differences against {ref}")
     else:
         diff_tab = rrb.Horizontal(rrb.Tabs(*columns), text, column_shares=[3, 1], name=f"differences against {ref}")
-    parts = [plot(f"{name}: kinetic T, potential V (I0 ω1²)", [f"/{RUNS}/{lab}/{E.ENERGY_PARTS}/**"],
-                  logged["corners"][lab])
+    parts = [plot(f"{name}: kinetic T, potential V ({ue})", [f"/{RUNS}/{lab}/{E.ENERGY_PARTS}/**"],
+                  logged["corners"][lab], y=scales.energy.range)
              for lab, name in zip(labels, logged["names"])]
     parts_tab = rrb.Vertical(*parts, name="energy parts")
     return rrb.Blueprint(
