@@ -69,6 +69,18 @@ def line_width(i: int, n: int) -> float:
     return 2.0 + 1.5 * (n - 1 - i)
 
 
+def one_sided(y: tuple[float, float], *arrays: np.ndarray) -> tuple[float, float]:
+    """The symmetric range `y` cut to the side the data is on, when it keeps to one (the zero
+    line just inside), so a difference of one sign fills its plot."""
+    lo = min((float(np.min(a)) for a in arrays if len(a)), default=0.0)
+    hi = max((float(np.max(a)) for a in arrays if len(a)), default=0.0)
+    if lo >= 0:
+        return -0.02 * y[1], y[1]
+    if hi <= 0:
+        return y[0], -0.02 * y[0]
+    return y
+
+
 def _peak(*arrays: np.ndarray) -> float:
     return max((float(np.max(np.abs(a))) for a in arrays if len(a)), default=0.0)
 
@@ -280,7 +292,8 @@ def compare_blueprint(labels: Sequence[str], cmp, logged: dict):
         u = logged["units"][d.label]
         # both envelope differences in one plot (one unit, bright and dark): taller plots, with numbers
         views = [plot(f"{who}: Δa₁ bright, Δa₂ dark ({u.unit}), envelopes",
-                      [f"/{DIFF}/{d.label}/d_a1", f"/{DIFF}/{d.label}/d_a2"], legend=False, y=u.range)]
+                      [f"/{DIFF}/{d.label}/d_a1", f"/{DIFF}/{d.label}/d_a2"], legend=False,
+                      y=one_sided(u.range, d.d_a1, d.d_a2))]
         if f"{d.label} pointwise" in logged["units"]:
             u = logged["units"][f"{d.label} pointwise"]
             views += [plot(f"{who}: Δφ phase-aligned ({u.unit})", [f"/{DIFF}/{d.label}/dphi_aligned"],
