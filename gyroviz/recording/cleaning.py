@@ -15,7 +15,7 @@ import re
 
 from gyroviz.errors import ParameterError
 from gyroviz.recording.listing import RecordingInfo, list_recordings, stem
-from gyroviz.recording.lock import writer_of
+from gyroviz.filelock import writer_of
 
 _AGE = re.compile(r"(\d+(?:\.\d*)?)([smhdw]?)")
 _UNIT = {"s": 1, "m": 60, "h": 3600, "d": 86400, "w": 7 * 86400, "": 86400}

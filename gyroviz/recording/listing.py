@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from gyroviz.errors import RecordingError
-from gyroviz.recording.lock import LiveRecordingError, describe, writer_of
+from gyroviz.filelock import LiveRecordingError, describe, writer_of
 from gyroviz.recording.reader import params_from_metadata, read_info, samples_per_period
 
 # what `list` and `clean` look at: MCAP recordings and the viewer's .rrd files, finished or not

@@ -43,7 +43,7 @@ from gyroviz.core.params import PARAM_NAMES, Params
 from gyroviz.core.simulate import Run, SolverStats
 from gyroviz.errors import GyrovizError, RecordingError
 from gyroviz.recording import layout, schema
-from gyroviz.recording.lock import check_not_live
+from gyroviz.filelock import check_not_live
 
 MAGIC = b"\x89MCAP0\r\n"
 FOOTER_BYTES = 1 + 8 + 8 + 8 + 4

@@ -22,9 +22,11 @@ from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
+
+from gyroviz import filelock as lock
 from gyroviz.core.params import PARAM_NAMES, Params
 from gyroviz.errors import ParameterError, RecordingError
-from gyroviz.recording import layout, lock, scene
+from gyroviz.recording import layout, scene
 from gyroviz.recording.mcapfile import McapWriter, create_exclusive
 
 SUFFIX, PART = ".mcap", ".mcap.part"

@@ -402,7 +402,7 @@ def open_sink(args: argparse.Namespace, name: str, *, blueprint=None, recordings
 
 
 def _open_file(rec, path: Path, blueprint, reason: str, say) -> Sink:
-    from gyroviz.recording.lock import hold
+    from gyroviz.filelock import hold
 
     part = path.with_name(path.name + ".part")
     if path.exists():
