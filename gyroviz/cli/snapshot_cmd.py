@@ -12,9 +12,11 @@ def register(sub) -> None:
     p.add_argument("file", metavar="FILE.rrd", help="the saved viewer file (gyroviz run --save)")
     p.add_argument("--out", metavar="PNG", help="the PNG to write (required unless --list-views)")
     p.add_argument("--time", type=float, default=None, metavar="T",
-                   help="time cursor: seconds on the t timeline, or a sample index with --timeline sample "
-                        "(default: the end)")
-    p.add_argument("--timeline", default="t", choices=("t", "sample"), help="timeline of --time (default t)")
+                   help="time cursor: seconds on the strobe or t timeline, or a sample index with "
+                        "--timeline sample (default: the end)")
+    p.add_argument("--timeline", default=None, choices=("strobe", "t", "sample"),
+                   help="timeline of --time and of the picture (default: strobe, the one Play uses, "
+                        "else t): strobe shows one pose per drive period, t the true motion")
     p.add_argument("--size", default="1600x900", metavar="WxH", help="window size in points (default 1600x900)")
     p.add_argument("--view", default=None, metavar="NAME",
                    help="capture only this view, in any tab, at --size: its name or the start of exactly "

@@ -68,7 +68,7 @@ def _free_port() -> int:
 VIEW_FRAME = (7, 71)
 
 
-def snapshot(rrd: str | Path, out: str | Path, *, time_s: float | None = None, timeline: str = "t",
+def snapshot(rrd: str | Path, out: str | Path, *, time_s: float | None = None, timeline: str | None = None,
              size: tuple[int, int] = (1600, 900), view: str | None = None, timeout: float = 120.0,
              max_size: int | None = None) -> Path:
     """Render `rrd` in a headless viewer and write a PNG screenshot to `out`.
@@ -80,8 +80,11 @@ def snapshot(rrd: str | Path, out: str | Path, *, time_s: float | None = None, t
     out : path
         PNG to write (written as ``out.part`` and renamed when complete).
     time_s : float, optional
-        Time cursor on `timeline` (seconds for the duration timeline ``t``, an index for
-        ``sample``); default the end of the recording.
+        Time cursor on `timeline` (seconds for the duration timelines ``strobe`` and ``t``, an
+        index for ``sample``); default the end of the recording.
+    timeline : {"strobe", "t", "sample"}, optional
+        Timeline of the cursor and of the picture; default ``strobe`` (the one Play uses: one
+        pose per drive period) when the recording has it, else ``t`` (the true motion).
     size : (int, int)
         Size of the picture in points: of the window, or of the one view asked for (the PNG
         may have more pixels on a HiDPI setting).
@@ -344,9 +347,11 @@ def _wait_recording(client, proc, deadline: float, log):
         time.sleep(0.2)
 
 
-def _set_time(client, state, timeline: str, time_s: float | None) -> None:
+def _set_time(client, state, timeline: str | None, time_s: float | None) -> None:
     rec = next((r for r in state.recordings if r.store_id == state.active_recording), state.recordings[0])
     lines = {tl.name: tl for tl in rec.timelines}
+    if timeline is None:  # the timeline Play uses, so the picture is what a viewer shows first
+        timeline = "strobe" if "strobe" in lines else "t"
     if timeline not in lines:
         raise ParameterError(f"timeline {timeline!r} is not in the recording; it has {', '.join(lines)}")
     tl = lines[timeline]
