@@ -61,7 +61,11 @@ def markdown(run, *, beat_info: Beat, steady=None, slow=None, exaggerate: float,
           f"**3D view**: φ, θ ×{exaggerate:g}, Ω_z·t ×{exaggerate_turn:g} (1 = true scale; plots are never "
           f"exaggerated) · {decimation}", "",
           "**Parameters** (eq. 8)", "", "| | |", "|---|---|"]
-    L += [f"| {SYMBOLS.get(k, k)} | {v:.6g} |" for k, v in p.to_dict().items()]
+    L += [f"| {SYMBOLS.get(k, k)} | {v:.6g}{' ¹' if k == 'j1' and v != 0 and abs(v) < 1e-12 else ''} |"
+          for k, v in p.to_dict().items()]
+    if p.j1 != 0 and abs(p.j1) < 1e-12:
+        L += ["", f"¹ j₁ = {p.j1:.2g} is round-off of (I_z − I_x − I_y)/I₀, zero for a thin planar gimbal "
+                  "frame; the motion is bit-identical to j₁ = 0"]
     s = run.stats
     L += ["", f"**Solver**: DOP853, {s.steps:,} steps ({s.rejected} rejected), {s.nfev:,} RHS evaluations, "
           f"{s.elapsed_s:.2f} s, rtol {s.rtol:g}, atol {s.atol:g}", ""]
