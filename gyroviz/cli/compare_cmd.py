@@ -52,9 +52,10 @@ def report(cmp, recordings, paths) -> list[str]:
     s = cmp.summary()
     lines = [f"gyroviz compare: {len(recordings)} runs; differences are against the first ({cmp.reference})"]
     for label, r, path, run in zip(cmp.labels, recordings, paths, s["runs"]):
-        lines.append(f"  {label} = {path} ({r.preset or '-'}, {r.state}): steady a1 = {_g(run['steady_a1'])}, "
-                     f"a2 = {_g(run['steady_a2'])} rad; settles at tau phi {_g(run['settle_tau_phi'])}, "
-                     f"theta {_g(run['settle_tau_theta'])}; envelope: {run['envelope']}")
+        settle = "; ".join(f"{mode} settles at tau {_g(run[key])}" if not math.isnan(run[key]) else f"{mode} not settled"
+                           for mode, key in (("phi", "settle_tau_phi"), ("theta", "settle_tau_theta")))
+        lines.append(f"  {label} = {path} ({r.preset or '-'}, {r.state}): end a1 = {_g(run['steady_a1'])}, "
+                     f"a2 = {_g(run['steady_a2'])} rad; {settle}; envelope: {run['envelope']}")
     g = s["envelope_grid"]
     lines.append(f"  envelope grid: {g['points']:,} points (one per drive period), "
                  f"tau {_g(g['tau_start'])}..{_g(g['tau_end'])}")

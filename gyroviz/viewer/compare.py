@@ -19,7 +19,7 @@ import numpy as np
 
 from gyroviz.errors import ParameterError
 from gyroviz.viewer import entities as E
-from gyroviz.viewer.motion import PLAYBACK_SPEED, TIMELINE_STROBE
+from gyroviz.viewer.motion import PLAYBACK_SPEED, STROBE_LABEL, TIMELINE_STROBE
 
 # Okabe-Ito: distinct hues for colour-blind readers, all readable on the dark background
 RUN_COLORS = ((86, 180, 233), (230, 159, 0), (0, 158, 115), (204, 121, 167), (240, 228, 66), (213, 94, 0),
@@ -245,11 +245,19 @@ def compare_blueprint(labels: Sequence[str], cmp, logged: dict):
 
     info = logged["info"][0]
     size = info.size
-    eye = rrb.EyeControls3D(position=[1.05 * size, -1.3 * size, 0.95 * size], look_target=[0.0, 0.0, -0.06 * size],
+    # stacked views are short: the camera comes closer, and the in-scene text (the factor and
+    # timeline notes, the same for every run) is left to the view titles and each run's summary
+    eye = rrb.EyeControls3D(position=[0.6 * size, -0.75 * size, 0.55 * size], look_target=[0.0, 0.0, -0.06 * size],
                             eye_up=[0.0, 0.0, 1.0])
-    views3d = [rrb.Spatial3DView(origin=E.join(f"{RUNS}/{lab}", E.WORLD), name=f"{name} · device 3D ×{info.exaggerate:g}",
+
+    def view3d(lab: str, name: str):
+        world = E.join(f"{RUNS}/{lab}", E.WORLD)
+        return rrb.Spatial3DView(origin=world, name=f"{name} · device 3D ×{info.exaggerate:g}",
+                                 contents=[f"+ {world}/**", f"- {E.join(f'{RUNS}/{lab}', E.LABEL)}",
+                                           f"- {E.join(f'{RUNS}/{lab}', STROBE_LABEL)}"],
                                  background=(22, 24, 30), eye_controls=eye, line_grid=rrb.LineGrid3D(visible=False))
-               for lab, name in zip(labels, logged["names"])]
+
+    views3d = [view3d(lab, name) for lab, name in zip(labels, logged["names"])]
 
     scales = logged["scales"]
 
