@@ -324,7 +324,7 @@ def render_movie(run, out: str | os.PathLike, spec: MovieSpec = MovieSpec(), *, 
     if d.overlap:
         label += f" · ×{k:g} DRAWS {d.limit.binding[0]} THROUGH {d.limit.binding[1]} (clear up to ×{d.limit.factor:.3g})"
     strobe_text = (f"strobe: carrier {drive_hz:.4g} Hz shown at {spec.carrier_hz:g} Hz · "
-                   f"envelope at true pace ({span / spec.duration_s:.3g} s of t per second)")
+                   f"envelope unstrobed, {span / spec.duration_s:.3g} s of true time per second of clip")
 
     W, H, dpi = spec.width, spec.height, 100.0
     fs = max(7.0, 11.0 * min(W / 1280, H / 720))
