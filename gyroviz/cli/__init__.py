@@ -47,7 +47,7 @@ SUMMARIES: dict[str, tuple[tuple[str, str], ...]] = {
     "view": (("view", "open a saved .rrd file in the Rerun viewer"),),
     "snapshot": (("snapshot", "screenshot a saved .rrd in a headless Rerun viewer"),),
     "replay": (("replay", "show a recorded run (MCAP) in the Rerun viewer, without simulating"),),
-    "compare": (("compare", "compare two recordings: overlay, differences, parameter diff"),),
+    "compare": (("compare", "compare two or more recordings: overlay, differences, parameter diff"),),
     "listing": (("list", "list the MCAP recordings in a folder (default recordings/)"),),
     "recover": (("recover", "rebuild a recording from the .mcap.part of a killed run"),),
     "clean": (("clean", "free disk space: remove old, surplus or incomplete recordings (dry run unless --yes)"),),
