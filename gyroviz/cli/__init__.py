@@ -22,7 +22,7 @@ from gyroviz.errors import GyrovizError
 NEGATIVE_NUMBER = re.compile(r"^-(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?$")
 
 COMMANDS = ("simulate", "presets", "response", "sweep", "figures", "mesh", "device",
-            "run", "view", "snapshot", "replay", "compare", "listing", "recover")
+            "run", "view", "snapshot", "replay", "compare", "listing", "recover", "study")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,226 @@
+"""Running a study: batches of points on Dask (a local cluster or an existing scheduler), or
+in a plain loop, with the results written to the store as each batch arrives."""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, TextIO
+
+import numpy as np
+
+from gyroviz.core.study import StudySpec, compute_batch, cost
+from gyroviz.errors import ParameterError
+from gyroviz.study.store import Store, fmt_duration
+
+# Default local cluster, chosen from benchmarks/bench_study.py: the compiled integrator
+# releases the GIL, so one process with a thread per core serves full-model points as well
+# as one process per core, and it starts in a fraction of the time.
+DEFAULT_PROCESSES = False
+TASK_SECONDS = 2.0  # aimed length of one task: the per-task overhead (~ms) stays well below 1 %
+TASKS_PER_THREAD = 4  # and enough tasks to balance the load at the end
+CONNECT_TIMEOUT = 5.0
+
+
+@dataclass
+class StudyResult:
+    """What a run did: the store `path`, points `computed` now and `done` in all, seconds,
+    the per-point `errors` and the Dask `dashboard` address (empty without one)."""
+
+    path: Path
+    computed: int
+    done: int
+    total: int
+    elapsed_s: float
+    workers: int
+    errors: list[str] = field(default_factory=list)
+    dashboard: str = ""
+
+
+def batches(spec: StudySpec, pending: np.ndarray, points: int) -> list[np.ndarray]:
+    """The pending points cut into batches of about `points`, made of whole sigma lines."""
+    L = spec.line_length
+    if len(pending) == 0:
+        return []
+    lines = pending // L
+    cut = np.flatnonzero(np.diff(lines)) + 1
+    per_line = np.split(pending, cut)
+    k = max(1, int(round(points / L)))
+    return [np.concatenate(per_line[i:i + k]) for i in range(0, len(per_line), k)]
+
+
+def batch_points(spec: StudySpec, n_pending: int, threads: int) -> int:
+    """Points per task: about TASK_SECONDS of work, and at least TASKS_PER_THREAD tasks per thread."""
+    by_time = max(1, int(TASK_SECONDS / max(cost(spec), 1e-6)))
+    by_balance = max(1, math.ceil(n_pending / (TASKS_PER_THREAD * max(threads, 1))))
+    return max(1, min(by_time, by_balance))
+
+
+class Progress:
+    """Points done, rate and time left: one rewritten line on a terminal, else a line every
+    `every` seconds (for a pipe or a log)."""
+
+    def __init__(self, total: int, done: int, stream: TextIO | None = None, every: float = 5.0,
+                 enabled: bool = True):
+        self.total, self.done0, self.done = total, done, done
+        self.stream = stream if stream is not None else sys.stderr
+        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
+        self.every = 0.25 if self.tty else every
+        self.enabled = enabled
+        self.t0 = time.perf_counter()
+        self.last = -math.inf
+
+    def line(self) -> str:
+        dt = time.perf_counter() - self.t0
+        new = self.done - self.done0
+        rate = new / dt if dt > 0 else 0.0
+        left = (self.total - self.done) / rate if rate > 0 else math.inf
+        return (f"study: {self.done}/{self.total} points ({100.0 * self.done / max(self.total, 1):.0f} %), "
+                f"{rate:.3g} points/s, {fmt_duration(dt)} elapsed, ETA {fmt_duration(left) if self.done < self.total else '0s'}")
+
+    def update(self, done: int, force: bool = False) -> None:
+        self.done = done
+        now = time.perf_counter()
+        if not self.enabled or (not force and now - self.last < self.every):
+            return
+        self.last = now
+        if self.tty:
+            self.stream.write("\r" + self.line() + "\033[K")
+        else:
+            self.stream.write(self.line() + "\n")
+        self.stream.flush()
+
+    def close(self) -> None:
+        if self.enabled:
+            self.update(self.done, force=True)
+            if self.tty:
+                self.stream.write("\n")
+                self.stream.flush()
+
+
+def connect(scheduler: str | None, workers: int | None = None, processes: bool | None = None):
+    """A dask.distributed Client: on `scheduler`, or on a new local cluster of `workers`
+    (default: the machine's cores) threads in one process, or processes."""
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError:
+        raise ParameterError("--scheduler and the local Dask cluster need the 'study' extra "
+                             "(pip install 'gyroviz[study]'); or use --workers 0 for a plain loop") from None
+    if scheduler:
+        try:
+            return Client(scheduler, timeout=CONNECT_TIMEOUT)
+        except (OSError, TimeoutError, ValueError) as exc:
+            reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            raise ParameterError(f"--scheduler {scheduler!r} cannot be reached within {CONNECT_TIMEOUT:g} s "
+                                 f"({reason}); give the address of a running dask scheduler, "
+                                 "e.g. tcp://host:8786") from None
+    n = workers or os.cpu_count() or 1
+    processes = DEFAULT_PROCESSES if processes is None else processes
+    logging.getLogger("distributed").setLevel(logging.ERROR)
+    dashboard = "127.0.0.1:0" if _bokeh() else None  # the dashboard needs bokeh
+    # threads: one in-process worker (inproc transport); processes: one per core on loopback
+    extra = {"host": "127.0.0.1"} if processes else {}
+    cluster = LocalCluster(n_workers=n if processes else 1, threads_per_worker=1 if processes else n,
+                           processes=processes, dashboard_address=dashboard, **extra)
+    return Client(cluster)
+
+
+def run_study(spec: StudySpec, out: str | Path, *, scheduler: str | None = None, workers: int | None = None,
+              processes: bool | None = None, client=None, points_per_task: int | None = None,
+              progress: bool = True, stream: TextIO | None = None,
+              on_batch: Callable[[int, int], None] | None = None) -> StudyResult:
+    """Compute every point of `spec` not yet in the store `out`, writing each batch as it comes.
+
+    Parameters
+    ----------
+    spec : StudySpec
+    out : path
+        The Zarr store; if it holds the same study, only its missing points are computed.
+    scheduler : str, optional
+        Address of a running dask scheduler (tcp://host:port).
+    workers : int, optional
+        Local cluster size (default: the cores); 0 runs the points in a plain loop here.
+    processes : bool, optional
+        Local cluster of processes instead of threads.
+    client : distributed.Client, optional
+        An existing client (the caller keeps it open).
+    points_per_task : int, optional
+        Batch size (default: `batch_points`).
+    progress : bool
+        Progress lines on `stream` (default stderr).
+    on_batch : callable, optional
+        ``on_batch(done, total)`` after each batch is written.
+    """
+    from gyroviz import __version__
+
+    t0 = time.perf_counter()
+    store = Store.open(out, spec, version=__version__)
+    pending = store.pending()
+    total = spec.npoints
+    errors: list[str] = []
+    own = client is None and workers != 0
+    dashboard = ""
+    n_threads = 1
+    if workers == 0 and client is None and scheduler is None:
+        client = None
+    elif client is None:
+        client = connect(scheduler, workers, processes)
+    if client is not None:
+        n_threads = max(1, sum(client.nthreads().values()))
+        if _has_dashboard(client) and (scheduler or _bokeh()):
+            dashboard = getattr(client, "dashboard_link", "") or ""
+    bp = points_per_task or batch_points(spec, len(pending), n_threads)
+    work = batches(spec, pending, bp)
+    bar = Progress(total, int(store.done.sum()), stream, enabled=progress)
+    if dashboard and progress:
+        bar.stream.write(f"study: Dask dashboard at {dashboard}\n")
+    computed = 0
+    try:
+        if client is None:
+            for idx in work:
+                computed += _take(store, compute_batch(spec, idx), errors, bar, on_batch)
+        else:
+            from distributed import as_completed
+
+            d = spec.to_dict()
+            futures = [client.submit(compute_batch, d, idx, pure=False) for idx in work]
+            for fut in as_completed(futures):
+                computed += _take(store, fut.result(), errors, bar, on_batch)
+                fut.release()
+    finally:
+        bar.close()
+        if own and client is not None:
+            cluster = getattr(client, "cluster", None)
+            client.close()
+            if cluster is not None and scheduler is None:
+                cluster.close()
+    return StudyResult(store.path, computed, int(store.done.sum()), total, time.perf_counter() - t0,
+                       n_threads, errors, dashboard)
+
+
+def _take(store: Store, res, errors, bar, on_batch) -> int:
+    n = store.write(res)
+    errors.extend(res.errors)
+    done = int(store.done.sum())
+    bar.update(done)
+    if on_batch is not None:
+        on_batch(done, store.spec.npoints)
+    return n
+
+
+def _has_dashboard(client) -> bool:
+    try:
+        return bool(client.scheduler_info().get("services", {}).get("dashboard"))
+    except Exception:
+        return False
+
+
+def _bokeh() -> bool:
+    from importlib.util import find_spec
+
+    return find_spec("bokeh") is not None
