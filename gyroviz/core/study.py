@@ -2,8 +2,8 @@
 
 A study is a `StudySpec`: base parameters, one to three `Axis` (linear or logarithmic), the
 quantity groups to compute and the solver settings. Its points are numbered in C order over
-the axes with sigma (if it is an axis) last, so a run of consecutive points holds whole
-sigma lines: the slow-flow branches of a line come from one `frequency_response` call.
+the axes with sigma (if it is an axis) last, so consecutive points lie on one sigma line:
+the slow-flow branches of a run of them come from one `frequency_response` call.
 
 Quantity groups
 ---------------
@@ -347,12 +347,15 @@ def settle_slow_flow(p: Params, x0: np.ndarray, tol: float = 1e-3) -> tuple[np.n
 # the groups ---------------------------------------------------------------------------------------
 def _states(spec: StudySpec, index: np.ndarray, out: dict, lines: np.ndarray, line_out: dict) -> None:
     L = spec.line_length
+    ends = (spec.order[-1].values[0], spec.order[-1].values[-1]) if "n_folds" in line_out else ()
     for li, line in enumerate(lines):
         idx = np.arange(line * L, (line + 1) * L) if L > 1 else np.array([line])
         idx = idx[np.isin(idx, index)]
         p = spec.params_at(int(idx[0]))
         sig = np.asarray(spec.coordinates(idx).get("sigma", np.full(len(idx), p.sigma)), dtype=float)
-        br = _line_states(_key(p), tuple(float(s) for s in sig))
+        # with the axis ends asked too, the folds and Hopf points are those of the whole line
+        # whichever part of it the batch holds
+        br = _line_states(_key(p), tuple(sorted(set(float(s) for s in sig) | set(float(e) for e in ends))))
         pos = np.searchsorted(index, idx)
         if br is None:  # undriven
             out["n_steady"][pos] = 1
@@ -498,8 +501,8 @@ def _basin(spec: StudySpec, index: np.ndarray, out: dict, errors: list) -> None:
 def compute_batch(spec: StudySpec | dict, index: Sequence[int]) -> BatchResult:
     """Every chosen quantity at the flat point indices `index` (ascending).
 
-    The indices should hold whole sigma lines (the executor's batches do): line variables are
-    reported for the lines whose points are all in the batch.
+    Line variables (folds and Hopf points over a sigma line) are reported by the batch that
+    holds the line's first point.
     """
     if isinstance(spec, dict):
         spec = StudySpec.from_dict(spec)
@@ -516,8 +519,8 @@ def compute_batch(spec: StudySpec | dict, index: Sequence[int]) -> BatchResult:
         _transient(spec, index, out, errors)
     if "basin" in spec.groups:
         _basin(spec, index, out, errors)
-    whole = np.array([np.isin(np.arange(ln * L, (ln + 1) * L), index).all() for ln in lines], dtype=bool)
-    return BatchResult(index, out, lines[whole], {k: v[whole] for k, v in line_out.items()}, errors)
+    first = np.isin(lines * L, index)
+    return BatchResult(index, out, lines[first], {k: v[first] for k, v in line_out.items()}, errors)
 
 
 def cost(spec: StudySpec) -> float:

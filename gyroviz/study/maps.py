@@ -9,6 +9,8 @@ import numpy as np
 
 from gyroviz.core.study import CLASSES
 
+INITIAL_FIRST = ("phi0", "dphi0")  # drawn horizontally in a basin map
+
 
 def _damping_axis(ds) -> str | None:
     for name in ("c", "c1", "c2"):
@@ -168,14 +170,14 @@ def basin_map(ds, path: Path, dpi: int = 110) -> Path:
     from gyroviz.core.params import Params
     from gyroviz.core.study import stable_states
 
-    x, y = _axes2(ds, "basin")
-    if x == "sigma":
+    y, x = ds["basin"].dims[-2:]
+    if x == "sigma" or y in INITIAL_FIRST:
         x, y = y, x
     base = Params.from_dict(json.loads(ds.attrs["base_params"]))
     xs = stable_states(base)
     k = max(len(xs), int(ds["basin"].max()) + 1, 1)
     colours = ["#bbbbbb"] + ["#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b"][:k]
-    fig, ax = plt.subplots(figsize=(7, 6), layout="constrained")
+    fig, ax = plt.subplots(figsize=(7, 6.4), layout="constrained")
     _mesh(ax, ds, "basin", x, y, cmap=ListedColormap(colours), norm=BoundaryNorm(np.arange(-1.5, k), k + 1))
     handles = [Patch(color=colours[0], label="no steady state (modulated)")]
     for i in range(k):
@@ -183,7 +185,7 @@ def basin_map(ds, path: Path, dpi: int = 110) -> Path:
         a2 = 2 * np.hypot(*xs[i, 2:]) if i < len(xs) else np.nan
         share = float((ds["basin"] == i).mean())
         handles.append(Patch(color=colours[i + 1], label=f"state {i}: a1 = {a1:.3g}, a2 = {a2:.3g} ({100 * share:.0f} %)"))
-    ax.legend(handles=handles, loc="upper right", fontsize=8, framealpha=0.9)
+    fig.legend(handles=handles, loc="outside lower center", fontsize=8, ncols=min(3, len(handles)))
     ax.set_aspect("equal" if ds[x].attrs.get("scale") != "log" and ds[y].attrs.get("scale") != "log" else "auto")
     ax.set_title(_title(ds, f"Basins of attraction (slow flow) at σ = {base.sigma:g}, c1 = {base.c1:g}, c2 = {base.c2:g}"),
                  fontsize=10)

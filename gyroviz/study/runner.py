@@ -43,15 +43,17 @@ class StudyResult:
 
 
 def batches(spec: StudySpec, pending: np.ndarray, points: int) -> list[np.ndarray]:
-    """The pending points cut into batches of about `points`, made of whole sigma lines."""
-    L = spec.line_length
+    """The pending points cut into runs of `points`; a study of steady states alone is cut
+    into whole sigma lines (one vectorised branch computation each)."""
     if len(pending) == 0:
         return []
-    lines = pending // L
-    cut = np.flatnonzero(np.diff(lines)) + 1
-    per_line = np.split(pending, cut)
-    k = max(1, int(round(points / L)))
-    return [np.concatenate(per_line[i:i + k]) for i in range(0, len(per_line), k)]
+    L = spec.line_length
+    if set(spec.groups) == {"states"} and L > 1:
+        lines = pending // L
+        per_line = np.split(pending, np.flatnonzero(np.diff(lines)) + 1)
+        k = max(1, int(round(points / L)))
+        return [np.concatenate(per_line[i:i + k]) for i in range(0, len(per_line), k)]
+    return [pending[i:i + points] for i in range(0, len(pending), max(1, points))]
 
 
 def batch_points(spec: StudySpec, n_pending: int, threads: int) -> int:
@@ -122,7 +124,7 @@ def connect(scheduler: str | None, workers: int | None = None, processes: bool |
     n = workers or os.cpu_count() or 1
     processes = DEFAULT_PROCESSES if processes is None else processes
     logging.getLogger("distributed").setLevel(logging.ERROR)
-    dashboard = "127.0.0.1:0" if _bokeh() else None  # the dashboard needs bokeh
+    dashboard = "127.0.0.1:0"  # a free port (its pages need bokeh; without it none is shown)
     # threads: one in-process worker (inproc transport); processes: one per core on loopback
     extra = {"host": "127.0.0.1"} if processes else {}
     cluster = LocalCluster(n_workers=n if processes else 1, threads_per_worker=1 if processes else n,
