@@ -40,7 +40,7 @@ def run(args) -> int:
                     tol=args.tol, rtol=args.rtol) for d in directions]
     records = [r for sw in sweeps for r in sw.records()]
     if args.csv:
-        keys = ["direction", "sigma", "a1", "a2", "psi1", "psi2", "settled", "tau"]
+        keys = ["direction", "sigma", "a1", "a2", "psi1", "psi2", "settled", "class", "tau"]
         write_csv(args.csv, keys, ([r[k] if not isinstance(r[k], float) else repr(r[k]) for k in keys]
                                    for r in records))
     if args.json:
@@ -50,10 +50,13 @@ def run(args) -> int:
     print(f"gyroviz sweep: preset {args.preset}, model {args.model}, {len(sigma)} sigma in "
           f"[{sigma.min():.6g}, {sigma.max():.6g}]")
     for sw in sweeps:
-        print(f"  {sw.direction}: {sw.elapsed_s:.3g} s, {int((~sw.settled).sum())} step(s) not settled")
-        print("     sigma          a1           a2        settled")
-        for s, a1, a2, ok in zip(sw.sigma, sw.a1, sw.a2, sw.settled):
-            print(f"    {s:+.5e}  {a1:.6e}  {a2:.6e}  {'yes' if ok else 'no (modulated or slow)'}")
+        rec = sw.records()
+        print(f"  {sw.direction}: {sw.elapsed_s:.3g} s, {int((~sw.settled).sum())} step(s) not settled "
+              f"({sum(r['class'] == 'modulated' for r in rec)} modulated, "
+              f"{sum(r['class'] == 'settling' for r in rec)} still settling)")
+        print("     sigma          a1           a2        class")
+        for r in rec:
+            print(f"    {r['sigma']:+.5e}  {r['a1']:.6e}  {r['a2']:.6e}  {r['class']}")
     if args.csv:
         print(f"  wrote {args.csv}")
     return 0

@@ -53,6 +53,10 @@ class Sweep:
         "slowflow", "cubic" or "exact".
     params : Params
     elapsed_s : float
+    classes : ndarray of int
+        Per step 0 settled, 1 still settling (a slow transient the chunk cap cut short: the
+        slow flow from where it stopped comes to rest on a stable state), 2 modulated
+        (it does not: past a Hopf point), as `gyroviz.core.study.classify` decides.
     """
 
     sigma: np.ndarray
@@ -68,15 +72,22 @@ class Sweep:
     model: str
     params: Params = field(repr=False)
     elapsed_s: float = 0.0
+    classes: np.ndarray | None = field(default=None, repr=False)
 
     def __len__(self) -> int:
         return len(self.sigma)
 
     def records(self) -> list[dict]:
+        from gyroviz.core.study import CLASSES
+
+        cls = self.classes if self.classes is not None else np.where(self.settled, 0, -1)
         return [{"sigma": float(s), "a1": float(a), "a2": float(b), "psi1": float(p1), "psi2": float(p2),
-                 "settled": bool(ok), "tau": float(t), "direction": self.direction}
-                for s, a, b, p1, p2, ok, t in zip(self.sigma, self.a1, self.a2, self.Psi1, self.Psi2,
-                                                  self.settled, self.tau)]
+                 "settled": bool(ok), "class": CLASSES[k] if k >= 0 else None, "tau": float(t),
+                 "a1_range": [float(r1[0]), float(r1[1])], "a2_range": [float(r2[0]), float(r2[1])],
+                 "direction": self.direction}
+                for s, a, b, p1, p2, ok, k, t, r1, r2 in zip(self.sigma, self.a1, self.a2, self.Psi1, self.Psi2,
+                                                             self.settled, cls, self.tau, self.a1_range,
+                                                             self.a2_range)]
 
 
 def _chunk_tau(params: Params, model: str) -> float:
@@ -138,7 +149,7 @@ def sweep(params: Params, sigma, direction: str = "up", model: str = "slowflow",
         raise ParameterError(f"chunk_tau={chunk_tau!r} is not allowed: must be > 0")
     t0 = time.perf_counter()
     step = _slow_step if model == "slowflow" else _full_step
-    out = np.empty((len(s), 10))
+    out = np.empty((len(s), 11))
     state = None
     bar = Progress(f"sweep {direction} ({model})", len(s), enabled=progress)
     for i, sig in enumerate(s):
@@ -150,7 +161,8 @@ def sweep(params: Params, sigma, direction: str = "up", model: str = "slowflow",
             callback(i, float(sig), row[0], row[1])
     bar.close()
     return Sweep(s, out[:, 0], out[:, 1], out[:, 2], out[:, 3], out[:, 4].astype(bool), out[:, 5],
-                 out[:, 6:8], out[:, 8:10], direction, model, params, time.perf_counter() - t0)
+                 out[:, 6:8], out[:, 8:10], direction, model, params, time.perf_counter() - t0,
+                 out[:, 10].astype(int))
 
 
 class _Settling:
@@ -193,7 +205,8 @@ def _slow_step(params, sig, state, T, max_chunks, tol, **_):
     xs, _ = integrate_states(q, last, np.linspace(0.0, T, 101))
     a1s, a2s, _, _ = mod.polar(xs)
     a1, a2, P1, P2 = mod.polar(state)
-    return state, (a1, a2, P1, P2, ok, (k + 1) * T, a1s.min(), a1s.max(), a2s.min(), a2s.max())
+    cls = _class(params, sig, ok, a1, a2, P1, P2, a1s, a2s)
+    return state, (a1, a2, P1, P2, ok, (k + 1) * T, a1s.min(), a1s.max(), a2s.min(), a2s.max(), cls)
 
 
 def _full_step(params, sig, state, T, max_chunks, tol, *, model, fit_periods, spp, rtol, atol):
@@ -217,4 +230,15 @@ def _full_step(params, sig, state, T, max_chunks, tol, *, model, fit_periods, sp
         if ok:
             break
     env = run.envelope()
-    return state, (a1, a2, P1, P2, ok, spent, env.a1.min(), env.a1.max(), env.a2.min(), env.a2.max())
+    cls = _class(params, sig, ok, a1, a2, P1, P2, env.a1, env.a2)
+    return state, (a1, a2, P1, P2, ok, spent, env.a1.min(), env.a1.max(), env.a2.min(), env.a2.max(), cls)
+
+
+def _class(params, sig, ok, a1, a2, P1, P2, env_a1, env_a2) -> int:
+    """Settled, or for a step that did not settle: still settling or modulated."""
+    from gyroviz.core.study import SETTLED, SETTLING, classify
+
+    if ok:
+        return SETTLED
+    cls, _ = classify(params.replace(sigma=sig), a1, a2, P1, P2, env_a1, env_a2)
+    return SETTLING if cls == SETTLED else cls

@@ -128,7 +128,7 @@ def connect(scheduler: str | None, workers: int | None = None, processes: bool |
     # threads: one in-process worker (inproc transport); processes: one per core on loopback
     extra = {"host": "127.0.0.1"} if processes else {}
     cluster = LocalCluster(n_workers=n if processes else 1, threads_per_worker=1 if processes else n,
-                           processes=processes, dashboard_address=dashboard, **extra)
+                           processes=processes, dashboard_address=dashboard, silence_logs=logging.ERROR, **extra)
     return Client(cluster)
 
 
