@@ -14,7 +14,7 @@ from gyroviz.errors import ParameterError
 MAPS = {
     "uniqueness": ("paper-small-damping", ["sigma=-3e-4:3e-4:241", "c=1e-5:6e-5:51"], ["states"], []),
     "settling": ("paper-small-damping", ["sigma=-3e-4:3e-4:21", "c=1.5e-5:6e-5:10"], ["transient"], []),
-    "basins": ("paper-small-damping", ["phi0=-0.03:0.03:101", "theta0=-0.03:0.03:101"], ["basin"],
+    "basins": ("paper-small-damping", ["phi0=-0.03:0.03:101", "dphi0=-0.03:0.03:101"], ["basin"],
                ["sigma=-1.2e-4"]),
 }
 
@@ -30,7 +30,7 @@ def register(sub) -> None:
                     "Runs on a local Dask cluster (or --scheduler), writes an xarray Zarr store as it goes "
                     "and resumes a killed study given the same --out. Needs pip install 'gyroviz[study]'.")
     p.add_argument("--map", choices=tuple(MAPS), help="a ready study: uniqueness (sigma x c, states), settling "
-                   "(sigma x c, transient), basins (phi0 x theta0 at sigma=-1.2e-4, basin)")
+                   "(sigma x c, transient), basins (the drive's phase plane phi0 x dphi0 at sigma=-1.2e-4, basin)")
     p.add_argument("--file", metavar="FILE", help="TOML study file (preset, axes, quantities, [params], [solver])")
     p.add_argument("--axis", action="append", default=[], metavar="NAME=START:STOP:N[:log]",
                    help="a grid axis, e.g. sigma=-3e-4:3e-4:61 or c=1e-5:5e-5:21:log (repeat for 2 or 3 axes)")
@@ -57,6 +57,7 @@ def register(sub) -> None:
     x.add_argument("--processes", action="store_true", help="local cluster of processes instead of threads")
     x.add_argument("--points-per-task", type=int, default=None, metavar="N", help="batch size (default: ~2 s of work)")
     x.add_argument("--figures", action="store_true", help="also write the maps as PNG beside the store")
+    x.add_argument("--rerun", metavar="FILE.rrd", help="also write the maps to a Rerun recording (gyroviz view FILE.rrd)")
     x.add_argument("--json", action="store_true", help="print a JSON summary")
     x.add_argument("--quiet", action="store_true", help="no progress lines")
     p.set_defaults(func=run)
@@ -130,6 +131,8 @@ def run(args) -> int:
     if args.points_per_task is not None and args.points_per_task < 1:
         raise ParameterError(f"--points-per-task {args.points_per_task} is not allowed: 1 or more")
     out = Path(args.out) if args.out else default_out(args, spec)
+    if args.rerun and not Path(args.rerun).parent.exists():
+        raise ParameterError(f"--rerun {args.rerun!r} is not allowed: its directory does not exist")
     if not out.parent.exists():
         if args.out:
             raise ParameterError(f"--out {str(out)!r} is not allowed: the directory {str(out.parent)!r} does not exist")
@@ -145,6 +148,10 @@ def run(args) -> int:
         from gyroviz.study.maps import plot_study
 
         figures = [str(f) for f in plot_study(out)]
+    if args.rerun:
+        from gyroviz.study.rerun_view import save_rerun
+
+        figures.append(str(save_rerun(out, args.rerun, [Path(f) for f in figures])))
     if args.json:
         print_json({"out": str(out), "points": res.total, "computed": res.computed, "done": res.done,
                     "elapsed_s": res.elapsed_s, "threads": res.workers, "dashboard": res.dashboard,

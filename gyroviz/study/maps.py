@@ -72,7 +72,7 @@ def _edges(v: np.ndarray, log: bool) -> np.ndarray:
 
 def _label(ds, name: str) -> str:
     return {"sigma": "detuning σ", "c": "damping c = c1 = c2", "phi0": "φ(0) (rad)",
-            "theta0": "θ(0) (rad)"}.get(name, name)
+            "theta0": "θ(0) (rad)", "dphi0": "φ'(0) (rad per τ)", "dtheta0": "θ'(0) (rad per τ)"}.get(name, name)
 
 
 def _axes2(ds, var):
@@ -177,7 +177,7 @@ def basin_map(ds, path: Path, dpi: int = 110) -> Path:
     xs = stable_states(base)
     k = max(len(xs), int(ds["basin"].max()) + 1, 1)
     colours = ["#bbbbbb"] + ["#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b"][:k]
-    fig, ax = plt.subplots(figsize=(7, 6.4), layout="constrained")
+    fig, ax = plt.subplots(figsize=(6.6, 7), layout="constrained")
     _mesh(ax, ds, "basin", x, y, cmap=ListedColormap(colours), norm=BoundaryNorm(np.arange(-1.5, k), k + 1))
     handles = [Patch(color=colours[0], label="no steady state (modulated)")]
     for i in range(k):
@@ -185,7 +185,7 @@ def basin_map(ds, path: Path, dpi: int = 110) -> Path:
         a2 = 2 * np.hypot(*xs[i, 2:]) if i < len(xs) else np.nan
         share = float((ds["basin"] == i).mean())
         handles.append(Patch(color=colours[i + 1], label=f"state {i}: a1 = {a1:.3g}, a2 = {a2:.3g} ({100 * share:.0f} %)"))
-    fig.legend(handles=handles, loc="outside lower center", fontsize=8, ncols=min(3, len(handles)))
+    fig.legend(handles=handles, loc="outside lower center", fontsize=8, ncols=1)
     ax.set_aspect("equal" if ds[x].attrs.get("scale") != "log" and ds[y].attrs.get("scale") != "log" else "auto")
     ax.set_title(_title(ds, f"Basins of attraction (slow flow) at σ = {base.sigma:g}, c1 = {base.c1:g}, c2 = {base.c2:g}"),
                  fontsize=10)

@@ -168,8 +168,8 @@ def run_study(spec: StudySpec, out: str | Path, *, scheduler: str | None = None,
     own = client is None and workers != 0
     dashboard = ""
     n_threads = 1
-    if workers == 0 and client is None and scheduler is None:
-        client = None
+    if len(pending) == 0 or (workers == 0 and client is None and scheduler is None):
+        own = False  # nothing to compute, or a plain loop: no cluster
     elif client is None:
         client = connect(scheduler, workers, processes)
     if client is not None:
