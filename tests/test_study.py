@@ -15,15 +15,24 @@ import pytest
 import gyroviz
 from gyroviz.cli import main
 from gyroviz.core.response import frequency_response
-from gyroviz.core.study import (MODULATED, SETTLED, SETTLING, Solver, StudySpec, compute_batch, parse_axis, run_length)
+from gyroviz.core.study import (
+    MODULATED,
+    SETTLED,
+    SETTLING,
+    Solver,
+    StudySpec,
+    compute_batch,
+    parse_axis,
+    run_length,
+)
 from gyroviz.errors import ParameterError
 
 xr = pytest.importorskip("xarray")
 pytest.importorskip("zarr")
 
-from gyroviz.study.maps import critical_damping, multivalued_intervals  # noqa: E402
-from gyroviz.study.runner import run_study  # noqa: E402
-from gyroviz.study.store import open_results  # noqa: E402
+from gyroviz.study.maps import critical_damping, multivalued_intervals
+from gyroviz.study.runner import run_study
+from gyroviz.study.store import open_results
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = gyroviz.preset("paper-small-damping")
@@ -212,3 +221,18 @@ def test_spec_round_trip_and_axis_parsing():
     assert p.c1 == p.c2 == 5e-5 and p.j4 == 0.1 and p.j3 == p.rigid_j3
     with pytest.raises(ParameterError, match="given twice"):
         StudySpec(SMALL, (a, a))
+
+
+def test_progress_in_a_pipe_comes_every_few_seconds_also_within_a_batch():
+    import io
+
+    from gyroviz.study.runner import Progress
+
+    buf = io.StringIO()
+    bar = Progress(10, 0, buf, every=0.2)
+    time.sleep(0.75)  # nothing finishes: the heartbeat still reports
+    bar.update(4)
+    bar.close()
+    lines = buf.getvalue().splitlines()
+    assert len(lines) >= 4 and lines[0].startswith("study: 0/10 points (0 %)")
+    assert lines[-1].startswith("study: 4/10 points (40 %)") and "ETA" in lines[-1]

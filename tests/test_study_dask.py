@@ -17,10 +17,10 @@ import pytest
 pytest.importorskip("distributed")
 pytest.importorskip("xarray")
 
-import gyroviz  # noqa: E402
-from gyroviz.core.study import Solver, StudySpec, compute_batch, parse_axis  # noqa: E402
-from gyroviz.study.runner import run_study  # noqa: E402
-from gyroviz.study.store import open_results  # noqa: E402
+import gyroviz
+from gyroviz.core.study import Solver, StudySpec, compute_batch, parse_axis
+from gyroviz.study.runner import run_study
+from gyroviz.study.store import open_results
 
 ROOT = Path(__file__).resolve().parents[1]
 DASK = Path(sys.executable).with_name("dask")

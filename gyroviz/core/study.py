@@ -26,9 +26,10 @@ loop, threads, Dask workers on other machines) can run it.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from functools import lru_cache
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -233,7 +234,7 @@ class StudySpec:
                 "groups": list(self.groups), "solver": asdict(self.solver)}
 
     @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> "StudySpec":
+    def from_dict(cls, d: dict[str, Any]) -> StudySpec:
         return cls(Params.from_dict(d["base"]), tuple(make_axis(**a) for a in d["axes"]), tuple(d["groups"]),
                    Solver(**d["solver"]), d.get("preset", ""))
 
@@ -498,7 +499,7 @@ def _basin(spec: StudySpec, index: np.ndarray, out: dict, errors: list) -> None:
         out["basin"][j] = _nearest_stable(p, x, 1e-3 * p.f0 / max(min(p.c1, p.c2), 1e-9), 0.01) if rest else -1
 
 
-def compute_batch(spec: StudySpec | dict, index: Sequence[int]) -> BatchResult:
+def compute_batch(spec: StudySpec | dict, index: Sequence[int] | np.ndarray) -> BatchResult:
     """Every chosen quantity at the flat point indices `index` (ascending).
 
     Line variables (folds and Hopf points over a sigma line) are reported by the batch that

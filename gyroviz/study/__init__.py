@@ -4,9 +4,16 @@ The grids and the quantities are numerics and live in `gyroviz.core.study`; this
 what needs dask.distributed, xarray and zarr (the optional ``study`` extra) and matplotlib.
 """
 
-from gyroviz.core.study import Axis, Solver, StudySpec, compute_batch, make_axis, parse_axis
+from gyroviz.core.study import (
+    Axis,
+    Solver,
+    StudySpec,
+    compute_batch,
+    make_axis,
+    parse_axis,
+)
 
-__all__ = ["Axis", "Solver", "StudySpec", "compute_batch", "make_axis", "parse_axis", "run_study", "open_results"]
+__all__ = ["Axis", "Solver", "StudySpec", "compute_batch", "make_axis", "open_results", "parse_axis", "run_study"]
 
 
 def __getattr__(name):

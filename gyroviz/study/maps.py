@@ -113,7 +113,7 @@ def uniqueness_map(ds, path: Path, dpi: int = 110) -> Path:
     colours = ["#d62728", "#e8e8e8", "#6baed6", "#08519c", "#3f007d"][:nmax + 1]
     fig, ax = plt.subplots(figsize=(8, 5.2), layout="constrained")
     _mesh(ax, ds, "n_stable", x, y, cmap=ListedColormap(colours), norm=BoundaryNorm(np.arange(-0.5, nmax + 1), nmax + 1))
-    handles = [Patch(color=colours[0], label="0 stable: modulated (past a Hopf point)"),
+    handles: list = [Patch(color=colours[0], label="0 stable: modulated (past a Hopf point)"),
                Patch(color=colours[1], label="1 stable state")]
     handles += [Patch(color=colours[k], label=f"{k} stable states") for k in range(2, nmax + 1)]
     if "n_steady" in ds and x == "sigma":
@@ -202,7 +202,7 @@ def plot_study(path: str | Path) -> list[Path]:
     ds = open_results(path).load()
     stem = path.with_suffix("") if path.suffix == ".zarr" else path
     out = []
-    two = lambda v: v in ds and ds[v].ndim == 2  # noqa: E731
+    two = lambda v: v in ds and ds[v].ndim == 2
     if two("n_stable"):
         out.append(uniqueness_map(ds, Path(f"{stem}-uniqueness.png")))
     if two("settle_tau"):

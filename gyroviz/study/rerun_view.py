@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Sequence
 
 import numpy as np
 
@@ -12,7 +13,7 @@ from gyroviz.core.study import CLASSES
 
 def _hex(c: str) -> tuple[int, int, int]:
     c = c.lstrip("#")
-    return tuple(int(c[i:i + 2], 16) for i in (0, 2, 4))
+    return int(c[0:2], 16), int(c[2:4], 16), int(c[4:6], 16)
 
 
 def _grid(ds, var):
@@ -26,7 +27,7 @@ def _grid(ds, var):
     return np.repeat(z, k, axis=0), y, x
 
 
-def save_rerun(path: str | Path, rrd: str | Path, figures: list[Path] = ()) -> Path:
+def save_rerun(path: str | Path, rrd: str | Path, figures: Sequence[Path] = ()) -> Path:
     """Write the maps of the study at `path` to the Rerun recording `rrd`."""
     import rerun as rr
     import rerun.blueprint as rrb

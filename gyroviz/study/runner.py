@@ -7,10 +7,12 @@ import logging
 import math
 import os
 import sys
+import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, TextIO
+from typing import TextIO
 
 import numpy as np
 
@@ -64,18 +66,28 @@ def batch_points(spec: StudySpec, n_pending: int, threads: int) -> int:
 
 
 class Progress:
-    """Points done, rate and time left: one rewritten line on a terminal, else a line every
-    `every` seconds (for a pipe or a log)."""
+    """Points done, rate and time left: one line rewritten in place on a terminal, else a line
+    every `every` seconds (for a pipe or a log), also while a long batch is running."""
 
     def __init__(self, total: int, done: int, stream: TextIO | None = None, every: float = 5.0,
                  enabled: bool = True):
         self.total, self.done0, self.done = total, done, done
         self.stream = stream if stream is not None else sys.stderr
         self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
-        self.every = 0.25 if self.tty else every
+        self.every = 0.5 if self.tty else every
         self.enabled = enabled
         self.t0 = time.perf_counter()
         self.last = -math.inf
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._beat = None
+        if enabled:
+            self._beat = threading.Thread(target=self._heartbeat, name="study-progress", daemon=True)
+            self._beat.start()
+
+    def _heartbeat(self) -> None:
+        while not self._stop.wait(self.every):
+            self.update(self.done)
 
     def line(self) -> str:
         dt = time.perf_counter() - self.t0
@@ -83,21 +95,23 @@ class Progress:
         rate = new / dt if dt > 0 else 0.0
         left = (self.total - self.done) / rate if rate > 0 else math.inf
         return (f"study: {self.done}/{self.total} points ({100.0 * self.done / max(self.total, 1):.0f} %), "
-                f"{rate:.3g} points/s, {fmt_duration(dt)} elapsed, ETA {fmt_duration(left) if self.done < self.total else '0s'}")
+                f"{rate:.3g} points/s, {fmt_duration(dt)} elapsed, "
+                f"ETA {fmt_duration(left) if self.done < self.total else '0s'}")
 
     def update(self, done: int, force: bool = False) -> None:
-        self.done = done
-        now = time.perf_counter()
-        if not self.enabled or (not force and now - self.last < self.every):
-            return
-        self.last = now
-        if self.tty:
-            self.stream.write("\r" + self.line() + "\033[K")
-        else:
-            self.stream.write(self.line() + "\n")
-        self.stream.flush()
+        with self._lock:
+            self.done = done
+            now = time.perf_counter()
+            if not self.enabled or (not force and now - self.last < 0.9 * self.every):
+                return
+            self.last = now
+            self.stream.write(("\r" + self.line() + "\033[K") if self.tty else self.line() + "\n")
+            self.stream.flush()
 
     def close(self) -> None:
+        self._stop.set()
+        if self._beat is not None:
+            self._beat.join()
         if self.enabled:
             self.update(self.done, force=True)
             if self.tty:

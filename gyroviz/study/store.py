@@ -48,7 +48,7 @@ class Store:
 
     # opening ----------------------------------------------------------------------------------
     @classmethod
-    def open(cls, path: str | Path, spec: StudySpec, *, version: str) -> "Store":
+    def open(cls, path: str | Path, spec: StudySpec, *, version: str) -> Store:
         """Create the store, or reopen it to resume the same study (anything else is refused)."""
         _require()
         import zarr
@@ -79,8 +79,8 @@ class Store:
         order = spec.order
         dims = [a.name for a in order]
         coords = {a.name: (a.name, a.values, {"scale": a.scale, "long_name": _long_name(a.name)}) for a in order}
-        data = {}
-        encoding = {}
+        data: dict = {}
+        encoding: dict[str, dict] = {}
         rows = max(1, CHUNK_POINTS // (int(np.prod(spec.shape[1:])) if len(dims) > 1 else 1))
         for name, (group, dtype, kind, doc) in variables(spec).items():
             d = dims if kind == "point" else dims[:-1]
@@ -106,7 +106,7 @@ class Store:
             "base_params": json.dumps(s["base"]),
             "solver": json.dumps(s["solver"]),
             "study": json.dumps(s),
-            "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+            "created": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
         }
         tmp = path.with_name(path.name + ".creating")
         ds = xr.Dataset(data, coords=coords, attrs=attrs)
