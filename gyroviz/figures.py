@@ -137,9 +137,17 @@ def figure5(plt, sweep_model: str = "cubic", sweep_points: int = 25,
     from gyroviz.core.sweep import sweep
     from gyroviz.presets import preset
 
+    from gyroviz.core.parallel import run_threads
+
     fig, axes = plt.subplots(1, 2, figsize=(9.0, 3.9), sharex=True)
     grid = np.linspace(sigma[0], sigma[1], 1201)
     sw_sigma = np.linspace(-2.0e-4, 0.8e-4, sweep_points)
+    cases = [(n, d) for n in ("paper-small-damping", "paper-large-damping") for d in ("up", "down")]
+    if progress:
+        progress(f"{len(cases)} sweeps with the {sweep_model} model, on threads")
+    # the four sweeps are independent: on every core at once
+    sweeps = dict(zip(cases, run_threads([lambda n=n, d=d: sweep(preset(n), sw_sigma, d, sweep_model, progress=False)
+                                          for n, d in cases])))
     for name, color in (("paper-small-damping", GREY), ("paper-large-damping", BLACK)):
         params = preset(name)
         b = frequency_response(params, grid)
@@ -153,9 +161,7 @@ def figure5(plt, sweep_model: str = "cubic", sweep_points: int = 25,
             if len(b.hopf):
                 ax.plot(b.hopf[:, 0], b.hopf[:, k], "D", mfc=color, mec=color, ms=3.5, zorder=5)
         for direction, marker in (("up", "^"), ("down", "v")):
-            if progress:
-                progress(f"{name}: {direction}-sweep with the {sweep_model} model")
-            sw = sweep(params, sw_sigma, direction, sweep_model)
+            sw = sweeps[name, direction]
             for ax, a, rng in ((axes[0], sw.a1, sw.a1_range), (axes[1], sw.a2, sw.a2_range)):
                 # a step that never settles because the motion is modulated shows its range
                 mod = ~sw.settled & (rng[:, 1] - rng[:, 0] > 0.02 * a)

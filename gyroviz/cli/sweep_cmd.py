@@ -36,8 +36,13 @@ def run(args) -> int:
     sigma = sigma_from_args(args)
     directions = ("up", "down") if args.direction == "both" else (args.direction,)
     # a progress bar shows on a terminal once a sweep takes over a second (the full models)
-    sweeps = [sweep(params, sigma, d, args.model, chunk_tau=args.chunk_tau, max_chunks=args.max_chunks,
-                    tol=args.tol, rtol=args.rtol) for d in directions]
+    from gyroviz.core.parallel import run_threads
+
+    # the directions are independent: one thread each (the integrator releases the GIL); one bar
+    sweeps = run_threads([lambda d=d, i=i: sweep(params, sigma, d, args.model, chunk_tau=args.chunk_tau,
+                                                 max_chunks=args.max_chunks, tol=args.tol, rtol=args.rtol,
+                                                 progress=None if i == 0 else False)
+                          for i, d in enumerate(directions)])
     records = [r for sw in sweeps for r in sw.records()]
     if args.csv:
         keys = ["direction", "sigma", "a1", "a2", "psi1", "psi2", "settled", "class", "tau"]
