@@ -26,6 +26,7 @@ from gyroviz.study.store import Store, fmt_duration
 DEFAULT_PROCESSES = False
 TASK_SECONDS = 2.0  # aimed length of one task: the per-task overhead (~ms) stays well below 1 %
 TASKS_PER_THREAD = 4  # and enough tasks to balance the load at the end
+FLUSH_SECONDS = 1.0  # results arriving within this are written together (a write costs ~10 ms)
 CONNECT_TIMEOUT = 5.0
 
 
@@ -196,19 +197,21 @@ def run_study(spec: StudySpec, out: str | Path, *, scheduler: str | None = None,
     if dashboard and progress:
         bar.stream.write(f"study: Dask dashboard at {dashboard}\n")
     computed = 0
+    sink = _Sink(store, errors, bar, on_batch)
     try:
         if client is None:
             for idx in work:
-                computed += _take(store, compute_batch(spec, idx), errors, bar, on_batch)
+                computed += sink.take(compute_batch(spec, idx))
         else:
             from distributed import as_completed
 
             d = spec.to_dict()
             futures = [client.submit(compute_batch, d, idx, pure=False) for idx in work]
             for fut in as_completed(futures):
-                computed += _take(store, fut.result(), errors, bar, on_batch)
+                computed += sink.take(fut.result())
                 fut.release()
     finally:
+        sink.flush()  # what has arrived is kept, also on Ctrl-C or a failed batch
         bar.close()
         if own and client is not None:
             cluster = getattr(client, "cluster", None)
@@ -219,14 +222,31 @@ def run_study(spec: StudySpec, out: str | Path, *, scheduler: str | None = None,
                        n_threads, errors, dashboard)
 
 
-def _take(store: Store, res, errors, bar, on_batch) -> int:
-    n = store.write(res)
-    errors.extend(res.errors)
-    done = int(store.done.sum())
-    bar.update(done)
-    if on_batch is not None:
-        on_batch(done, store.spec.npoints)
-    return n
+class _Sink:
+    """Takes batch results in and writes them at most every FLUSH_SECONDS (and at the end)."""
+
+    def __init__(self, store: Store, errors: list, bar: Progress, on_batch):
+        self.store, self.errors, self.bar, self.on_batch = store, errors, bar, on_batch
+        self.last = time.perf_counter()
+
+    def take(self, res) -> int:
+        n = self.store.add(res)
+        self.errors.extend(res.errors)
+        now = time.perf_counter()
+        # with a callback every batch is written before it is called (the caller may look)
+        if self.on_batch is not None or now - self.last >= FLUSH_SECONDS:
+            self.flush()
+        return n
+
+    def flush(self) -> None:
+        if not self.store.held:
+            return
+        self.store.flush()
+        self.last = time.perf_counter()
+        done = int(self.store.done.sum())
+        self.bar.update(done)
+        if self.on_batch is not None:
+            self.on_batch(done, self.store.spec.npoints)
 
 
 def _has_dashboard(client) -> bool:

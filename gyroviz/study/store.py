@@ -45,6 +45,8 @@ class Store:
         shape = spec.shape
         self._row = int(np.prod(shape[1:])) if len(shape) > 1 else 1
         self._rows_per_chunk = max(1, CHUNK_POINTS // self._row)
+        self._held = np.zeros(spec.shape, dtype=bool)  # taken in, not yet written
+        self._lines_changed = False
 
     # opening ----------------------------------------------------------------------------------
     @classmethod
@@ -119,26 +121,45 @@ class Store:
         return np.flatnonzero(~self.done.ravel())
 
     def write(self, batch: BatchResult) -> int:
-        """Record one batch (values, then done flags); returns the number of new points."""
+        """Record one batch now (values, then done flags); returns the number of new points."""
+        n = self.add(batch)
+        self.flush()
+        return n
+
+    def add(self, batch: BatchResult) -> int:
+        """Take one batch into memory (written by the next `flush`); returns its new points."""
         idx = batch.index
-        new = ~self.done.ravel()[idx]
+        new = ~self.done.ravel()[idx] & ~self._held.ravel()[idx]
         if not new.any():
             return 0
-        flat = {k: v.reshape(-1) for k, v in self.values.items()}
         for k, v in batch.point.items():
-            flat[k][idx[new]] = v[new]
-        rows = idx // self._row
-        r0, r1 = self._chunk_rows(int(rows.min()), int(rows.max()))
-        for k, v in batch.point.items():
-            self._group[k][r0:r1] = self.values[k][r0:r1]
-        if len(batch.lines) and batch.line:
-            for k, v in batch.line.items():
-                arr = self.values[k]
-                arr.reshape(-1)[batch.lines] = v
-                self._group[k][...] = arr
-        self.done.reshape(-1)[idx] = True
-        self._group["done"][r0:r1] = self.done[r0:r1].astype("int8")
+            self.values[k].reshape(-1)[idx[new]] = v[new]
+        for k, v in batch.line.items():
+            self.values[k].reshape(-1)[batch.lines] = v
+            self._lines_changed = True
+        self._held.reshape(-1)[idx[new]] = True
         return int(new.sum())
+
+    @property
+    def held(self) -> int:
+        """Points taken in but not yet written."""
+        return int(self._held.sum())
+
+    def flush(self) -> None:
+        """Write the points taken in since the last flush: their values first, then `done`."""
+        if not self._held.any():
+            return
+        rows = np.flatnonzero(self._held.reshape(self.spec.shape[0], -1).any(axis=1))
+        r0, r1 = self._chunk_rows(int(rows.min()), int(rows.max()))
+        for k, (_, _, kind, _) in variables(self.spec).items():
+            if kind == "point":
+                self._group[k][r0:r1] = self.values[k][r0:r1]
+            elif self._lines_changed:
+                self._group[k][...] = self.values[k]
+        self.done |= self._held
+        self._group["done"][r0:r1] = self.done[r0:r1].astype("int8")
+        self._held[...] = False
+        self._lines_changed = False
 
     def _chunk_rows(self, lo: int, hi: int) -> tuple[int, int]:
         """The rows [lo, hi] widened to whole chunks, so each chunk is rewritten whole."""
