@@ -45,10 +45,22 @@ def main(argv: list[str] | None = None) -> None:
     args = ap.parse_args(argv)
     from distributed import Client, LocalCluster
 
+    logging.getLogger("distributed").setLevel(logging.ERROR)
     spec = make_spec(args.points, args.tau_end)
     n = spec.npoints
     idx = np.arange(n)
     compute_batch(spec, [0])  # compile / load the cache here
+    # the share of a point's time spent in the compiled integrator, which runs without the GIL:
+    # Amdahl's bound for k threads on k free cores, whatever else loads the machine now
+    from gyroviz.core.study import run_length
+    gil_free, whole = 0.0, 0.0
+    for i in idx[: min(n, 4)]:
+        p = spec.params_at(int(i))
+        t0 = time.perf_counter()
+        compute_batch(spec, [int(i)])
+        whole += time.perf_counter() - t0
+        gil_free += gyroviz.simulate(p, run_length(p, spec.solver), samples_per_period=8, progress=False).stats.elapsed_s
+    f = min(gil_free / whole, 1.0)
     tmp = Path(tempfile.mkdtemp(prefix="bench_study-"))
     clients = {}
     startup = {}
@@ -105,6 +117,8 @@ def main(argv: list[str] | None = None) -> None:
         print(f"{mode:>10}: speed-up 2 vs 1 worker {sp:.2f}x (goal >= 1.8x), overhead of 1 worker vs the loop "
               f"{100 * ov:+.1f} % (goal <= 5 %), start-up {startup[mode + '-1']:.2f} s / {startup[mode + '-2']:.2f} s")
     print(f"store (Zarr writes) overhead: {100 * (med['runner-loop'] / med['loop'] - 1):+.1f} %")
+    print(f"GIL-free share of a point (time in the compiled integrator): {100 * f:.1f} %; Amdahl bound for "
+          f"2 threads on 2 free cores: {1 / ((1 - f) + f / 2):.2f}x")
 
 
 if __name__ == "__main__":

@@ -37,7 +37,7 @@ from gyroviz.core import modulation as mod
 from gyroviz.core.params import PARAM_NAMES, Params, parse_value
 from gyroviz.core.simulate import simulate
 from gyroviz.core.slowflow import integrate_states
-from gyroviz.core.steady import harmonic_envelope, settle_tau
+from gyroviz.core.steady import fit_harmonic, harmonic_envelope, settle_tau
 from gyroviz.errors import GyrovizError, ParameterError
 
 # "c" sets both dampings; omega1 only maps tau to seconds, so it is no study axis
@@ -306,8 +306,38 @@ def _line_states(key: tuple, sigmas: tuple[float, ...]):
     return frequency_response(p, np.array(sigmas), backbone=False)
 
 
+@lru_cache(maxsize=1024)
+def _point_states(key: tuple, sigma: float) -> np.ndarray | None:
+    """Stable steady states at one sigma by the polynomial route alone (no curve tracing:
+    about a millisecond), or None where it does not apply (j4 != 0)."""
+    from gyroviz.core import continuation as cont
+    from gyroviz.core import polynomial
+    from gyroviz.core.response import stability
+
+    names = [n for n in PARAM_NAMES if n not in INITIAL and n != "sigma"]
+    p = Params(**dict(zip(names, key)))
+    if p.f0 == 0:
+        return None
+    P = cont.Problem.make(p)
+    if not polynomial.applicable(P.q0):
+        return None
+    s = np.array([sigma])
+    row, x = polynomial.steady_states(P.q(s), P.a_s**2)
+    x, ok = cont.newton(P, x, s[row], iters=6)
+    x = x[ok]
+    if len(x):  # a double root near a fold comes out twice
+        keep = [i for i in range(len(x)) if not any(np.linalg.norm(x[i] - x[j]) < 1e-7 * P.a_s for j in range(i))]
+        x = x[keep]
+    x = x[stability(x, P.q(s[:1].repeat(len(x)))) < 0]
+    a1 = 2 * np.hypot(x[:, 0], x[:, 1])
+    return x[np.argsort(a1, kind="stable")]
+
+
 def stable_states(p: Params) -> np.ndarray:
     """Stable steady states (x (k, 4), sorted by a1) of the slow flow at p."""
+    quick = _point_states(_key(p), p.sigma)
+    if quick is not None:
+        return quick
     br = _line_states(_key(p), (p.sigma,))
     if br is None:
         return np.zeros((1, 4)) if min(p.c1, p.c2) > 0 else np.empty((0, 4))
@@ -427,19 +457,23 @@ def transient(p: Params, solver: Solver) -> Transient:
         taus.append(env.tau + offset)
         a1s.append(env.a1)
         a2s.append(env.a2)
-        ss = run.steady_state(min(solver.fit_periods, len(env.tau)), solver.tolerance)
+        # the fit of `steady_state` (same function, same samples), without its second envelope
+        periods = min(solver.fit_periods, len(env.tau))
+        sel = run.tau >= run.tau[-1] - periods * p.drive_period
+        a1, Psi1 = fit_harmonic(run.tau[sel], run.phi[sel], p.p)
+        a2, Psi2 = fit_harmonic(run.tau[sel], run.theta[sel], p.p)
         offset += run.tau[-1]
         tau_e, a1_e, a2_e = np.concatenate(taus), np.concatenate(a1s), np.concatenate(a2s)
-        cls, att = classify(p, ss.a1, ss.a2, ss.Psi1, ss.Psi2, a1_e, a2_e, solver.tolerance)
+        cls, att = classify(p, a1, a2, Psi1, Psi2, a1_e, a2_e, solver.tolerance)
         if cls != SETTLING:
             break
         start = p.replace(phi0=run.phi[-1], dphi0=run.dphi[-1], theta0=run.theta[-1], dtheta0=run.dtheta[-1])
-    t1 = settle_tau(tau_e, a1_e, ss.a1, solver.tolerance)
-    t2 = settle_tau(tau_e, a2_e, ss.a2, solver.tolerance)
+    t1 = settle_tau(tau_e, a1_e, a1, solver.tolerance)
+    t2 = settle_tau(tau_e, a2_e, a2, solver.tolerance)
     st = max(t1, t2) if not (math.isnan(t1) or math.isnan(t2)) else math.nan
     pk1, pk2 = float(a1_e.max()), float(a2_e.max())
-    over = max(pk1 / ss.a1 if ss.a1 > 0 else math.nan, pk2 / ss.a2 if ss.a2 > 0 else math.nan) - 1.0
-    return Transient(ss.a1, ss.a2, st, pk1, pk2, over, cls, att, offset, nfev)
+    over = max(pk1 / a1 if a1 > 0 else math.nan, pk2 / a2 if a2 > 0 else math.nan) - 1.0
+    return Transient(a1, a2, st, pk1, pk2, over, cls, att, offset, nfev)
 
 
 def classify(p: Params, a1: float, a2: float, Psi1: float, Psi2: float, env_a1: np.ndarray,
