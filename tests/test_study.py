@@ -42,6 +42,7 @@ def _env():
     return {**os.environ, "PYTHONPATH": str(ROOT)}
 
 
+@pytest.mark.slow
 def test_uniqueness_map_agrees_with_the_branches(tmp_path):
     spec = StudySpec(SMALL, (parse_axis("sigma=-3e-4:3e-4:121"), parse_axis("c=1e-5:6e-5:51")), ("states",),
                      preset="paper-small-damping")
@@ -146,6 +147,7 @@ def _done(path) -> int:
         return 0
 
 
+@pytest.mark.slow
 def test_resume_after_a_kill(tmp_path):
     out = tmp_path / "r.zarr"
     args = [sys.executable, "-m", "gyroviz", "study", "--preset", "paper-small-damping",
@@ -236,3 +238,22 @@ def test_progress_in_a_pipe_comes_every_few_seconds_also_within_a_batch():
     lines = buf.getvalue().splitlines()
     assert len(lines) >= 4 and lines[0].startswith("study: 0/10 points (0 %)")
     assert lines[-1].startswith("study: 4/10 points (40 %)") and "ETA" in lines[-1]
+
+
+def test_sweep_classes_its_unsettled_steps():
+    from gyroviz.core.sweep import sweep
+
+    sigma = np.linspace(-3e-4, 3e-4, 21)
+    sw = sweep(SMALL, sigma, "up", "slowflow")
+    rec = sw.records()
+    br = frequency_response(SMALL, sigma, backbone=False)
+    assert any(not br.stable[br.sigma == s].any() for s in sigma)  # a sigma past the Hopf point
+    for r in rec:
+        n_stable = int((br.stable & (br.sigma == r["sigma"])).sum())
+        if n_stable == 0:  # nothing to settle on: the motion must stay modulated
+            assert r["class"] == "modulated" and not r["settled"], r
+        if r["settled"]:
+            assert r["class"] == "settled"
+        assert r["a1_range"][0] <= r["a1"] <= r["a1_range"][1] * (1 + 1e-9) or not r["settled"]
+    assert sum(r["class"] == "modulated" for r in rec) >= 1
+    assert sum(r["class"] == "settled" for r in rec) >= 15
