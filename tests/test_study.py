@@ -96,7 +96,12 @@ def test_settling_map_equals_single_runs_bit_for_bit(tmp_path):
                      solver)
     res = run_study(spec, tmp_path / "s.zarr", workers=2, progress=False, points_per_task=1)
     assert res.computed == spec.npoints == 6
-    ds = open_results(tmp_path / "s.zarr").load()
+    ds = xr.open_zarr(tmp_path / "s.zarr").load()  # plain xarray: labelled, self-describing
+    import json
+    assert ds.attrs["gyroviz_version"] == gyroviz.__version__ and ds.sigma.attrs["scale"] == "linear"
+    assert json.loads(ds.attrs["solver"]) == {**Solver().__dict__, "tau_end": 1.5e5, "run_on": 0}
+    assert json.loads(ds.attrs["base_params"]) == SMALL.to_dict()
+    assert ds["class"].attrs["flag_meanings"] == "settled settling modulated failed"
     for s, c in ((-1e-4, 3e-5), (1e-4, 5e-5), (0.0, 5e-5)):
         p = SMALL.replace(sigma=s, c1=c, c2=c)
         run = gyroviz.simulate(p, run_length(p, solver), model="cubic", samples_per_period=8, rtol=1e-10,
@@ -257,3 +262,15 @@ def test_sweep_classes_its_unsettled_steps():
         assert r["a1_range"][0] <= r["a1"] <= r["a1_range"][1] * (1 + 1e-9) or not r["settled"]
     assert sum(r["class"] == "modulated" for r in rec) >= 1
     assert sum(r["class"] == "settled" for r in rec) >= 15
+
+
+def test_critical_damping_and_intervals_on_a_made_up_map():
+    sigma = np.linspace(-1, 1, 5)
+    c = np.array([1.0, 2.0, 3.0, 4.0])
+    n_steady = np.array([[3, 3, 1, 3, 1], [1, 3, 1, 1, 1], [1, 1, 1, 1, 1], [1, 1, 1, 1, 1]])
+    ds = xr.Dataset({"n_steady": (("c", "sigma"), n_steady),
+                     "n_folds": (("c",), np.array([4, 2, 2, 0]))}, coords={"c": c, "sigma": sigma})
+    assert multivalued_intervals(sigma, n_steady[0]) == [(-1.0, -0.5), (0.5, 0.5)]
+    assert critical_damping(ds) == 4.0  # folds at c = 3 though no grid sigma caught them
+    assert critical_damping(ds.drop_vars("n_folds")) == 3.0
+    assert critical_damping(ds.assign(n_folds=("c", np.array([4, 2, 2, 2])))) is None
