@@ -22,6 +22,7 @@ import numpy as np
 from gyroviz.core import modulation as mod
 from gyroviz.core.params import Params
 from gyroviz.core.progress import Progress
+from gyroviz.core.reprs import short_repr
 from gyroviz.core.response import check_sigma
 from gyroviz.core.simulate import simulate
 from gyroviz.core.slowflow import integrate_states, settle
@@ -74,6 +75,9 @@ class Sweep:
     elapsed_s: float = 0.0
     classes: np.ndarray | None = field(default=None, repr=False)
 
+    def __repr__(self) -> str:
+        return short_repr(self)
+
     def __len__(self) -> int:
         return len(self.sigma)
 
@@ -88,6 +92,47 @@ class Sweep:
                 for s, a, b, p1, p2, ok, k, t, r1, r2 in zip(self.sigma, self.a1, self.a2, self.Psi1, self.Psi2,
                                                              self.settled, cls, self.tau, self.a1_range,
                                                              self.a2_range)]
+
+
+def on_state(params: Params, sigma: float, a1: float, Psi1: float, a2: float, Psi2: float) -> Params:
+    """`params` at `sigma` starting on the steady state (a1, Psi1, a2, Psi2): phi = a1 cos(p tau -
+    Psi1), theta likewise, at tau = 0. A sweep from it follows that branch, whether or not a sweep
+    from rest would reach it."""
+    p = 1.0 + sigma
+    return params.replace(sigma=sigma, phi0=a1 * math.cos(Psi1), dphi0=p * a1 * math.sin(Psi1),
+                          theta0=a2 * math.cos(Psi2), dtheta0=p * a2 * math.sin(Psi2))
+
+
+def unvisited(branches, sweeps, rel: float = 0.05) -> list[tuple[float, float, float, float, float]]:
+    """Stable stretches of `branches` that no sweep point lies on (within `rel` of a1), inside
+    the sweeps' sigma range: one (sigma, a1, Psi1, a2, Psi2) from the middle of each.
+
+    A quasi-static sweep from rest reaches a branch only if a stable path leads to it; an isolated
+    or Hopf-bounded branch is met or missed by the accident of the grid step. Sweeping from these
+    states as well makes every stable branch show, whatever the grid.
+    """
+    lo = min(float(np.min(sw.sigma)) for sw in sweeps)
+    hi = max(float(np.max(sw.sigma)) for sw in sweeps)
+    out = []
+    for c in branches.curves:
+        for i0, i1 in c.segments():
+            if not c.stable[i0] or i1 - i0 < 3:
+                continue
+            sig, a1 = c.sigma[i0:i1], c.a1[i0:i1]
+            order = np.argsort(sig)
+            inside = (sig >= lo) & (sig <= hi)
+            if not inside.any():
+                continue
+            hit = False
+            for sw in sweeps:
+                near = (sw.sigma >= sig.min()) & (sw.sigma <= sig.max())
+                if near.any():
+                    ref = np.interp(sw.sigma[near], sig[order], a1[order])
+                    hit = hit or bool(np.any(np.abs(sw.a1[near] - ref) <= rel * ref))
+            if not hit:
+                k = i0 + int(np.flatnonzero(inside)[len(np.flatnonzero(inside)) // 2])
+                out.append((float(c.sigma[k]), float(c.a1[k]), float(c.Psi1[k]), float(c.a2[k]), float(c.Psi2[k])))
+    return out
 
 
 def _chunk_tau(params: Params, model: str) -> float:
@@ -223,7 +268,7 @@ def _full_step(params, sig, state, T, max_chunks, tol, *, model, fit_periods, sp
                        progress=False)
         state = np.array([run.phi[-1], run.dphi[-1], run.theta[-1], run.dtheta[-1]])
         spent += run.tau[-1]
-        sel = slice(len(run.tau) - fit_periods * spp - 1, None)
+        sel = slice(len(run.tau) - fit_periods * spp, None)   # whole periods: no harmonic leaks into the fit
         a1, P1 = fit_harmonic(run.tau[sel], run.phi[sel], p)
         a2, P2 = fit_harmonic(run.tau[sel], run.theta[sel], p)
         ok = check.update(a1, a2)
