@@ -37,7 +37,7 @@ from gyroviz.core import modulation as mod
 from gyroviz.core.params import PARAM_NAMES, Params, parse_value
 from gyroviz.core.simulate import simulate
 from gyroviz.core.slowflow import integrate_states
-from gyroviz.core.steady import fit_harmonic, harmonic_envelope, settle_tau
+from gyroviz.core.steady import drift, harmonic_envelope, settle_tau
 from gyroviz.errors import GyrovizError, ParameterError
 
 # "c" sets both dampings; omega1 only maps tau to seconds, so it is no study axis
@@ -457,19 +457,20 @@ def transient(p: Params, solver: Solver) -> Transient:
         taus.append(env.tau + offset)
         a1s.append(env.a1)
         a2s.append(env.a2)
-        # the fit of `steady_state` (same function, same samples), without its second envelope
-        periods = min(solver.fit_periods, len(env.tau))
-        sel = run.tau >= run.tau[-1] - periods * p.drive_period
-        a1, Psi1 = fit_harmonic(run.tau[sel], run.phi[sel], p.p)
-        a2, Psi2 = fit_harmonic(run.tau[sel], run.theta[sel], p.p)
+        ss = run.steady_state(min(solver.fit_periods, len(env.tau)), solver.tolerance)
+        a1, a2, Psi1, Psi2 = ss.a1, ss.a2, ss.Psi1, ss.Psi2
         offset += run.tau[-1]
         tau_e, a1_e, a2_e = np.concatenate(taus), np.concatenate(a1s), np.concatenate(a2s)
         cls, att = classify(p, a1, a2, Psi1, Psi2, a1_e, a2_e, solver.tolerance)
         if cls != SETTLING:
             break
         start = p.replace(phi0=run.phi[-1], dphi0=run.dphi[-1], theta0=run.theta[-1], dtheta0=run.dtheta[-1])
-    t1 = settle_tau(tau_e, a1_e, a1, solver.tolerance)
-    t2 = settle_tau(tau_e, a2_e, a2, solver.tolerance)
+    if k == 0:  # one run: exactly what `Run.steady_state` says
+        t1, t2 = ss.settle_tau_phi, ss.settle_tau_theta
+    else:  # the same rule over the runs joined
+        t1, t2 = (settle_tau(tau_e, a_e, a, solver.tolerance)
+                  if drift(tau_e, a_e, a) <= solver.tolerance else math.nan
+                  for a_e, a in ((a1_e, a1), (a2_e, a2)))
     st = max(t1, t2) if not (math.isnan(t1) or math.isnan(t2)) else math.nan
     pk1, pk2 = float(a1_e.max()), float(a2_e.max())
     over = max(pk1 / a1 if a1 > 0 else math.nan, pk2 / a2 if a2 > 0 else math.nan) - 1.0
