@@ -462,6 +462,10 @@ def transient(p: Params, solver: Solver) -> Transient:
         offset += run.tau[-1]
         tau_e, a1_e, a2_e = np.concatenate(taus), np.concatenate(a1s), np.concatenate(a2s)
         cls, att = classify(p, a1, a2, Psi1, Psi2, a1_e, a2_e, solver.tolerance)
+        # settled also by the rule of `steady_state`: within the tolerance over the last quarter
+        # (a run that only just arrived is still settling, and runs on)
+        if cls == SETTLED and not all(drift(tau_e, a_e, a) <= solver.tolerance for a_e, a in ((a1_e, a1), (a2_e, a2))):
+            cls = SETTLING
         if cls != SETTLING:
             break
         start = p.replace(phi0=run.phi[-1], dphi0=run.dphi[-1], theta0=run.theta[-1], dtheta0=run.dtheta[-1])
@@ -483,7 +487,8 @@ def classify(p: Params, a1: float, a2: float, Psi1: float, Psi2: float, env_a1: 
 
     Settled: the per-period amplitudes vary by less than `tolerance` over the last tenth of
     the run and the end state lies within `tolerance` of a stable steady state of the slow
-    flow. Otherwise the slow flow is continued from the end state (amplitudes and phases):
+    flow (`transient` also asks the rule of `steady_state`: within `tolerance` over the last
+    quarter). Otherwise the slow flow is continued from the end state (amplitudes and phases):
     if it comes to rest on a stable steady state the run is still settling (a slow transient,
     near a fold say), else it is modulated (past a Hopf point, or no stable state).
     """
