@@ -30,7 +30,7 @@ NEGATIVE_NUMBER = re.compile(r"^-(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?$")
 
 COMMANDS = ("simulate", "presets", "response", "sweep", "figures", "mesh", "device",
             "run", "view", "snapshot", "replay", "compare", "listing", "recover", "clean", "export",
-            "movie")
+            "movie", "study")
 
 
 # module -> the (command, help) pairs its `register` adds, as `gyroviz --help` lists them;

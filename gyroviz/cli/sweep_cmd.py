@@ -36,11 +36,16 @@ def run(args) -> int:
     sigma = sigma_from_args(args)
     directions = ("up", "down") if args.direction == "both" else (args.direction,)
     # a progress bar shows on a terminal once a sweep takes over a second (the full models)
-    sweeps = [sweep(params, sigma, d, args.model, chunk_tau=args.chunk_tau, max_chunks=args.max_chunks,
-                    tol=args.tol, rtol=args.rtol) for d in directions]
+    from gyroviz.core.parallel import run_threads
+
+    # the directions are independent: one thread each (the integrator releases the GIL); one bar
+    sweeps = run_threads([lambda d=d, i=i: sweep(params, sigma, d, args.model, chunk_tau=args.chunk_tau,
+                                                 max_chunks=args.max_chunks, tol=args.tol, rtol=args.rtol,
+                                                 progress=None if i == 0 else False)
+                          for i, d in enumerate(directions)])
     records = [r for sw in sweeps for r in sw.records()]
     if args.csv:
-        keys = ["direction", "sigma", "a1", "a2", "psi1", "psi2", "settled", "tau"]
+        keys = ["direction", "sigma", "a1", "a2", "psi1", "psi2", "settled", "class", "tau"]
         write_csv(args.csv, keys, ([r[k] if not isinstance(r[k], float) else repr(r[k]) for k in keys]
                                    for r in records))
     if args.json:
@@ -50,10 +55,13 @@ def run(args) -> int:
     print(f"gyroviz sweep: preset {args.preset}, model {args.model}, {len(sigma)} sigma in "
           f"[{sigma.min():.6g}, {sigma.max():.6g}]")
     for sw in sweeps:
-        print(f"  {sw.direction}: {sw.elapsed_s:.3g} s, {int((~sw.settled).sum())} step(s) not settled")
-        print("     sigma          a1           a2        settled")
-        for s, a1, a2, ok in zip(sw.sigma, sw.a1, sw.a2, sw.settled):
-            print(f"    {s:+.5e}  {a1:.6e}  {a2:.6e}  {'yes' if ok else 'no (modulated or slow)'}")
+        rec = sw.records()
+        print(f"  {sw.direction}: {sw.elapsed_s:.3g} s, {int((~sw.settled).sum())} step(s) not settled "
+              f"({sum(r['class'] == 'modulated' for r in rec)} modulated, "
+              f"{sum(r['class'] == 'settling' for r in rec)} still settling)")
+        print("     sigma          a1           a2        class")
+        for r in rec:
+            print(f"    {r['sigma']:+.5e}  {r['a1']:.6e}  {r['a2']:.6e}  {r['class']}")
     if args.csv:
         print(f"  wrote {args.csv}")
     return 0
