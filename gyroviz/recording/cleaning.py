@@ -14,7 +14,7 @@ import os
 import re
 
 from gyroviz.errors import ParameterError
-from gyroviz.livefile import writer_of
+from gyroviz.filelock import writer_of
 from gyroviz.recording.listing import RecordingInfo, list_recordings, stem
 
 _AGE = re.compile(r"(\d+(?:\.\d*)?)([smhdw]?)")

@@ -28,7 +28,7 @@ from mcap.stream_reader import CRCValidationError, StreamReader
 from gyroviz.core.params import PARAM_NAMES, Params
 from gyroviz.core.simulate import Run, SolverStats
 from gyroviz.errors import GyrovizError, RecordingError
-from gyroviz.livefile import check_not_live
+from gyroviz.filelock import check_not_live
 from gyroviz.recording import channels, schema
 
 try:

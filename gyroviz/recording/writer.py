@@ -23,7 +23,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from gyroviz import livefile
+from gyroviz import filelock
 from gyroviz.core.jsonable import jsonable
 from gyroviz.core.params import PARAM_NAMES, Params
 from gyroviz.errors import ParameterError, RecordingError
@@ -196,7 +196,7 @@ class Recorder:
             while True:
                 try:
                     fd = create_exclusive(self.part_path)
-                    livefile.hold(fd)  # until the file is closed: readers see it is live
+                    filelock.hold(fd)  # until the file is closed: readers see it is live
                     break
                 except FileExistsError:
                     if not self._auto_name:
