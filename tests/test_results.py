@@ -10,6 +10,7 @@ from gyroviz import preset, simulate
 from gyroviz.core.response import frequency_response
 from gyroviz.core.results import AmplitudePhase
 from gyroviz.core.slowflow import slow_flow
+from gyroviz.core.study import CLASSES
 from gyroviz.core.sweep import sweep
 
 matplotlib = pytest.importorskip("matplotlib")
@@ -46,7 +47,8 @@ def test_records_are_the_arrays_point_by_point_with_phase_lags_spelled_out(resul
         assert "psi1" not in row and "Psi1" not in row
         assert row["a1"] == r.a1[i] and row["a2"] == r.a2[i]
         assert row["phase_lag1"] == r.Psi1[i] and row["phase_lag2"] == r.Psi2[i]
-        assert all(type(v) in (float, int, bool, str) for v in row.values())
+        columns = {k: v for k, v in row.items() if k not in ("class", "a1_range", "a2_range")}  # Sweep's extras
+        assert all(type(v) in (float, int, bool, str) for v in columns.values())
     x = "tau" if "Envelope" in name else "sigma"
     np.testing.assert_array_equal([row[x] for row in rows], getattr(r, x))
 
@@ -62,8 +64,12 @@ def test_the_envelope_records_hold_both_phases_apart(results):
     assert np.ptp(phase - lag) > 1.0
 
 
-def test_sweep_records_carry_the_direction(results):
-    assert {row["direction"] for row in results["Sweep"].records()} == {"up"}
+def test_sweep_records_carry_the_direction_class_and_ranges(results):
+    sw = results["Sweep"]
+    rows = sw.records()
+    assert {row["direction"] for row in rows} == {"up"}
+    assert [row["a1_range"] for row in rows] == sw.a1_range.tolist()
+    assert all(row["class"] is None or row["class"] in CLASSES for row in rows)
 
 
 @pytest.mark.parametrize("name", NAMES)
