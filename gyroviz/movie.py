@@ -302,7 +302,7 @@ def render_movie(run, out: str | os.PathLike, spec: MovieSpec = MovieSpec(), *, 
 
     from gyroviz.geometry import Geometry
     from gyroviz.geometry.clearance import drawing
-    from gyroviz.viewer.motion import auto_exaggeration, nice_factor, parse_factor
+    from gyroviz.core.exaggeration import auto_exaggeration, nice_factor, parse_factor
 
     out = Path(out)
     gif_path = Path(gif) if gif is not None else None

@@ -52,6 +52,7 @@ SUMMARIES: dict[str, tuple[tuple[str, str], ...]] = {
     "recover": (("recover", "rebuild a recording from the .mcap.part of a killed run"),),
     "clean": (("clean", "free disk space: remove old, surplus or incomplete recordings (dry run unless --yes)"),),
     "export": (("export", "write a recording's samples as CSV, Parquet or NumPy .npz"),),
+    "study": (("study", "maps over 1-3 parameters: steady states, transients, basins (Dask, Zarr)"),),
     "movie": (("movie", "write an MP4 (and GIF) of a run: 3D device and envelopes with a moving cursor"),),
 }
 

@@ -64,7 +64,7 @@ class _Progress:
 
 def run(args) -> int:
     from gyroviz.movie import MovieSpec, check_outputs, parse_size, render_movie
-    from gyroviz.viewer.motion import parse_factor
+    from gyroviz.core.exaggeration import parse_factor
 
     t_wall = time.perf_counter()
     w, h = parse_size(args.size)

@@ -23,14 +23,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from gyroviz.errors import ParameterError
+from gyroviz.core.exaggeration import auto_exaggeration, auto_factors, nice_factor, parse_factor  # noqa: F401 (re-exported)
 from gyroviz.viewer import entities as E
 from gyroviz.viewer.decimate import stride
 from gyroviz.viewer.scene import BodyMesh, device_meshes, flat
 
 MAX_TRANSFORMS = 1_000_000  # 3D poses per body on the t timeline, before striding
-TARGET_ANGLE = 0.35        # rad: the automatic exaggeration aims the peak angle at about 20 degrees
-TARGET_TURN = math.pi / 2  # rad: ... and the substrate's total turn at a quarter turn or more
 MM = 1e3                   # scene units per metre: the 3D view is in millimetres
 TURN_STEP = 0.005          # rad: the substrate pose is logged about every TURN_STEP of its turn
 
@@ -44,43 +42,9 @@ STROBE_LABEL = f"{E.WORLD}/timeline_label"
 LABEL_AT = np.array([0.45, -0.55, -0.1])
 
 
-def nice_factor(raw: float) -> float:
-    """The largest of 1, 2, 5 x 10^k not above `raw`, and at least 1."""
-    if not math.isfinite(raw) or raw <= 1:
-        return 1.0
-    mag = 10.0 ** math.floor(math.log10(raw))
-    return max(m * mag for m in (1, 2, 5) if m * mag <= raw * (1 + 1e-12))
-
-
-def auto_factors(peak: float, turn: float) -> tuple[float, float]:
-    """Default factors for a peak |phi|, |theta| and a total substrate turn |Omega_z| tau (rad):
-    the peak angle near 0.35 rad, the turn at least pi/2 (1-2-5 values, never below 1)."""
-    return (nice_factor(TARGET_ANGLE / peak) if peak > 0 else 1.0,
-            nice_factor(TARGET_TURN / turn) if turn > 0 else 1.0)
-
-
-def auto_exaggeration(run) -> tuple[float, float]:
-    """`auto_factors` of a run."""
-    peak = float(max(np.max(np.abs(run.phi)), np.max(np.abs(run.theta))))
-    return auto_factors(peak, abs(run.params.omega_z) * float(run.tau[-1]))
-
-
 def scene_size() -> float:
     """Largest extent of the device in scene units (mm): where the blueprint puts the camera."""
     return max((m.size for m in device_meshes()[0].values()), default=1e-3) * MM
-
-
-def parse_factor(value, default: float, what: str) -> float:
-    """An exaggeration option: 'auto' (or None) gives `default`, else a number > 0."""
-    if value is None or value == "auto":
-        return default
-    try:
-        k = float(value)
-    except (TypeError, ValueError):
-        raise ParameterError(f"{what}={value!r} is not allowed: a number > 0 or 'auto'") from None
-    if not (math.isfinite(k) and k > 0):
-        raise ParameterError(f"{what}={value!r} is not allowed: a number > 0 (1 = true scale) or 'auto'")
-    return k
 
 
 def _rgb(c, scale: float = 1.0) -> tuple[int, ...]:
