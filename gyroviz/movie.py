@@ -300,9 +300,9 @@ def render_movie(run, out: str | os.PathLike, spec: MovieSpec = MovieSpec(), *, 
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
+    from gyroviz.core.exaggeration import auto_exaggeration, nice_factor, parse_factor
     from gyroviz.geometry import Geometry
     from gyroviz.geometry.clearance import drawing
-    from gyroviz.core.exaggeration import auto_exaggeration, nice_factor, parse_factor
 
     out = Path(out)
     gif_path = Path(gif) if gif is not None else None

@@ -63,8 +63,8 @@ class _Progress:
 
 
 def execute(args) -> int:
-    from gyroviz.movie import MovieSpec, check_outputs, parse_size, render_movie
     from gyroviz.core.exaggeration import parse_factor
+    from gyroviz.movie import MovieSpec, check_outputs, parse_size, render_movie
 
     t_wall = time.perf_counter()
     w, h = parse_size(args.size)
