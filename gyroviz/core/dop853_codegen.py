@@ -43,7 +43,7 @@ def _stage(s: int, indent: str) -> list[str]:
     args = [f"y_{i} + h * {_sum(row, range(s), i)}" for i in LANES]
     lines = [f"{indent}{_lanes(f'k{s}')} = rhs_scalar(", f"{indent}    model, {when},"]
     lines += [f"{indent}    {a}," for a in args]
-    lines.append(f"{indent}    q)")
+    lines.append(f"{indent}    q, r)")
     return lines
 
 
@@ -56,7 +56,7 @@ def source() -> str:
     # compile time here; LLVM inlines these calls by itself.
     out += [
         "@njit(cache=True)",
-        "def _step(model, q, t, h, y, f):",
+        "def _step(model, q, r, t, h, y, f):",
         "    \"\"\"One DOP853 step of size h from (t, y) with f = f(t, y): the 8th-order solution,",
         "    the 5th- and 3rd-order error estimates (scipy's E5, E3) and the 13 stages K_0..K_12",
         "    (K_12 = f(t + h, y_new)).\"\"\"",
@@ -68,12 +68,12 @@ def source() -> str:
     b = dc.B
     for i in LANES:
         out.append(f"    n_{i} = y_{i} + h * {_sum(b, range(n), i)}")
-    out.append(f"    {_lanes(f'k{n}')} = rhs_scalar(model, t + h, {_lanes('n')}, q)")
+    out.append(f"    {_lanes(f'k{n}')} = rhs_scalar(model, t + h, {_lanes('n')}, q, r)")
     for name, row in (("e5", dc.E5), ("e3", dc.E3)):
         out.append(f"    {name} = (" + ", ".join(_sum(row, range(n + 1), i) for i in LANES) + ")")
     out.append(f"    return ({_lanes('n')}), e5, e3, ({ks})")
     out += ["", "", "@njit(cache=True)",
-            "def _dense(model, q, t, h, y, ks):",
+            "def _dense(model, q, r, t, h, y, ks):",
             "    \"\"\"The three extra stages K_13..K_15 and the dense-output coefficients F_3..F_6",
             "    of the step whose stages are `ks`.\"\"\"",
             f"    {_lanes('y')} = y"]

@@ -1,7 +1,10 @@
 """Equations of motion (the exact Lagrangian equations and their cubic truncation) and the energies.
 
 State y = [phi, phi', theta, theta'] (' = d/dtau). The packed parameter vector `q` has the
-layout of `gyroviz.core.params.RHS_FIELDS`. The right-hand sides are numba-compiled scalar
+layout of `gyroviz.core.params.RHS_FIELDS`. The models EXACT_RATE and CUBIC_RATE are the same
+equations with a time-varying rate omega_z(tau) read from a packed profile `r`
+(`gyroviz.core.rate`), including the Euler torque of d omega_z / d tau; with a constant profile
+they give the constant-rate models' numbers bit for bit. The right-hand sides are numba-compiled scalar
 code, since they are evaluated tens of millions of times per run. numba's cache of the
 integrator watches only gyroviz/core/dop853.py: after an edit here, touch that file so that
 the integrator is compiled again.
@@ -14,20 +17,33 @@ import math
 import numpy as np
 from numba import njit
 
+from gyroviz.core.rate import rate_at
+
 EXACT, CUBIC = 0, 1
+# flag added to a model code when omega_z follows a profile: a separate compiled integrator,
+# so the constant-rate one keeps its code unchanged
+VARYING = 2
+EXACT_RATE, CUBIC_RATE = EXACT + VARYING, CUBIC + VARYING
 MODELS = {"exact": EXACT, "cubic": CUBIC}
+NO_RATE = np.zeros(2)  # a constant profile 0, never read by the constant-rate models
 
 OMEGA_Z, F0, C1, C2, ALPHA1, ALPHA2, J1, J2, J3, J4, W, P = range(12)
 
 
 @njit(cache=True)
-def rhs_scalar(model: int, tau: float, phi: float, dphi: float, th: float, dth: float, q):
-    """(phi', phi'', theta', theta'') of the `model` (EXACT or CUBIC) at state (phi, dphi, th, dth).
+def rhs_scalar(model: int, tau: float, phi: float, dphi: float, th: float, dth: float, q, r):
+    """(phi', phi'', theta', theta'') of the `model` at state (phi, dphi, th, dth).
 
-    `q` is the packed parameter vector or a tuple of its values. Scalars in and out, so that
-    inlined into the integrator the whole state stays in registers.
+    `q` is the packed parameter vector or a tuple of its values; `r` the packed rate profile,
+    read only by EXACT_RATE and CUBIC_RATE (which then ignore q[OMEGA_Z]). Scalars in and out,
+    so that inlined into the integrator the whole state stays in registers.
     """
-    wz = q[OMEGA_Z]
+    varying = model >= VARYING
+    if varying:
+        wz, dwz = rate_at(tau, r)
+        model = model - VARYING
+    else:
+        wz, dwz = q[OMEGA_Z], 0.0
     j1, j2, j3, j4 = q[J1], q[J2], q[J3], q[J4]
     force = q[F0] * math.sin(q[P] * tau)
     w2 = q[W] * q[W]
@@ -36,36 +52,52 @@ def rhs_scalar(model: int, tau: float, phi: float, dphi: float, th: float, dth: 
         sth2 = 0.5 * (1.0 - c2)  # sin^2(theta)
         sp, cp = math.sin(phi), math.cos(phi)
         m11 = 1.0 + 0.5 * j4 * sth2
-        ddphi = (force - 0.5 * j4 * s2 * dth * dphi - wz * cp * dth * (j2 - j4 * sth2)
-                 - wz * wz * sp * cp * (j1 - 0.5 * j4 * sth2)
-                 - phi + q[ALPHA1] * phi * phi * phi - q[C1] * dphi) / m11
+        num = (force - 0.5 * j4 * s2 * dth * dphi - wz * cp * dth * (j2 - j4 * sth2)
+               - wz * wz * sp * cp * (j1 - 0.5 * j4 * sth2)
+               - phi + q[ALPHA1] * phi * phi * phi - q[C1] * dphi)
         k = 1.0 - j3
         ddth = (-wz * cp * dphi * (1.0 - k * c2) + 0.5 * k * s2 * dphi * dphi
                 - 0.5 * k * s2 * cp * cp * wz * wz
                 - w2 * th + q[ALPHA2] * th * th * th - q[C2] * dth)
+        if varying:  # the Euler torque; last, so that with dwz = 0 the sums are unchanged
+            num = num - 0.25 * j4 * s2 * cp * dwz
+            ddth = ddth - sp * dwz
+        ddphi = num / m11
     else:
         # theta'' carries no phi'' term, so eq. (10) is solved first and then eq. (9).
         ddth = (-(w2 + (1.0 - j3) * wz * wz) * th + q[ALPHA2] * th * th * th - q[C2] * dth
                 - j3 * wz * dphi - (j3 - 1.0) * th * dphi * dphi)
-        ddphi = (force - (1.0 + j1 * wz * wz) * phi + q[ALPHA1] * phi * phi * phi - q[C1] * dphi
-                 - j2 * wz * dth - j4 * th * dth * dphi) / (1.0 + 0.5 * j4 * th * th)
+        num = (force - (1.0 + j1 * wz * wz) * phi + q[ALPHA1] * phi * phi * phi - q[C1] * dphi
+               - j2 * wz * dth - j4 * th * dth * dphi)
+        if varying:
+            num = num - 0.5 * j4 * th * dwz
+            ddth = ddth - phi * dwz
+        ddphi = num / (1.0 + 0.5 * j4 * th * th)
     return dphi, ddphi, dth, ddth
 
 
 @njit(cache=True)
 def rhs(model: int, tau: float, y: np.ndarray, q: np.ndarray, out: np.ndarray) -> None:
     """dy/dtau of the `model` (EXACT or CUBIC) into `out`."""
-    out[0], out[1], out[2], out[3] = rhs_scalar(model, tau, y[0], y[1], y[2], y[3], q)
+    out[0], out[1], out[2], out[3] = rhs_scalar(model, tau, y[0], y[1], y[2], y[3], q, NO_RATE)
 
 
-def rhs_python(model: str, params) -> "callable":
-    """A plain-Python `f(tau, y)` of the same equations, for scipy and for checks."""
+@njit(cache=True)
+def rhs_rate(model: int, tau: float, y: np.ndarray, q: np.ndarray, r: np.ndarray, out: np.ndarray) -> None:
+    """dy/dtau of the `model` (any code, EXACT_RATE and CUBIC_RATE with the profile `r`) into `out`."""
+    out[0], out[1], out[2], out[3] = rhs_scalar(model, tau, y[0], y[1], y[2], y[3], q, r)
+
+
+def rhs_python(model: str, params, rate=None) -> "callable":
+    """A plain-Python `f(tau, y)` of the same equations, for scipy and for checks; with a
+    `RateProfile` `rate`, the time-varying equations."""
     q = params.as_array()
-    code = MODELS[model]
+    code = MODELS[model] + (VARYING if rate is not None else 0)
+    r = rate.packed if rate is not None else NO_RATE
     out = np.empty(4)
 
     def f(tau: float, y: np.ndarray) -> np.ndarray:
-        rhs(code, tau, y, q, out)
+        rhs_rate(code, tau, y, q, r, out)
         return out.copy()
 
     return f

@@ -17,6 +17,7 @@ from gyroviz.core.equations import MODELS, barriers, energies
 from gyroviz.core.kinematics import Orientations, orientations
 from gyroviz.core.params import Params
 from gyroviz.core.progress import Progress
+from gyroviz.core.rate import RateProfile
 from gyroviz.core.steady import HarmonicEnvelope, SteadyState, harmonic_envelope, steady_state
 from gyroviz.errors import ParameterError, SimulationError
 
@@ -68,6 +69,8 @@ class Run:
         "exact" or "cubic".
     samples_per_period : int
     stats : SolverStats
+    rate : RateProfile or None
+        The input rate omega_z(tau) when it was not the constant params.omega_z.
     """
 
     tau: np.ndarray
@@ -79,6 +82,7 @@ class Run:
     model: str
     samples_per_period: int
     stats: SolverStats = field(repr=False)
+    rate: RateProfile | None = None
 
     @property
     def t(self) -> np.ndarray:
@@ -93,7 +97,8 @@ class Run:
 
     def orientations(self) -> Orientations:
         """Substrate, gimbal and plate orientations at every sample (true scale)."""
-        return orientations(self.params.omega_z * self.tau, self.phi, self.theta)
+        psi = self.params.omega_z * self.tau if self.rate is None else self.rate.psi(self.tau)
+        return orientations(psi, self.phi, self.theta)
 
     def envelope(self) -> HarmonicEnvelope:
         """Per-period first-harmonic amplitudes and phases of phi and theta."""
@@ -127,7 +132,8 @@ def _check_options(tau_end, model, samples_per_period, rtol, atol) -> None:
 
 def simulate(params: Params, tau_end: float, *, model: str = "cubic", samples_per_period: int = 32,
              rtol: float = 1e-10, atol: float = 1e-14, progress: bool | None = None,
-             callback: Callable[[int, int, np.ndarray, np.ndarray], None] | None = None) -> Run:
+             callback: Callable[[int, int, np.ndarray, np.ndarray], None] | None = None,
+             rate: RateProfile | None = None) -> Run:
     """Integrate the equations of motion from the initial state of `params` to `tau_end`.
 
     Parameters
@@ -156,6 +162,9 @@ def simulate(params: Params, tau_end: float, *, model: str = "cubic", samples_pe
         `simulate`. Being off the main thread, it cannot install signal handlers, and
         thread-local state (``np.errstate``, say) set around `simulate` does not reach it.
         `tau` and `y` are never overwritten, so the callback may keep references to them.
+    rate : RateProfile, optional
+        A time-varying input rate omega_z(tau) in place of params.omega_z (the equations then
+        carry the Euler torque of its derivative; see `gyroviz.core.rate`).
 
     Returns
     -------
@@ -179,7 +188,10 @@ def simulate(params: Params, tau_end: float, *, model: str = "cubic", samples_pe
     if n > MAX_SAMPLES:
         raise ParameterError(f"tau_end={tau_end!r} with samples_per_period={samples_per_period} gives {n} samples;"
                              f" at most {MAX_SAMPLES} are allowed")
-    code = MODELS[model]
+    if rate is not None and not isinstance(rate, RateProfile):
+        raise ParameterError(f"rate={rate!r} is not allowed: a gyroviz RateProfile or None is required")
+    code = MODELS[model] + (dop853.VARYING if rate is not None else 0)
+    packed = rate.packed if rate is not None else None
     q = params.as_array()
     phi_b, theta_b = barriers(params)
     # Past sqrt(2) times the barrier angle the quartic potential is below its value at rest:
@@ -201,7 +213,8 @@ def simulate(params: Params, tau_end: float, *, model: str = "cubic", samples_pe
             while True:
                 k_stop = min(k_done + CHUNK, n)
                 t0 = time.perf_counter()
-                status = dop853.integrate(code, q, state, out, dtau, k_stop, float(rtol), float(atol), limits, stats)
+                status = dop853.integrate(code, q, state, out, dtau, k_stop, float(rtol), float(atol), limits, stats,
+                                          packed)
                 elapsed += time.perf_counter() - t0
                 k_new = int(state[2])
                 if call is not None and k_new > k_done:
@@ -227,4 +240,4 @@ def simulate(params: Params, tau_end: float, *, model: str = "cubic", samples_pe
         raise SimulationError(f"the step size collapsed at tau={state[0]:.6g} (phi={state[3]:.4g}, "
                               f"theta={state[5]:.4g}); the equations are too stiff or singular there")
     solver = SolverStats(int(stats[0]), int(stats[1]), int(stats[2]), elapsed, float(rtol), float(atol), compile_s)
-    return Run(tau, out[0], out[1], out[2], out[3], params, model, samples_per_period, solver)
+    return Run(tau, out[0], out[1], out[2], out[3], params, model, samples_per_period, solver, rate)
