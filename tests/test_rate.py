@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from gyroviz.core.equations import CUBIC_RATE, EXACT_RATE, rhs_rate
+from gyroviz.core.equations import rate_code, rhs_rate
 from gyroviz.core.params import Device, Params
 from gyroviz.core.rate import RateProfile, read_table
 from gyroviz.core.simulate import simulate
@@ -71,7 +71,7 @@ def test_the_euler_torque_terms_are_those_of_lagranges_equations_with_a_turning_
         y = rng.uniform(-0.6, 0.6, 4)
         wz, dwz = rate.evaluate(tau)
         ref = acc(tau / w1, y[0], y[1] * w1, y[2], y[3] * w1, wz * w1, dwz * w1 * w1)
-        rhs_rate(EXACT_RATE, tau, y, q, rate.packed, out)
+        rhs_rate(rate_code("exact", rate), tau, y, q, rate.packed, out)
         np.testing.assert_allclose(np.array([out[1], out[3]]) * w1 * w1, ref, rtol=1e-11, atol=1e-12)
 
 
@@ -84,8 +84,8 @@ def test_the_cubic_rate_model_is_the_exact_one_to_third_order_in_angles_rates_an
         rate = RateProfile.sine(0.8 * eps, 1.3, w0=0.5 * eps)
         y = eps * np.array([0.7, -0.4, 0.5, 0.9])
         e, c = np.empty(4), np.empty(4)
-        rhs_rate(EXACT_RATE, 0.9, y, q, rate.packed, e)
-        rhs_rate(CUBIC_RATE, 0.9, y, q, rate.packed, c)
+        rhs_rate(rate_code("exact", rate), 0.9, y, q, rate.packed, e)
+        rhs_rate(rate_code("cubic", rate), 0.9, y, q, rate.packed, c)
         errors.append(np.abs(e - c).max())
         assert abs(rate.derivative(0.9)) > 0.3 * eps  # the Euler torque takes part
     assert 13.0 < errors[0] / errors[1] < 19.0  # O(eps^4): a dropped eps^2 or eps^3 term gives 4 or 8

@@ -20,7 +20,8 @@ import time
 import numpy as np
 from numba import njit
 
-from gyroviz.core.equations import CUBIC, CUBIC_RATE, EXACT, EXACT_RATE, NO_RATE, VARYING, rhs_scalar
+from gyroviz.core import rate as _rate
+from gyroviz.core.equations import CUBIC, EXACT, NO_RATE, VARYING, rhs_scalar
 
 N = 4
 SAFETY, MIN_FACTOR, MAX_FACTOR = 0.9, 0.2, 10.0
@@ -214,8 +215,8 @@ def _horner(x, xm, y, f0, f1, f2, f3, f4, f5, f6):
 def integrate(model: int, q: np.ndarray, state: np.ndarray, out: np.ndarray, dtau: float, k_stop: int,
               rtol: float, atol: float, limits: np.ndarray, stats: np.ndarray, rate: np.ndarray | None = None) -> int:
     """Advance until the output columns `out[:, :k_stop]` are filled (or the run fails), by the
-    integrator compiled for the `model` (EXACT or CUBIC, or EXACT_RATE or CUBIC_RATE with the
-    packed rate profile `rate`): see `_integrate`."""
+    integrator compiled for the `model` (EXACT or CUBIC, or a code of `equations.rate_code` with
+    the packed rate profile `rate`): see `_integrate`."""
     return _COMPILED[model](q, NO_RATE if rate is None else rate, state, out, dtau, k_stop, rtol, atol,
                             limits, stats)
 
@@ -231,7 +232,7 @@ def _load(model: int, failure: list) -> None:
     """Call the model's compiled loop once on a dummy problem, so numba compiles it or loads
     it from its cache, with argument types exactly those `simulate` passes."""
     try:
-        _COMPILED[model](np.zeros(12), NO_RATE.copy(), start(np.zeros(4)), np.empty((4, 2)), 1.0, 0, 1e-6, 1e-6,
+        _COMPILED[model](np.zeros(12), np.ones(_rate.PACKED), start(np.zeros(4)), np.empty((4, 2)), 1.0, 0, 1e-6, 1e-6,
                          np.full(2, np.inf), np.zeros(3, dtype=np.int64))
     except BaseException as exc:  # noqa: BLE001 - handed to the thread that waits for it
         failure.append(exc)
@@ -281,7 +282,8 @@ def prepare(model: int, *, notice: bool = True) -> float:
     notice = notice and not jit_notice.active()
     told = notice and thread.is_alive() and (cold or in_numba_cache(model) is None)
     if told:
-        name = ("exact" if model in (EXACT, EXACT_RATE) else "cubic") + (" (rate profile)" if model >= EXACT_RATE else "")
+        kind = next((k for k, c in _rate.KINDS.items() if model >= VARYING and (model - VARYING) // 2 == c), "")
+        name = ("exact" if model % 2 == EXACT else "cubic") + (f" with a {kind} rate" if kind else "")
         sys.stderr.write(f"gyroviz: compiling the integrator of the {name} model (first run only, "
                          "usually 5-20 s; numba keeps it for the next runs)...")
         sys.stderr.flush()
@@ -298,7 +300,6 @@ def prepare(model: int, *, notice: bool = True) -> float:
 
 # One compiled loop per model, each with its right-hand side alone inlined: smaller code,
 # faster to compile (a run compiles only the model it uses) and without a branch per stage.
-# The time-varying rate has loops of its own, so the constant-rate ones keep their code.
 @njit(cache=True, nogil=True)
 def _integrate_cubic(q, r, state, out, dtau, k_stop, rtol, atol, limits, stats):
     return _integrate(CUBIC, q, r, state, out, dtau, k_stop, rtol, atol, limits, stats)
@@ -309,25 +310,98 @@ def _integrate_exact(q, r, state, out, dtau, k_stop, rtol, atol, limits, stats):
     return _integrate(EXACT, q, r, state, out, dtau, k_stop, rtol, atol, limits, stats)
 
 
+# A time-varying rate has loops of its own, one per model and kind of profile, so the
+# constant-rate loops keep their code and a profile's kind is known when compiling. All
+# kinds but a table pass the profile as a tuple: values the compiler keeps in registers.
 @njit(cache=True, nogil=True)
-def _integrate_cubic_rate(q, r, state, out, dtau, k_stop, rtol, atol, limits, stats):
-    return _integrate(CUBIC_RATE, q, r, state, out, dtau, k_stop, rtol, atol, limits, stats)
+def _integrate_exact_constant(q, r, state, out, dtau, k_stop, rtol, atol, limits, stats):
+    return _integrate(2, q, (r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7]),
+                       state, out, dtau, k_stop, rtol, atol, limits, stats)
 
 
 @njit(cache=True, nogil=True)
-def _integrate_exact_rate(q, r, state, out, dtau, k_stop, rtol, atol, limits, stats):
-    return _integrate(EXACT_RATE, q, r, state, out, dtau, k_stop, rtol, atol, limits, stats)
+def _integrate_cubic_constant(q, r, state, out, dtau, k_stop, rtol, atol, limits, stats):
+    return _integrate(3, q, (r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7]),
+                       state, out, dtau, k_stop, rtol, atol, limits, stats)
 
+
+@njit(cache=True, nogil=True)
+def _integrate_exact_step(q, r, state, out, dtau, k_stop, rtol, atol, limits, stats):
+    return _integrate(4, q, (r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7]),
+                       state, out, dtau, k_stop, rtol, atol, limits, stats)
+
+
+@njit(cache=True, nogil=True)
+def _integrate_cubic_step(q, r, state, out, dtau, k_stop, rtol, atol, limits, stats):
+    return _integrate(5, q, (r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7]),
+                       state, out, dtau, k_stop, rtol, atol, limits, stats)
+
+
+@njit(cache=True, nogil=True)
+def _integrate_exact_ramp(q, r, state, out, dtau, k_stop, rtol, atol, limits, stats):
+    return _integrate(6, q, (r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7]),
+                       state, out, dtau, k_stop, rtol, atol, limits, stats)
+
+
+@njit(cache=True, nogil=True)
+def _integrate_cubic_ramp(q, r, state, out, dtau, k_stop, rtol, atol, limits, stats):
+    return _integrate(7, q, (r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7]),
+                       state, out, dtau, k_stop, rtol, atol, limits, stats)
+
+
+@njit(cache=True, nogil=True)
+def _integrate_exact_sine(q, r, state, out, dtau, k_stop, rtol, atol, limits, stats):
+    return _integrate(8, q, (r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7]),
+                       state, out, dtau, k_stop, rtol, atol, limits, stats)
+
+
+@njit(cache=True, nogil=True)
+def _integrate_cubic_sine(q, r, state, out, dtau, k_stop, rtol, atol, limits, stats):
+    return _integrate(9, q, (r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7]),
+                       state, out, dtau, k_stop, rtol, atol, limits, stats)
+
+
+@njit(cache=True, nogil=True)
+def _integrate_exact_chirp(q, r, state, out, dtau, k_stop, rtol, atol, limits, stats):
+    return _integrate(10, q, (r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7]),
+                       state, out, dtau, k_stop, rtol, atol, limits, stats)
+
+
+@njit(cache=True, nogil=True)
+def _integrate_cubic_chirp(q, r, state, out, dtau, k_stop, rtol, atol, limits, stats):
+    return _integrate(11, q, (r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7]),
+                       state, out, dtau, k_stop, rtol, atol, limits, stats)
+
+
+@njit(cache=True, nogil=True)
+def _integrate_exact_table(q, r, state, out, dtau, k_stop, rtol, atol, limits, stats):
+    return _integrate(12, q, r, state, out, dtau, k_stop, rtol, atol, limits, stats)
+
+
+@njit(cache=True, nogil=True)
+def _integrate_cubic_table(q, r, state, out, dtau, k_stop, rtol, atol, limits, stats):
+    return _integrate(13, q, r, state, out, dtau, k_stop, rtol, atol, limits, stats)
 
 _COMPILED = {EXACT: _integrate_exact, CUBIC: _integrate_cubic,
-             EXACT_RATE: _integrate_exact_rate, CUBIC_RATE: _integrate_cubic_rate}
+             2: _integrate_exact_constant,
+             3: _integrate_cubic_constant,
+             4: _integrate_exact_step,
+             5: _integrate_cubic_step,
+             6: _integrate_exact_ramp,
+             7: _integrate_cubic_ramp,
+             8: _integrate_exact_sine,
+             9: _integrate_cubic_sine,
+             10: _integrate_exact_chirp,
+             11: _integrate_cubic_chirp,
+             12: _integrate_exact_table,
+             13: _integrate_cubic_table}
 
 
 @njit(inline="always")
 def _integrate(model, q, r, state, out, dtau, k_stop, rtol, atol, limits, stats):
     """Advance until the output columns `out[:, :k_stop]` are filled (or the run fails).
 
-    `r` is the packed rate profile (read by EXACT_RATE and CUBIC_RATE only).
+    `r` is the packed rate profile (read by the codes of `equations.rate_code` only).
     `state` = [tau, h, k_next, y0..y3, f0..f3] is read and updated in place, so a long run is
     integrated in pieces (for the progress bar) without ever holding more than `out`.
     `out[:, k]` receives y(k * dtau), so each state component is one contiguous row. `limits`

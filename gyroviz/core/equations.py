@@ -1,7 +1,7 @@
 """Equations of motion (the exact Lagrangian equations and their cubic truncation) and the energies.
 
 State y = [phi, phi', theta, theta'] (' = d/dtau). The packed parameter vector `q` has the
-layout of `gyroviz.core.params.RHS_FIELDS`. The models EXACT_RATE and CUBIC_RATE are the same
+layout of `gyroviz.core.params.RHS_FIELDS`. The model codes from `rate_code` are the same
 equations with a time-varying rate omega_z(tau) read from a packed profile `r`
 (`gyroviz.core.rate`), including the Euler torque of d omega_z / d tau; with a constant profile
 they give the constant-rate models' numbers bit for bit. The right-hand sides are numba-compiled scalar
@@ -17,13 +17,13 @@ import math
 import numpy as np
 from numba import njit
 
-from gyroviz.core.rate import rate_at
+from gyroviz.core.rate import KINDS, rate_of
 
 EXACT, CUBIC = 0, 1
-# flag added to a model code when omega_z follows a profile: a separate compiled integrator,
-# so the constant-rate one keeps its code unchanged
+# Codes >= VARYING: omega_z follows a profile, code = model + VARYING + 2 * kind (kinds of
+# gyroviz.core.rate), each with an integrator of its own, so the constant-rate ones keep
+# their code unchanged and a profile's kind costs no dispatch.
 VARYING = 2
-EXACT_RATE, CUBIC_RATE = EXACT + VARYING, CUBIC + VARYING
 MODELS = {"exact": EXACT, "cubic": CUBIC}
 NO_RATE = np.zeros(2)  # a constant profile 0, never read by the constant-rate models
 
@@ -35,13 +35,13 @@ def rhs_scalar(model: int, tau: float, phi: float, dphi: float, th: float, dth: 
     """(phi', phi'', theta', theta'') of the `model` at state (phi, dphi, th, dth).
 
     `q` is the packed parameter vector or a tuple of its values; `r` the packed rate profile,
-    read only by EXACT_RATE and CUBIC_RATE (which then ignore q[OMEGA_Z]). Scalars in and out,
+    read only by the codes of `rate_code` (which then ignore q[OMEGA_Z]). Scalars in and out,
     so that inlined into the integrator the whole state stays in registers.
     """
     varying = model >= VARYING
     if varying:
-        wz, dwz = rate_at(tau, r)
-        model = model - VARYING
+        wz, dwz = rate_of((model - VARYING) // 2, tau, r)
+        model = model % 2
     else:
         wz, dwz = q[OMEGA_Z], 0.0
     j1, j2, j3, j4 = q[J1], q[J2], q[J3], q[J4]
@@ -76,6 +76,11 @@ def rhs_scalar(model: int, tau: float, phi: float, dphi: float, th: float, dth: 
     return dphi, ddphi, dth, ddth
 
 
+def rate_code(model: str, rate) -> int:
+    """The model code of `model` ("exact" or "cubic") with the profile `rate` (or None)."""
+    return MODELS[model] + (0 if rate is None else VARYING + 2 * KINDS[rate.kind])
+
+
 @njit(cache=True)
 def rhs(model: int, tau: float, y: np.ndarray, q: np.ndarray, out: np.ndarray) -> None:
     """dy/dtau of the `model` (EXACT or CUBIC) into `out`."""
@@ -84,7 +89,7 @@ def rhs(model: int, tau: float, y: np.ndarray, q: np.ndarray, out: np.ndarray) -
 
 @njit(cache=True)
 def rhs_rate(model: int, tau: float, y: np.ndarray, q: np.ndarray, r: np.ndarray, out: np.ndarray) -> None:
-    """dy/dtau of the `model` (any code, EXACT_RATE and CUBIC_RATE with the profile `r`) into `out`."""
+    """dy/dtau of the `model` (any code; from `rate_code` with the packed profile `r`) into `out`."""
     out[0], out[1], out[2], out[3] = rhs_scalar(model, tau, y[0], y[1], y[2], y[3], q, r)
 
 
@@ -92,7 +97,7 @@ def rhs_python(model: str, params, rate=None) -> "callable":
     """A plain-Python `f(tau, y)` of the same equations, for scipy and for checks; with a
     `RateProfile` `rate`, the time-varying equations."""
     q = params.as_array()
-    code = MODELS[model] + (VARYING if rate is not None else 0)
+    code = rate_code(model, rate)
     r = rate.packed if rate is not None else NO_RATE
     out = np.empty(4)
 

@@ -33,13 +33,22 @@ from gyroviz.errors import ParameterError
 CONSTANT, STEP, RAMP, SINE, CHIRP, TABLE = range(6)
 KINDS = {"constant": CONSTANT, "step": STEP, "ramp": RAMP, "sine": SINE, "chirp": CHIRP, "table": TABLE}
 MAX_TABLE = 100_000
+PACKED = 8  # the length of every packed profile but a table's
 DEG = math.pi / 180.0
 
 
 @njit(cache=True)
 def rate_at(tau, r):
     """(omega_z, d omega_z / d tau) of the packed profile `r` at `tau`."""
-    kind = r[0]
+    return rate_of(int(r[0]), tau, r)
+
+
+# Inlined where it is called with a kind known when compiling: then only that kind's branch is
+# left, so that an integrator specialised for one kind pays for no dispatch.
+@njit(inline="always")
+def rate_of(kind, tau, r):
+    """(omega_z, d omega_z / d tau) at `tau` of the profile of `kind` packed in `r` (an array,
+    or for every kind but TABLE a tuple of its first `PACKED` values)."""
     if kind == CONSTANT:
         return r[1], 0.0
     if kind == STEP:
@@ -131,6 +140,17 @@ class RateProfile:
     kind: str
     values: dict
     packed: np.ndarray
+
+    def __post_init__(self) -> None:
+        if self.kind != "table":
+            padded = np.zeros(PACKED)
+            padded[:self.packed.size] = self.packed
+            object.__setattr__(self, "packed", padded)
+
+    @property
+    def code(self) -> int:
+        """The kind's code in the packed vector."""
+        return KINDS[self.kind]
 
     # construction -----------------------------------------------------------------------
     @classmethod

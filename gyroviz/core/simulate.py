@@ -13,7 +13,7 @@ import numpy as np
 
 from gyroviz.core import dop853
 from gyroviz.core.beside import Beside
-from gyroviz.core.equations import MODELS, barriers, energies
+from gyroviz.core.equations import MODELS, barriers, energies, rate_code
 from gyroviz.core.kinematics import Orientations, orientations
 from gyroviz.core.params import Params
 from gyroviz.core.progress import Progress
@@ -190,7 +190,7 @@ def simulate(params: Params, tau_end: float, *, model: str = "cubic", samples_pe
                              f" at most {MAX_SAMPLES} are allowed")
     if rate is not None and not isinstance(rate, RateProfile):
         raise ParameterError(f"rate={rate!r} is not allowed: a gyroviz RateProfile or None is required")
-    code = MODELS[model] + (dop853.VARYING if rate is not None else 0)
+    code = rate_code(model, rate)
     packed = rate.packed if rate is not None else None
     q = params.as_array()
     phi_b, theta_b = barriers(params)
