@@ -17,6 +17,7 @@ from scipy.integrate._ivp.rk import RK45 as _RK45
 
 from gyroviz.core import modulation as mod
 from gyroviz.core.params import Params
+from gyroviz.core.rate import RateProfile, rate_at
 from gyroviz.core.reprs import short_repr
 from gyroviz.core.simulate import SolverStats
 from gyroviz.errors import ParameterError, SimulationError
@@ -29,14 +30,38 @@ _P = np.ascontiguousarray(_RK45.P, dtype=np.float64)
 DEFAULT_SAMPLES = 2001
 MAX_STEPS = 10_000_000
 OK, TOO_MANY_STEPS, STEP_TOO_SMALL = 0, 1, 2
+NO_PROFILE = np.array([-1.0])
 
 
 @njit(cache=True)
-def integrate(q, x0, t_out, rtol, atol, out, stats):
+def _field(t, x, q, rate, jj, qt, out):
+    """The slow flow at time t; with a profile (rate[0] >= 0) omega_z = omega_z(t) in the
+    gyroscopic terms (q[K2], q[K3] then hold j2, j3 alone) and the Euler torque of its
+    derivative: A1' += (i j4/4) omega_z' A2, A2' += (i/2) omega_z' A1, with jj = (j4,)."""
+    if rate[0] < 0.0:
+        mod.rhs(x, q, out)
+        return
+    wz, dwz = rate_at(t, rate)
+    for i in range(mod.NQ):
+        qt[i] = q[i]
+    qt[mod.K2] = q[mod.K2] * wz
+    qt[mod.K3] = q[mod.K3] * wz
+    mod.rhs(x, qt, out)
+    e1 = 0.25 * jj[0] * dwz
+    e2 = 0.5 * dwz
+    out[0] -= e1 * x[3]  # i e1 A2 = e1 (-Im A2 + i Re A2)
+    out[1] += e1 * x[2]
+    out[2] -= e2 * x[1]
+    out[3] += e2 * x[0]
+
+
+@njit(cache=True)
+def integrate(q, x0, t_out, rtol, atol, out, stats, rate=NO_PROFILE, jj=NO_PROFILE):
     """RK45 (scipy's coefficients and step control) from tau = 0 to t_out[-1].
 
     Fills out[:, k] = x(t_out[k]) by dense output (t_out ascending, >= 0). stats = [steps,
-    rejected, nfev]. Returns OK, TOO_MANY_STEPS or STEP_TOO_SMALL.
+    rejected, nfev]. Returns OK, TOO_MANY_STEPS or STEP_TOO_SMALL. With a packed rate
+    profile `rate` (and jj = [j4]), the slow flow of a time-varying omega_z (see `_field`).
     """
     n = 4
     t_end = t_out[-1]
@@ -44,7 +69,8 @@ def integrate(q, x0, t_out, rtol, atol, out, stats):
     K = np.zeros((7, n))
     xs = np.empty(n)
     x_new = np.empty(n)
-    mod.rhs(x, q, K[0])
+    qt = np.empty(mod.NQ)
+    _field(0.0, x, q, rate, jj, qt, K[0])
     stats[2] += 1
     k = 0
     while k < len(t_out) and t_out[k] <= 0.0:
@@ -82,13 +108,13 @@ def integrate(q, x0, t_out, rtol, atol, out, stats):
                     for j in range(s):
                         acc += _A[s, j] * K[j, i]
                     xs[i] = x[i] + hh * acc
-                mod.rhs(xs, q, K[s])
+                _field(t + _C[s] * hh, xs, q, rate, jj, qt, K[s])
             for i in range(n):
                 acc = 0.0
                 for j in range(6):
                     acc += _B[j] * K[j, i]
                 x_new[i] = x[i] + hh * acc
-            mod.rhs(x_new, q, K[6])
+            _field(t + hh, x_new, q, rate, jj, qt, K[6])
             stats[2] += 6
             err = 0.0
             for i in range(n):
@@ -203,13 +229,17 @@ def _check(tau_end, rtol, atol):
 
 
 def integrate_states(q: np.ndarray, x0: np.ndarray, tau: np.ndarray, rtol: float = 1e-9,
-                     atol: float = 1e-13) -> tuple[np.ndarray, np.ndarray]:
-    """Slow-flow states at the ascending times `tau` from x0 at tau = 0; returns (x (n, 4), stats)."""
+                     atol: float = 1e-13, *, rate: np.ndarray | None = None,
+                     j4: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Slow-flow states at the ascending times `tau` from x0 at tau = 0; returns (x (n, 4), stats).
+    With a packed profile `rate`, q[K2], q[K3] are j2, j3 (see `_field`)."""
     tau = np.ascontiguousarray(tau, dtype=np.float64)
     out = np.empty((4, len(tau)))
     stats = np.zeros(3, dtype=np.int64)
     status = integrate(np.ascontiguousarray(q, dtype=np.float64), np.ascontiguousarray(x0, dtype=np.float64),
-                       tau, float(rtol), float(atol), out, stats)
+                       tau, float(rtol), float(atol), out, stats,
+                       NO_PROFILE if rate is None else np.ascontiguousarray(rate, dtype=np.float64),
+                       np.array([float(j4)]))
     if status != OK:
         raise SimulationError(f"the slow flow could not be integrated to tau={tau[-1]:.6g} "
                               f"({'too many steps' if status == TOO_MANY_STEPS else 'step size collapsed'}); "
@@ -218,7 +248,8 @@ def integrate_states(q: np.ndarray, x0: np.ndarray, tau: np.ndarray, rtol: float
 
 
 def slow_flow(params: Params, tau_end: float | None = None, *, tau=None, rtol: float = 1e-9,
-              atol: float = 1e-13, equations: str = "corrected", refined: bool = False) -> Envelope:
+              atol: float = 1e-13, equations: str = "corrected", refined: bool = False,
+              rate: RateProfile | None = None) -> Envelope:
     """Integrate the modulation equations from the initial state of eq. (11).
 
     Parameters
@@ -236,6 +267,9 @@ def slow_flow(params: Params, tau_end: float | None = None, *, tau=None, rtol: f
         The corrected modulation equations (docs/equations.md §5) or the paper's printed (26)-(29).
     refined : bool
         Add the optional O(omega_z^2) frequency shifts of docs/equations.md §5.
+    rate : RateProfile, optional
+        A slowly varying input rate omega_z(tau) in place of params.omega_z, with the
+        Euler-torque terms of its derivative (docs/sensor.md).
 
     Returns
     -------
@@ -254,11 +288,18 @@ def slow_flow(params: Params, tau_end: float | None = None, *, tau=None, rtol: f
                 or np.any(np.diff(tau) < 0):
             raise ParameterError("tau is not allowed: one-dimensional, finite, ascending sample times >= 0 are required")
         _check(max(float(tau[-1]), 1e-300), rtol, atol)
-    q = mod.coefficients(params, equations=equations, refined=refined)
+    if rate is not None and not isinstance(rate, RateProfile):
+        raise ParameterError(f"rate={rate!r} is not allowed: a gyroviz RateProfile or None is required")
+    if rate is not None and refined:
+        raise ParameterError("refined=True is not allowed with a rate profile: its shifts are for a constant omega_z")
+    if rate is not None:  # the gyroscopic coefficients per unit rate
+        q = mod.coefficients(params.replace(omega_z=1.0), equations=equations)
+    else:
+        q = mod.coefficients(params, equations=equations, refined=refined)
     A10, A20 = mod.initial_amplitudes(params)
     x0 = np.array([A10.real, A10.imag, A20.real, A20.imag])
     t0 = time.perf_counter()
-    x, st = integrate_states(q, x0, tau, rtol, atol)
+    x, st = integrate_states(q, x0, tau, rtol, atol, rate=None if rate is None else rate.packed, j4=params.j4)
     elapsed = time.perf_counter() - t0
     a1, a2, Psi1, Psi2 = mod.polar(x)
     Psi1, Psi2 = np.unwrap(Psi1), np.unwrap(Psi2)
