@@ -286,8 +286,11 @@ class StepResponse:
 
     Times are measured from the start of the step. `ringing` is the angular frequency of the
     oscillation about the final value (nan if none), `beat` the imaginary part of the
-    least-damped oscillatory eigenvalue of the linearised slow flow at the final state (the
-    drive-sense beat when the modes are matched).
+    least-damped oscillatory eigenvalue of the linearised slow flow at the final state: for
+    matched linear modes omega_z/2, the envelopes' ringing, whose energy exchange between drive
+    and sense beats at twice it, the normal-mode split omega_z. When the swing is larger than
+    the drive can give (omega_z well above c), the drive amplitude passes near zero, the
+    reference phase turns and the output rings with harmonics.
     """
 
     tau: np.ndarray
@@ -338,14 +341,15 @@ def step_response(params: Params, rate: float, *, rise: float | None = None, dur
     outside = np.flatnonzero(np.abs(ys - yfs) > settle_band * abs(yfs))
     settling = float(tau[outside[-1] + 1]) if outside.size and outside[-1] + 1 < tau.size else (
         math.nan if outside.size else 0.0)
-    # ringing: mean spacing of the crossings of the final value after the rise
+    # ringing: from the crossings of the final value after the rise, two per period (not
+    # evenly spaced when the swing is larger than the final value)
     after = tau > (t90 if math.isfinite(t90) else rise)
     d = ys[after] - yfs
     cross = np.flatnonzero(np.sign(d[1:]) != np.sign(d[:-1]))
     ringing = math.nan
     if cross.size >= 3:
         tt = tau[after][cross]
-        ringing = float(math.pi / np.mean(np.diff(tt)))
+        ringing = float(2 * math.pi / np.mean(tt[2:] - tt[:-2]))
     ev = np.linalg.eigvals(mod.jacobian(final_pt.x, _q(params, rate)))
     osc = ev[np.abs(ev.imag) > 1e-12 * max(1e-300, np.abs(ev).max())]
     beat = float(abs(osc[np.argmax(osc.real)].imag)) if osc.size else math.nan
