@@ -17,6 +17,8 @@ class Preset:
     description: str
     make: Callable[[], Params]
     tau_end: float
+    #: the rated input range of a sensor preset, ± this many °/s (None: not a sensor preset)
+    full_scale_dps: float | None = None
 
     @property
     def params(self) -> Params:
@@ -33,6 +35,11 @@ def _device() -> Params:
     return device_params()
 
 
+def _sensor() -> Params:
+    # the same device at rest: the input rate comes from a rate profile
+    return _device().replace(omega_z=0.0)
+
+
 PRESETS: dict[str, Preset] = {
     p.name: p
     for p in (
@@ -47,6 +54,8 @@ PRESETS: dict[str, Preset] = {
                _paper(c1=4.0e-6, c2=4.0e-6, f0=0.0, phi0=5.0e-3), 6.0e5),
         Preset("device", "the modelled device of gyroviz.geometry (dimensions in docs/geometry.md)",
                _device, 1.2e5),
+        Preset("sensor", "the modelled device as a rate sensor: f1 = f2 = 6.78 kHz, Q = 5000, "
+               "rated +-300 deg/s; rates from a profile (gyroviz sensor)", _sensor, 1.2e5, 300.0),
     )
 }
 

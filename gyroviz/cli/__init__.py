@@ -30,7 +30,7 @@ NEGATIVE_NUMBER = re.compile(r"^-(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?$")
 
 COMMANDS = ("simulate", "presets", "response", "sweep", "figures", "mesh", "device",
             "run", "view", "snapshot", "replay", "compare", "listing", "recover", "clean", "export",
-            "movie")
+            "movie", "sensor")
 
 
 # module -> the (command, help) pairs its `register` adds, as `gyroviz --help` lists them;
@@ -53,6 +53,10 @@ SUMMARIES: dict[str, tuple[tuple[str, str], ...]] = {
     "clean": (("clean", "free disk space: remove old, surplus or incomplete recordings (dry run unless --yes)"),),
     "export": (("export", "write a recording's samples as CSV, Parquet or NumPy .npz"),),
     "movie": (("movie", "write an MP4 (and GIF) of a run: 3D device and envelopes with a moving cursor"),),
+    "sensor": (("sensor", "run a rate profile; demodulated rate and quadrature against the true rate"),
+               ("scale-factor", "steady output vs rate: scale factor, nonlinearity, full-scale range"),
+               ("step-response", "rise time, overshoot, settling and ringing after a rate step"),
+               ("bandwidth", "gain and phase vs rate frequency; -3 dB point; mechanical estimate")),
 }
 
 

@@ -226,6 +226,8 @@ class RateProfile:
                   "chirp": cls.chirp, "table": cls.table}
         if kind not in makers:
             raise ParameterError(f"rate profile: kind={kind!r} is not allowed; allowed: {', '.join(makers)}")
+        if kind in ("step", "ramp"):
+            spec.setdefault("w0", 0.0)  # a change from rest
         try:
             return makers[kind](**spec)
         except TypeError as exc:

@@ -418,3 +418,21 @@ def bandwidth(params: Params, *, nu=None, bias: float = 0.0) -> Bandwidth:
                 a = mid
         nu3 = math.sqrt(a * b)
     return Bandwidth(nu, gain, np.degrees(np.unwrap(np.angle(H))), nu3, est, cal)
+
+
+def check_rate(params: Params, profile: RateProfile, *, steps: int = 24) -> None:
+    """Refuse a profile whose extreme rates have no steady motion below the barriers: the
+    slow flow is followed from rest out to each extreme in `steps` steps."""
+    x0 = rest_state(params)
+    for end in profile.extent:
+        if end == 0.0:
+            continue
+        x = x0
+        for wz in np.linspace(0.0, end, steps + 1)[1:]:
+            pt = steady_point(params, float(wz), x)
+            if pt.escaped:
+                raise ParameterError(
+                    f"rate omega_z={end:.6g} ({end * params.omega1 * 180 / math.pi:.4g} deg/s) is past the escape: "
+                    f"from omega_z={wz:.4g} ({wz * params.omega1 * 180 / math.pi:.4g} deg/s) the steady motion "
+                    "goes over the softening barrier; allowed are rates below it")
+            x = pt.x
