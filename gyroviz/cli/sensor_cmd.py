@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 
 from gyroviz.cli.common import add_param_args, params_from_args, params_source, print_json
-from gyroviz.errors import ParameterError
+from gyroviz.errors import ParameterError, SimulationError
 
 UNITS = {"deg/s": math.pi / 180.0, "rad/s": 1.0}
 
@@ -110,7 +111,16 @@ def run_sensor(args) -> int:
         raise ParameterError(f"--rows {args.rows} is not allowed: at least 1")
     sensor.check_rate(params, profile)
     cal = sensor.calibrate(params)
-    run = simulate(params, tau_end, model=args.model, rate=profile)
+    try:
+        run = simulate(params, tau_end, model=args.model, rate=profile)
+    except SimulationError as exc:
+        found = re.search(r"tau=([-+0-9.eE]+)", str(exc))
+        if "escaped" not in str(exc) or not found:
+            raise
+        tau = float(found.group(1))
+        raise SimulationError(
+            f"the rate {float(profile(tau)) * params.omega1 / UNITS[args.unit]:.4g} {args.unit} at "
+            f"t={tau / params.omega1:.4g} s is past the escape: {exc}") from None
     dem = demodulate(run.tau, run.phi, run.theta, params.p, chi=cal.chi)
     to = params.omega1 / UNITS[args.unit]
     true = profile(run.tau) * to

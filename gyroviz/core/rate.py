@@ -33,6 +33,7 @@ from gyroviz.errors import ParameterError
 CONSTANT, STEP, RAMP, SINE, CHIRP, TABLE = range(6)
 KINDS = {"constant": CONSTANT, "step": STEP, "ramp": RAMP, "sine": SINE, "chirp": CHIRP, "table": TABLE}
 MAX_TABLE = 100_000
+MAX_TABLE_BYTES = 16 << 20
 PACKED = 8  # the length of every packed profile but a table's
 DEG = math.pi / 180.0
 
@@ -332,6 +333,9 @@ def read_table(path: str | Path, omega1: float, *, unit: str = "deg/s") -> RateP
         except (TypeError, ValueError):
             raise ParameterError(f"rate table {str(path)!r}: t and rate must be arrays of numbers") from None
     else:
+        if path.exists() and (not path.is_file() or path.stat().st_size > MAX_TABLE_BYTES):
+            raise ParameterError(f"rate table {str(path)!r} is not allowed: a regular file of at most "
+                                 f"{MAX_TABLE_BYTES >> 20} MiB is required")
         try:
             text = path.read_text()
         except FileNotFoundError:
@@ -351,6 +355,11 @@ def read_table(path: str | Path, omega1: float, *, unit: str = "deg/s") -> RateP
     if unit not in ("deg/s", "rad/s"):
         raise ParameterError(f"rate table {str(path)!r}: unit {unit!r} is not allowed; allowed: deg/s, rad/s")
     scale = (DEG if unit == "deg/s" else 1.0) / omega1
+    try:
+        RateProfile.table(t, w)  # faults in the file's own units (s), before scaling
+    except ParameterError as exc:
+        raise ParameterError(str(exc).replace("rate table:", f"rate table {str(path)!r}: t [s] and rate:", 1)
+                             .replace("time ", "t ", 1)) from None
     return RateProfile.table(t * omega1, w * scale)
 
 
