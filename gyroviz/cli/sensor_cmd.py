@@ -35,6 +35,8 @@ def register(sub) -> None:
     p.add_argument("--duration", type=float, metavar="S", help="run length in seconds (default: the preset's)")
     p.add_argument("--model", default="cubic", choices=("cubic", "exact"), help="equations of motion")
     p.add_argument("--rows", type=int, default=12, metavar="N", help="rows of the printed table (default 12)")
+    p.add_argument("--rrd", metavar="FILE", help="write the sensor view for the Rerun viewer to this .rrd "
+                                                 "(gyroviz view FILE / gyroviz snapshot FILE)")
     p.set_defaults(func=run_sensor)
 
     p = sub.add_parser("scale-factor", help="steady output vs rate: scale factor, nonlinearity, full-scale range",
@@ -143,6 +145,12 @@ def run_sensor(args) -> int:
     }
     if args.figure:
         _figure_sensor(args.figure, run, true, measured, quad, dem, args.unit)
+    if args.rrd:
+        from gyroviz.files import replacing
+        from gyroviz.viewer.sensor_view import save_sensor_view
+
+        with replacing(args.rrd) as part:
+            save_sensor_view(str(part), run, dem, true, measured, quad, unit=args.unit, calibration=cal)
     if args.json:
         print_json(summary)
         return 0
