@@ -63,3 +63,44 @@ def test_a_table_with_decreasing_times_is_refused(capsys, tmp_path):
     f.write_text("t,rate\n0,0\n0.2,10\n0.1,20\n")
     assert main(["sensor", "--rate-table", str(f)]) == 2
     assert "t 0.1 in row 3 does not follow 0.2" in capsys.readouterr().err
+
+
+def test_the_sensor_view_recording_carries_the_true_rate_and_the_substrate_turn(tmp_path, capsys):
+    pytest.importorskip("rerun")
+    import pyarrow as pa
+    from rerun.chunk import RrdReader
+
+    from gyroviz import preset
+    from gyroviz.core.rate import RateProfile
+
+    rrd = tmp_path / "s.rrd"
+    assert main(["sensor", "--rate", "ramp:w1=90,duration=0.5", "--duration", "0.6", "--rrd", str(rrd)]) == 0
+    capsys.readouterr()
+    found: dict = {}
+    for ch in RrdReader(rrd).store().stream():
+        if not ch.is_static:
+            found.setdefault(ch.entity_path, []).append(pa.Table.from_batches([ch.to_record_batch()]))
+
+    def series(entity, column):
+        t = pa.concat_tables([x for x in found[entity] if "sample" in x.schema.names])
+        values = t.column(column).combine_chunks().flatten()
+        while pa.types.is_list(values.type) or pa.types.is_fixed_size_list(values.type):
+            values = values.flatten()
+        values = np.asarray(values.to_numpy(zero_copy_only=False)).reshape(len(t), -1)
+        sample = t.column("sample").to_numpy()
+        # a sample logged twice: the later row is the one the viewer shows
+        last = len(sample) - 1 - np.unique(sample[::-1], return_index=True)[1]
+        return sample[last], values[last]
+
+    p = preset("sensor")
+    dtau = p.drive_period / 32
+    sample, true = series("/sensor/rate/true", "Scalars:scalars")
+    ramp = RateProfile.physical("ramp", p.omega1, w1=90, duration=0.5)
+    np.testing.assert_allclose(true[:, 0], ramp(sample * dtau) * p.omega1 * 180 / math.pi, rtol=1e-9, atol=1e-9)
+    sample, quat = series("/world/substrate", "Transform3D:quaternion")
+    yaw = 2 * np.arctan2(quat[:, 2], quat[:, 3])
+    psi = ramp.psi(np.arange(sample.max() + 1) * dtau)[sample]
+    # drawn exaggerated by a 1-2-5 factor (a turn of 0.55 rad: x2 to reach a quarter turn)
+    k = float(np.median(np.unwrap(yaw)[psi > 0.01] / psi[psi > 0.01]))
+    assert k == pytest.approx(2.0, rel=1e-6)
+    np.testing.assert_allclose(np.unwrap(yaw), k * psi, atol=1e-6)
