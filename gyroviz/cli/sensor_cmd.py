@@ -7,7 +7,12 @@ import re
 
 import numpy as np
 
-from gyroviz.cli.common import add_param_args, params_from_args, params_source, print_json
+from gyroviz.cli.common import (
+    add_param_args,
+    params_from_args,
+    params_source,
+    print_json,
+)
 from gyroviz.errors import ParameterError, SimulationError
 
 UNITS = {"deg/s": math.pi / 180.0, "rad/s": 1.0}
@@ -146,11 +151,14 @@ def run_sensor(args) -> int:
     if args.figure:
         _figure_sensor(args.figure, run, true, measured, quad, dem, args.unit)
     if args.rrd:
+        from gyroviz.core.slowflow import slow_flow
         from gyroviz.files import replacing
         from gyroviz.viewer.sensor_view import save_sensor_view
 
+        envelope = slow_flow(params, tau=run.tau, rate=profile)
         with replacing(args.rrd) as part:
-            save_sensor_view(str(part), run, dem, true, measured, quad, unit=args.unit, calibration=cal)
+            save_sensor_view(str(part), run, dem, true, measured, quad, unit=args.unit, calibration=cal,
+                             slow_flow_a2=envelope.a2)
     if args.json:
         print_json(summary)
         return 0

@@ -88,7 +88,7 @@ def baseband(tau: np.ndarray, x: np.ndarray, p: float, *, method: str = "butterw
     dtau = float(tau[1] - tau[0])
     mixed = 2.0 * x * np.exp(-1j * p * tau)
     if method == "boxcar":
-        n = samples_per_period or int(round(2 * math.pi / p / dtau))
+        n = samples_per_period or round(2 * math.pi / p / dtau)
         c = np.cumsum(np.concatenate([[0.0], mixed]))
         out = np.empty_like(mixed)
         out[n:] = (c[n + 1:] - c[1:-n]) / n
@@ -110,7 +110,7 @@ def demodulate(tau, phi, theta, p: float, *, chi: float = 0.0, method: str = "bu
     `chi` is the demodulation phase, from `gyroviz.core.sensor.calibrate` (0: the channels are
     the parts of theta in phase and in quadrature with the drive angle).
     """
-    kw = dict(method=method, cutoff=cutoff, samples_per_period=samples_per_period)
+    kw = {"method": method, "cutoff": cutoff, "samples_per_period": samples_per_period}
     Z1 = baseband(tau, phi, p, **kw)
     Z2 = baseband(tau, theta, p, **kw)
     mag = np.abs(Z1)

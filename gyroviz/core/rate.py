@@ -155,12 +155,12 @@ class RateProfile:
 
     # construction -----------------------------------------------------------------------
     @classmethod
-    def constant(cls, w0: float) -> "RateProfile":
+    def constant(cls, w0: float) -> RateProfile:
         w0 = _number("w0", w0)
         return cls("constant", {"w0": w0}, np.array([CONSTANT, w0], dtype=float))
 
     @classmethod
-    def step(cls, w0: float, w1: float, rise: float, tau0: float = 0.0) -> "RateProfile":
+    def step(cls, w0: float, w1: float, rise: float, tau0: float = 0.0) -> RateProfile:
         """Smooth step from w0 to w1 beginning at tau0 and lasting `rise` (> 0)."""
         w0, w1, tau0 = _number("w0", w0), _number("w1", w1), _number("tau0", tau0, nonnegative=True)
         rise = _number("rise", rise)
@@ -171,14 +171,14 @@ class RateProfile:
                    np.array([STEP, w0, w1, tau0, rise], dtype=float))
 
     @classmethod
-    def ramp(cls, w0: float, w1: float, duration: float, tau0: float = 0.0) -> "RateProfile":
+    def ramp(cls, w0: float, w1: float, duration: float, tau0: float = 0.0) -> RateProfile:
         w0, w1, tau0 = _number("w0", w0), _number("w1", w1), _number("tau0", tau0, nonnegative=True)
         duration = _number("duration", duration, positive=True)
         return cls("ramp", {"w0": w0, "w1": w1, "duration": duration, "tau0": tau0},
                    np.array([RAMP, w0, w1, tau0, duration], dtype=float))
 
     @classmethod
-    def sine(cls, amplitude: float, nu: float, w0: float = 0.0, tau0: float = 0.0) -> "RateProfile":
+    def sine(cls, amplitude: float, nu: float, w0: float = 0.0, tau0: float = 0.0) -> RateProfile:
         """w0 + amplitude sin(nu (tau - tau0)) from tau0; nu is the angular frequency per tau."""
         a, nu = _number("amplitude", amplitude), _number("nu", nu, positive=True)
         w0, tau0 = _number("w0", w0), _number("tau0", tau0, nonnegative=True)
@@ -187,7 +187,7 @@ class RateProfile:
 
     @classmethod
     def chirp(cls, amplitude: float, nu0: float, nu1: float, duration: float, w0: float = 0.0,
-              tau0: float = 0.0) -> "RateProfile":
+              tau0: float = 0.0) -> RateProfile:
         a = _number("amplitude", amplitude)
         nu0, nu1 = _number("nu0", nu0, positive=True), _number("nu1", nu1, positive=True)
         duration = _number("duration", duration, positive=True)
@@ -197,7 +197,7 @@ class RateProfile:
                    np.array([CHIRP, w0, a, nu0, nu1, tau0, duration], dtype=float))
 
     @classmethod
-    def table(cls, tau, w) -> "RateProfile":
+    def table(cls, tau, w) -> RateProfile:
         """Piecewise linear through the points (tau_k, w_k); tau strictly increasing."""
         tau = np.asarray(tau, dtype=float).ravel()
         w = np.asarray(w, dtype=float).ravel()
@@ -219,7 +219,7 @@ class RateProfile:
         return cls("table", {"tau": tau.tolist(), "w": w.tolist()}, packed)
 
     @classmethod
-    def from_spec(cls, spec: dict) -> "RateProfile":
+    def from_spec(cls, spec: dict) -> RateProfile:
         """A profile from a mapping ``{"kind": ..., name: value, ...}`` (nondimensional)."""
         spec = dict(spec)
         kind = spec.pop("kind", None)
@@ -288,7 +288,7 @@ class RateProfile:
 
     # physical units ----------------------------------------------------------------------
     @classmethod
-    def physical(cls, kind: str, omega1: float, *, unit: str = "deg/s", **values: float) -> "RateProfile":
+    def physical(cls, kind: str, omega1: float, *, unit: str = "deg/s", **values: float) -> RateProfile:
         """A profile from physical values: rates in `unit` ("deg/s" or "rad/s"), times in
         seconds (``t0``, ``rise``, ``duration``), frequencies in Hz (``freq``, ``freq0``,
         ``freq1``); omega1 (rad/s) maps them to omega_z and tau."""

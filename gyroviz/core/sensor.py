@@ -31,7 +31,6 @@ from gyroviz.core.slowflow import integrate_states
 from gyroviz.errors import ParameterError, SimulationError
 
 
-
 def _settle_time(params: Params) -> float:
     c = min(c for c in (params.c1, params.c2, 1.0) if c > 0) if (params.c1 > 0 or params.c2 > 0) else 0.0
     if c <= 0:

@@ -6,7 +6,7 @@ Entity paths (besides the 3D tree of `gyroviz.viewer.entities`)::
     sensor/rate/{true, demodulated}     deg/s (or the unit asked for)
     sensor/error/error                  demodulated - true
     sensor/quadrature/quadrature        quadrature channel, read in the same unit
-    sensor/theta/{theta, envelope}      rad: theta and +-|Z2|
+    sensor/theta/{carrier, envelope, slowflow}   rad: theta, +-|Z2| demodulated, +-a2 of the slow flow
     sensor/profile                      the rate profile and calibration (markdown)
 """
 
@@ -29,7 +29,8 @@ PANELS = {
 }
 MAX_POINTS = 20_000
 COLORS = {"true": (230, 230, 230), "demodulated": (66, 165, 245), "error": (239, 83, 80),
-          "quadrature": (102, 187, 106), "theta": (245, 166, 35), "envelope": (250, 250, 250)}
+          "quadrature": (102, 187, 106), "theta": (245, 166, 35), "envelope": (250, 250, 250),
+          "slowflow": (171, 71, 188)}
 
 
 def describe(profile, omega1: float, unit: str) -> str:
@@ -70,8 +71,9 @@ def blueprint(unit: str):
 
 
 def save_sensor_view(path: str, run, dem, true, measured, quad, *, unit: str, calibration,
-                     max_points: int = MAX_POINTS) -> None:
-    """Write an .rrd of the sensor view of `run` (with its `rate` profile) to `path`."""
+                     slow_flow_a2=None, max_points: int = MAX_POINTS) -> None:
+    """Write an .rrd of the sensor view of `run` (with its `rate` profile) to `path`; with
+    `slow_flow_a2` (per sample of the run), the slow flow's envelope beside the demodulated one."""
     import rerun as rr
 
     from gyroviz.core.strobe import strobe
@@ -84,7 +86,7 @@ def save_sensor_view(path: str, run, dem, true, measured, quad, *, unit: str, ca
 
     def send(entity: str, idx, values, names, colors, minmax=False):
         # the carrier needs min/max aggregation: the viewer's default average draws it as 0
-        rr.log(entity, rr.SeriesLines(colors=colors, names=names, widths=[1.5] * len(names),
+        rr.log(entity, rr.SeriesLines(colors=colors, names=names, widths=[1.0 if minmax else 2.0] * len(names),
                                       aggregation_policy="MinMax" if minmax else None), static=True,
                recording=rec)
         rr.send_columns(entity, indexes=[rr.TimeColumn(E.TIMELINE_T, duration=t[idx]),
@@ -97,10 +99,13 @@ def save_sensor_view(path: str, run, dem, true, measured, quad, *, unit: str, ca
     send(f"{SENSOR}/error/error", slow, (measured - true)[slow], ["error"], [COLORS["error"]])
     send(f"{SENSOR}/quadrature/quadrature", slow, quad[slow], ["quadrature"], [COLORS["quadrature"]])
     fast = minmax_indices(run.theta, max_points)
-    send(f"{SENSOR}/theta/theta", fast, run.theta[fast], ["θ"], [COLORS["theta"]], minmax=True)
+    send(f"{SENSOR}/theta/carrier", fast, run.theta[fast], ["θ"], [COLORS["theta"]], minmax=True)
     env = np.abs(dem.Z2)
     send(f"{SENSOR}/theta/envelope", slow, np.column_stack([env[slow], -env[slow]]), ["±|Z₂|", "±|Z₂|"],
          [COLORS["envelope"]] * 2)
+    if slow_flow_a2 is not None:
+        send(f"{SENSOR}/theta/slowflow", slow, np.column_stack([slow_flow_a2[slow], -slow_flow_a2[slow]]),
+             ["±a₂ slow flow", "±a₂ slow flow"], [COLORS["slowflow"]] * 2)
 
     # 3D: the device as `gyroviz run` draws it, with the substrate's pose replaced by psi(t)
     psi = run.rate.psi(run.tau)
