@@ -53,12 +53,17 @@ def test_a_smooth_steps_envelope_from_the_full_model_follows_the_slow_flow_with_
     assert np.abs(dem.rate - y)[inner].max() < 2e-3 * np.abs(y).max()
 
 
-def test_the_quasi_static_scale_factor_of_the_full_model_is_the_slow_flows():
-    sf = sensor.scale_factor(FAST, 4e-4, n=5, rate_min=0.0)
+# a general rigid body (every j nonzero), the sense mistuned by 0.4 line widths and the drive detuned
+GENERAL = FAST.replace(j1=0.3, j2=-0.8, j3=0.8, j4=0.4, w=1.0001, sigma=5e-5)
+
+
+@pytest.mark.parametrize("params", [FAST, GENERAL], ids=["paper-j", "general-j"])
+def test_the_quasi_static_scale_factor_of_the_full_model_is_the_slow_flows(params):
+    sf = sensor.scale_factor(params, 4e-4, n=5, rate_min=0.0)
     cal = sf.calibration
     for wz in (1e-4, 4e-4):
-        run = simulate(FAST.replace(omega_z=wz), 6e4, progress=False)
-        dem = demodulate(run.tau, run.phi, run.theta, FAST.p, chi=cal.chi)
+        run = simulate(params.replace(omega_z=wz), 6e4, progress=False)
+        dem = demodulate(run.tau, run.phi, run.theta, params.p, chi=cal.chi)
         tail = run.tau > 5e4
         y_full = dem.rate[tail].mean()
         y_sf = np.interp(wz, sf.omega_z, sf.output)
@@ -80,17 +85,18 @@ def test_the_open_loop_linear_scale_factor_is_the_closed_form_and_amplitude_cont
     np.testing.assert_allclose(agc.a1[1:], agc.a1[0], rtol=1e-10)
 
 
-def test_the_small_signal_bandwidth_of_the_full_model_is_the_linearised_slow_flows():
-    cal = sensor.calibrate(FAST)
-    bw = sensor.bandwidth(FAST)
+@pytest.mark.parametrize("params", [FAST, GENERAL], ids=["paper-j", "general-j"])
+def test_the_small_signal_bandwidth_of_the_full_model_is_the_linearised_slow_flows(params):
+    cal = sensor.calibrate(params)
+    bw = sensor.bandwidth(params)
     nu = bw.nu_3db
-    H = sensor.transfer(FAST, [nu], cal=cal)[0]
+    H = sensor.transfer(params, [nu], cal=cal)[0]
     assert abs(H) == pytest.approx(1 / math.sqrt(2), rel=1e-6)
     amp = 1e-5
     periods = 5
-    run = simulate(FAST, periods * 2 * math.pi / nu + 3e4, progress=False,
+    run = simulate(params, periods * 2 * math.pi / nu + 3e4, progress=False,
                    rate=RateProfile.sine(amp, nu, tau0=3e4))
-    dem = demodulate(run.tau, run.phi, run.theta, FAST.p, chi=cal.chi)
+    dem = demodulate(run.tau, run.phi, run.theta, params.p, chi=cal.chi)
     last = run.tau > run.tau[-1] - 2 * 2 * math.pi / nu
     s = run.tau[last] - 3e4
     basis = np.column_stack([np.sin(nu * s), np.cos(nu * s), np.ones_like(s)])
