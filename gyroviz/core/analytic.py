@@ -13,6 +13,7 @@ in A1, A2. The derivatives are exact: A' is the slow flow itself and A'' = J A'.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -114,7 +115,7 @@ def analytic_solution(envelope: Envelope, tau=None, *, harmonics: str | None = N
         x = envelope.state
     else:
         tau = np.asarray(tau, dtype=float)
-        tol = {"rtol": envelope.stats.rtol, "atol": envelope.stats.atol} if envelope.stats else {}
+        tol: dict[str, Any] = {"rtol": envelope.stats.rtol, "atol": envelope.stats.atol} if envelope.stats else {}
         x = slow_flow(params, tau=tau, equations=envelope.equations, refined=envelope.refined, **tol).state
     q = mod.coefficients(params, equations=envelope.equations, refined=envelope.refined)
     dx = mod.field_real(x, q)

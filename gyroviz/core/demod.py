@@ -110,9 +110,8 @@ def demodulate(tau, phi, theta, p: float, *, chi: float = 0.0, method: str = "bu
     `chi` is the demodulation phase, from `gyroviz.core.sensor.calibrate` (0: the channels are
     the parts of theta in phase and in quadrature with the drive angle).
     """
-    kw = {"method": method, "cutoff": cutoff, "samples_per_period": samples_per_period}
-    Z1 = baseband(tau, phi, p, **kw)
-    Z2 = baseband(tau, theta, p, **kw)
+    Z1 = baseband(tau, phi, p, method=method, cutoff=cutoff, samples_per_period=samples_per_period)
+    Z2 = baseband(tau, theta, p, method=method, cutoff=cutoff, samples_per_period=samples_per_period)
     mag = np.abs(Z1)
     ref = np.where(mag > 0, np.conj(Z1) / np.where(mag > 0, mag, 1.0), 1.0)
     S = Z2 * ref * np.exp(1j * chi)

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import csv
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -223,7 +224,7 @@ class RateProfile:
         """A profile from a mapping ``{"kind": ..., name: value, ...}`` (nondimensional)."""
         spec = dict(spec)
         kind = spec.pop("kind", None)
-        makers = {"constant": cls.constant, "step": cls.step, "ramp": cls.ramp, "sine": cls.sine,
+        makers: dict[str, Callable[..., RateProfile]] = {"constant": cls.constant, "step": cls.step, "ramp": cls.ramp, "sine": cls.sine,
                   "chirp": cls.chirp, "table": cls.table}
         if kind not in makers:
             raise ParameterError(f"rate profile: kind={kind!r} is not allowed; allowed: {', '.join(makers)}")

@@ -246,7 +246,7 @@ def scale_factor(params: Params, rate_max: float, *, n: int = 41, agc: bool = Fa
     for side in (range(i0, m), range(i0, -1, -1)):
         idx = list(side)
         x, f0 = cal.x0, params.f0
-        reached = []
+        reached: list[int] = []
         for i in idx:
             pt = steady_point(params, grid[i], x, agc_a1=a1_ref, f0=f0)
             if pt.escaped:
