@@ -122,3 +122,14 @@ def test_bad_inputs_get_one_line():
         sensor.scale_factor(FAST, -1)
     with pytest.raises(ParameterError, match="method='mean' is not allowed"):
         baseband(np.arange(10.0), np.zeros(10), 1.0, method="mean")
+
+
+def test_an_amplitude_loop_settles_on_the_ideal_amplitude_control_steady_state():
+    p = Params()  # the paper's case: open loop, the drive is drained at omega_z ~ c
+    wz = 6.64e-5
+    st = sensor.step_response(p, wz, agc_time=2e4, duration=3e6, samples=4001)
+    ideal = sensor.scale_factor(p, wz, n=5, rate_min=0.0, agc=True)
+    open_loop = sensor.scale_factor(p, wz, n=5, rate_min=0.0)
+    assert st.output[-1] == pytest.approx(ideal.output[-1], rel=1e-4)
+    assert st.f0[-1] == pytest.approx(ideal.f0[-1], rel=1e-4)
+    assert abs(ideal.output[-1] - open_loop.output[-1]) > 0.1 * ideal.output[-1]

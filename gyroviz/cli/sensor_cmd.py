@@ -58,7 +58,9 @@ def register(sub) -> None:
                        description="The slow flow's rate-channel output after a smooth step of the rate.")
     _common(p)
     p.add_argument("--step", type=float, metavar="R", help="final rate in --unit (default: a third of full scale)")
-    p.add_argument("--rise", type=float, metavar="S", help="rise time of the step in s (default: c2 / 5 in tau)")
+    p.add_argument("--rise", type=float, metavar="S", help="rise time of the step in s (default: 0.2/c2 in tau)")
+    p.add_argument("--agc-time", type=float, metavar="S",
+                   help="hold the drive amplitude by an integrating loop on f0 with this time constant (s)")
     p.set_defaults(func=run_step)
 
     p = sub.add_parser("bandwidth", help="gain and phase vs rate frequency; -3 dB point; mechanical estimate",
@@ -263,14 +265,15 @@ def run_step(args) -> int:
     R = _full_scale(args, params)
     step = R / 3 if args.step is None else args.step * UNITS[args.unit] / params.omega1
     rise = None if args.rise is None else args.rise * params.omega1
-    st = sensor.step_response(params, step, rise=rise)
+    agc = None if args.agc_time is None else args.agc_time * params.omega1
+    st = sensor.step_response(params, step, rise=rise, agc_time=agc)
     w1 = params.omega1
     out = {
         "params_source": params_source(args), "unit": args.unit,
         "step": float(step * w1 / UNITS[args.unit]), "rise_s_of_step": st.profile.values["rise"] / w1,
         "rise_time_s": st.rise_time / w1, "overshoot": st.overshoot, "settling_time_s": st.settling_time / w1,
         "ringing_hz": st.ringing * w1 / (2 * math.pi), "beat_hz": st.beat * w1 / (2 * math.pi),
-        "final_output_rad": st.final,
+        "final_output_rad": st.final, "agc_time_s": args.agc_time,
     }
     if args.figure:
         import matplotlib
@@ -290,8 +293,9 @@ def run_step(args) -> int:
     if args.json:
         print_json(out)
         return 0
+    loop = "" if args.agc_time is None else f", amplitude loop on f0 ({args.agc_time:g} s)"
     print(f"gyroviz step-response: {out['params_source']}, step to {out['step']:.4g} {args.unit} "
-          f"(rise {out['rise_s_of_step']:.3g} s)")
+          f"(rise {out['rise_s_of_step']:.3g} s){loop}")
     for key, label, unit in (("rise_time_s", "rise time 10-90 %", "s"), ("overshoot", "overshoot", ""),
                              ("settling_time_s", "settling (2 %)", "s"), ("ringing_hz", "ringing", "Hz"),
                              ("beat_hz", "beat (linearised slow flow)", "Hz")):

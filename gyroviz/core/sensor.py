@@ -302,6 +302,34 @@ class StepResponse:
     beat: float
     profile: RateProfile
     calibration: Calibration
+    f0: np.ndarray | None = None  # the drive torque over time, with an amplitude loop
+
+
+def _agc_flow(params: Params, profile: RateProfile, x0: np.ndarray, tau: np.ndarray, agc_time: float):
+    """The slow flow with an integrating amplitude loop on f0 (time constant `agc_time`):
+    f0' = f0 (a1_ref - a1) / (a1_ref agc_time), a1_ref the drive amplitude at rest. Returns the
+    states (n, 4) and f0 (n,)."""
+    from scipy.integrate import solve_ivp
+
+    q1 = mod.coefficients(params.replace(omega_z=1.0))
+    a1_ref = 2 * math.hypot(x0[0], x0[1])
+    j2, j3, j4 = q1[mod.K2], q1[mod.K3], params.j4
+
+    def f(t, z):
+        wz, dwz = profile.evaluate(np.array([t]))
+        q = q1.copy()
+        q[mod.K2], q[mod.K3], q[mod.F0] = j2 * wz[0], j3 * wz[0], z[4]
+        d = mod.field_real(z[:4], q)
+        e1, e2 = 0.25 * j4 * dwz[0], 0.5 * dwz[0]  # the Euler torque, as in the slow flow
+        d = d + np.array([-e1 * z[3], e1 * z[2], -e2 * z[1], e2 * z[0]])
+        a1 = 2 * math.hypot(z[0], z[1])
+        return np.concatenate([d, [z[4] * (a1_ref - a1) / (a1_ref * agc_time)]])
+
+    sol = solve_ivp(f, (tau[0], tau[-1]), np.concatenate([x0, [params.f0]]), t_eval=tau, rtol=1e-9,
+                    atol=1e-14, method="RK45")
+    if not sol.success:
+        raise SimulationError(f"the slow flow with the amplitude loop failed: {sol.message}")
+    return sol.y[:4].T, sol.y[4]
 
 
 def _crossing(tau, y, level):
@@ -315,22 +343,30 @@ def _crossing(tau, y, level):
 
 
 def step_response(params: Params, rate: float, *, rise: float | None = None, duration: float | None = None,
-                  settle_band: float = 0.02, samples: int = 20001) -> StepResponse:
+                  settle_band: float = 0.02, samples: int = 20001, agc_time: float | None = None) -> StepResponse:
     """Step response of the slow flow from the settled state at rest to the rate `rate`.
 
     `rise` (tau, default a tenth of the sense time 2/c2) is the step's rise time; `duration`
-    (default 12 sense times) the length after the step's start.
+    (default 12 sense times) the length after the step's start. With `agc_time` (tau), an
+    integrating amplitude loop on f0 of that time constant holds the drive amplitude.
     """
-    cal = calibrate(params)
+    if agc_time is not None and not (math.isfinite(agc_time) and agc_time > 0):
+        raise ParameterError(f"agc_time={agc_time!r} is not allowed: a time constant > 0 (tau)")
+    cal = calibrate(params, agc=agc_time is not None)
     c = params.c2 if params.c2 > 0 else params.c1
     rise = 0.2 / c if rise is None else float(rise)
     duration = 24.0 / c if duration is None else float(duration)
     profile = RateProfile.step(0.0, rate, rise=rise, tau0=0.0)
     tau = np.linspace(0.0, duration, samples)
-    q = mod.coefficients(params.replace(omega_z=1.0))
-    x, _ = integrate_states(q, cal.x0, tau, 1e-10, 1e-14, rate=profile.packed, j4=params.j4)
+    f0_t = None
+    if agc_time is None:
+        q = mod.coefficients(params.replace(omega_z=1.0))
+        x, _ = integrate_states(q, cal.x0, tau, 1e-10, 1e-14, rate=profile.packed, j4=params.j4)
+        final_pt = steady_point(params, rate, x[-1])
+    else:
+        x, f0_t = _agc_flow(params, profile, cal.x0, tau, float(agc_time))
+        final_pt = steady_point(params, rate, x[-1], agc_a1=2 * math.hypot(*cal.x0[:2]), f0=float(f0_t[-1]))
     y = output(x, cal.chi).real
-    final_pt = steady_point(params, rate, x[-1])
     yf = float(output(final_pt.x, cal.chi).real)
     sign = 1.0 if yf >= 0 else -1.0
     ys = sign * y
@@ -349,10 +385,10 @@ def step_response(params: Params, rate: float, *, rise: float | None = None, dur
     if cross.size >= 3:
         tt = tau[after][cross]
         ringing = float(2 * math.pi / np.mean(tt[2:] - tt[:-2]))
-    ev = np.linalg.eigvals(mod.jacobian(final_pt.x, _q(params, rate)))
+    ev = np.linalg.eigvals(mod.jacobian(final_pt.x, _q(params, rate, final_pt.f0)))
     osc = ev[np.abs(ev.imag) > 1e-12 * max(1e-300, np.abs(ev).max())]
     beat = float(abs(osc[np.argmax(osc.real)].imag)) if osc.size else math.nan
-    return StepResponse(tau, y, yf, t90 - t10, overshoot, settling, ringing, beat, profile, cal)
+    return StepResponse(tau, y, yf, t90 - t10, overshoot, settling, ringing, beat, profile, cal, f0_t)
 
 
 # ---- bandwidth ----------------------------------------------------------------------------
