@@ -16,6 +16,9 @@ Kinds (tau0 is where the change begins):
 - ``chirp``: w0 + A sin(phase), the angular frequency rising linearly from nu0 to nu1 over
   [tau0, tau0 + T], then held at nu1.
 - ``table``: piecewise linear through (tau_k, w_k), constant beyond the ends.
+
+numba's cache of the integrator watches only gyroviz/core/dop853.py: after an edit of
+`rate_of`, touch that file so that the integrators are compiled again.
 """
 
 from __future__ import annotations
