@@ -141,12 +141,19 @@ def figure5(plt, sweep_model: str = "cubic", sweep_points: int = 25,
     so the hysteresis loops the figure shows do not depend on the grid.
     """
     from gyroviz.core.response import frequency_response
+    from gyroviz.core.parallel import run_threads
     from gyroviz.core.sweep import on_state, sweep, unvisited
     from gyroviz.presets import preset
 
     fig, axes = plt.subplots(1, 2, figsize=(9.0, 3.9), sharex=True)
     grid = np.linspace(sigma[0], sigma[1], 1201)
     sw_sigma = np.linspace(-2.0e-4, 0.8e-4, sweep_points)
+    cases = [(n, d) for n in ("paper-small-damping", "paper-large-damping") for d in ("up", "down")]
+    if progress:
+        progress(f"{len(cases)} sweeps with the {sweep_model} model, on threads")
+    # the four sweeps are independent: on every core at once
+    sweeps = dict(zip(cases, run_threads([lambda n=n, d=d: sweep(preset(n), sw_sigma, d, sweep_model, progress=False)
+                                          for n, d in cases])))
     for name, color in (("paper-small-damping", GREY), ("paper-large-damping", BLACK)):
         params = preset(name)
         b = frequency_response(params, grid)
@@ -161,15 +168,16 @@ def figure5(plt, sweep_model: str = "cubic", sweep_points: int = 25,
                 ax.plot(b.hopf[:, 0], b.hopf[:, k], "D", mfc=color, mec=color, ms=3.5, zorder=5)
         runs = []
         for direction, marker in (("up", "^"), ("down", "v")):
-            if progress:
-                progress(f"{name}: {direction}-sweep with the {sweep_model} model")
-            runs.append((sweep(params, sw_sigma, direction, sweep_model), marker))
+            runs.append((sweeps[name, direction], marker))
+        starts = []
         for sig0, a1, P1, a2, P2 in unvisited(b, [sw for sw, _ in runs]):
             start = on_state(params, sig0, a1, P1, a2, P2)
             for direction, side in (("down", sw_sigma < sig0), ("up", sw_sigma > sig0)):
                 if progress:
                     progress(f"{name}: {direction}-sweep from the branch at sigma = {sig0:.3g}")
-                runs.append((sweep(start, np.concatenate([[sig0], sw_sigma[side]]), direction, sweep_model), "s"))
+                starts.append(lambda start=start, sig0=sig0, side=side, direction=direction: sweep(
+                    start, np.concatenate([[sig0], sw_sigma[side]]), direction, sweep_model, progress=False))
+        runs += [(sw, "s") for sw in run_threads(starts)]
         for sw, marker in runs:
             for ax, a, rng in ((axes[0], sw.a1, sw.a1_range), (axes[1], sw.a2, sw.a2_range)):
                 # a step that never settles because the motion is modulated shows its range
