@@ -76,8 +76,9 @@ def save_sensor_view(path: str, run, dem, true, measured, quad, *, unit: str, ca
     `slow_flow_a2` (per sample of the run), the slow flow's envelope beside the demodulated one."""
     import rerun as rr
 
+    from gyroviz.core.exaggeration import auto_factors
     from gyroviz.core.strobe import strobe
-    from gyroviz.viewer.motion import TIMELINE_STROBE, auto_factors, log_motion
+    from gyroviz.viewer.motion import TIMELINE_STROBE, log_motion
 
     rec = rr.RecordingStream("gyroviz-sensor", recording_id=f"sensor-{run.rate.kind}")
     rec.save(path, default_blueprint=blueprint(unit))
