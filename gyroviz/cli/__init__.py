@@ -30,7 +30,7 @@ NEGATIVE_NUMBER = re.compile(r"^-(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?$")
 
 COMMANDS = ("simulate", "presets", "response", "sweep", "figures", "mesh", "device",
             "run", "view", "snapshot", "replay", "compare", "list", "recover", "clean", "export",
-            "movie", "study")
+            "movie", "study", "sensor")
 
 
 # module -> the (command, help) pairs its `register` adds, as `gyroviz --help` lists them;
@@ -54,6 +54,10 @@ SUMMARIES: dict[str, tuple[tuple[str, str], ...]] = {
     "export": (("export", "write a recording's samples as CSV, Parquet or NumPy .npz"),),
     "study": (("study", "maps over 1-3 parameters: steady states, transients, basins (Dask, Zarr)"),),
     "movie": (("movie", "write an MP4 (and GIF) of a run: 3D device and envelopes with a moving cursor"),),
+    "sensor": (("sensor", "run a rate profile; demodulated rate and quadrature against the true rate"),
+               ("scale-factor", "steady output vs rate: scale factor, nonlinearity, full-scale range"),
+               ("step-response", "rise time, overshoot, settling and ringing after a rate step"),
+               ("bandwidth", "gain and phase vs rate frequency; -3 dB point; mechanical estimate")),
 }
 
 

@@ -119,7 +119,7 @@ def analytic_solution(envelope: Envelope, tau: ArrayLike | None = None, *, harmo
         x = envelope.state
     else:
         tau = np.asarray(tau, dtype=float)
-        tol = {"rtol": envelope.stats.rtol, "atol": envelope.stats.atol} if envelope.stats else {}
+        tol: dict[str, Any] = {"rtol": envelope.stats.rtol, "atol": envelope.stats.atol} if envelope.stats else {}
         x = slow_flow(params, tau=tau, equations=envelope.equations, refined=envelope.refined, **tol).state
     q = mod.coefficients(params, equations=envelope.equations, refined=envelope.refined)
     dx = mod.field_real(x, q)
