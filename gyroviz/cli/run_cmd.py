@@ -59,9 +59,8 @@ def _positive(name: str, value):
 def run(args) -> int:
     from gyroviz.core.simulate import simulate
     from gyroviz.recording import Recorder
-    from gyroviz.viewer import open_sink
     from gyroviz.viewer import log as vlog
-    from gyroviz.viewer.sink import deferred
+    from gyroviz.viewer.sink import deferred, plan_sink
     from gyroviz.viewer.show import show_run
 
     t_wall = time.perf_counter()
@@ -84,25 +83,32 @@ def run(args) -> int:
     recorder = Recorder(args.out, args.name, params=params, preset=args.preset, model=args.model, solver=solver,
                         config={"command": "run", "preset": args.preset, "config": args.config, "set": args.sets},
                         exaggerate=k)
-    # the layout follows the logged data (units, ranges), so it is sent after logging
-    sink = None if deferred(args) else open_sink(args, recorder.name, recordings_dir=args.out)
+    # Every check of the sink is made before simulating (a bad --connect fails at once); rerun
+    # itself is imported while the integration runs, which leaves the interpreter free. The
+    # layout follows the logged data (units, ranges), so it is sent after logging.
+    plan = None if deferred(args) else plan_sink(args, recorder.name, recordings_dir=args.out)
+    sink = None
     try:
         with recorder:
-            result = simulate(params, tau_end, model=args.model, samples_per_period=args.samples_per_period,
-                              rtol=args.rtol, atol=args.atol, callback=recorder.on_samples)
+            with _beside(_preload if plan is not None else None):
+                result = simulate(params, tau_end, model=args.model, samples_per_period=args.samples_per_period,
+                                  rtol=args.rtol, atol=args.atol, callback=recorder.on_samples)
             mcap = recorder.finish(result, envelope)
         steady, beat = _report(result, envelope, mcap)
-        if sink is None:  # no viewer and no --save: the MCAP is enough, `gyroviz view` rebuilds the .rrd
+        if plan is None:  # no viewer and no --save: the MCAP is enough, `gyroviz view` rebuilds the .rrd
             print(f"  viewer: none ({'--headless' if args.headless else 'no display'}); show it with: gyroviz view "
                   f"{mcap}   (rebuilds the viewer file from the recording)")
             print(f"  done in {time.perf_counter() - t_wall:.1f} s")
             return 0
+        sink = plan.open()
         info = show_run(sink, result, envelope, branches, exaggerate=k, exaggerate_turn=kt, analytic=args.analytic,
                         max_points=max_points, max_transforms=max_transforms, steady=steady, beat=beat,
                         name=f"{recorder.name} · {preset.name}", notes=[f"recording: {mcap}", *notes])
     except BaseException:
         if sink is not None:
             sink.abort()
+        elif plan is not None:
+            plan.abort()
         raise
     print(f"  viewer: {info.decimation}; 3D angles ×{k:g}, substrate turn ×{kt:g} (1 = true scale); "
           f"logged in {info.elapsed_s:.1f} s")
@@ -110,6 +116,48 @@ def run(args) -> int:
     sink.finish()
     print(f"  done in {time.perf_counter() - t_wall:.1f} s")
     return 0
+
+
+def _preload() -> None:
+    """Import what showing the run needs (rerun above all, about a second): called on a
+    thread while the compiled integrator runs without the interpreter lock."""
+    import rerun  # noqa: F401
+
+    import gyroviz.core.beat  # noqa: F401
+    import gyroviz.core.residual  # noqa: F401
+    import gyroviz.core.strobe  # noqa: F401
+    import gyroviz.geometry.clearance  # noqa: F401
+    import gyroviz.viewer.blueprint  # noqa: F401
+    import gyroviz.viewer.response  # noqa: F401
+    import gyroviz.viewer.summary  # noqa: F401
+
+
+class _beside:
+    """``with _beside(fn):`` runs `fn` on a daemon thread during the block, joined at its end
+    (an import that fails there is raised again where it is needed; it is not raised here)."""
+
+    def __init__(self, fn) -> None:
+        import threading
+
+        self._thread = threading.Thread(target=self._call, args=(fn,), name="gyroviz-preload", daemon=True) \
+            if fn is not None else None
+
+    @staticmethod
+    def _call(fn) -> None:
+        try:
+            fn()
+        except Exception:  # noqa: BLE001 - the import is repeated, and reported, where it is used
+            pass
+
+    def __enter__(self) -> "_beside":
+        if self._thread is not None:
+            self._thread.start()
+        return self
+
+    def __exit__(self, *exc) -> bool:
+        if self._thread is not None and exc[0] is None:
+            self._thread.join()
+        return False
 
 
 def _slow_flow(params, tau_end: float):

@@ -7,10 +7,29 @@
 Meshes are in metres, each in the frame it turns in (see `gyroviz.geometry.meshes`).
 """
 
-from gyroviz.geometry.device import DeviceDesign, design, device_params
-from gyroviz.geometry.geometry import GEOMETRY_KEYS, OPERATION_KEYS, Geometry, Operation, load_toml, to_toml
-from gyroviz.geometry.mass import MassProperties, body_mass, mass_properties
-from gyroviz.geometry.meshes import BODIES, COLORS, Part, build_meshes, build_parts, export_glb, load_glb
+import importlib
+
+# Names -> submodule, imported on first use: `Geometry` alone (the 3D view's clearance check)
+# must not pay for trimesh, which the meshes and mass properties need.
+_WHERE = {
+    **dict.fromkeys(("DeviceDesign", "design", "device_params"), "device"),
+    **dict.fromkeys(("GEOMETRY_KEYS", "OPERATION_KEYS", "Geometry", "Operation", "load_toml", "to_toml"), "geometry"),
+    **dict.fromkeys(("MassProperties", "body_mass", "mass_properties"), "mass"),
+    **dict.fromkeys(("BODIES", "COLORS", "Part", "build_meshes", "build_parts", "export_glb", "load_glb"), "meshes"),
+}
+
+
+def __getattr__(name: str):
+    if name in _WHERE:
+        value = getattr(importlib.import_module(f"gyroviz.geometry.{_WHERE[name]}"), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'gyroviz.geometry' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted([*globals(), *_WHERE])
+
 
 MESH_UNIT = "m"
 

@@ -101,10 +101,54 @@ def drawn_meshes(gap_um: float | None = None) -> tuple[dict[str, BodyMesh], str]
     `gap_um` deep (None: the true geometry)."""
     if gap_um is None:
         return device_meshes()
+    true, source = device_meshes()
+    cached = _cached_drawn(gap_um, true)
+    if cached is not None:
+        return cached, f"{source}, gap drawn {gap_um:g} um"
+    out = _build_drawn(gap_um, true)
+    _store_drawn(gap_um, out)
+    return out, f"{source}, gap drawn {gap_um:g} um"
+
+
+_MESH_FIELDS = ("positions", "normals", "vertex_colors")
+
+
+def _drawn_path(gap_um: float):
+    from gyroviz.device_cache import _key, cache_dir
+
+    return cache_dir() / f"drawn-meshes-{_key()}-gap{gap_um!r}.npz"
+
+
+def _cached_drawn(gap_um: float, true: dict) -> dict[str, BodyMesh] | None:
+    """The meshes drawn with the gap `gap_um` from the user's cache folder (None if absent
+    or damaged): building them needs trimesh, most of a second; they depend only on the
+    geometry code and data, which name the file (as `gyroviz.device_cache` does)."""
+    try:
+        with np.load(_drawn_path(gap_um)) as z:
+            return {body: BodyMesh(body, *(z[f"{body}.{f}"] for f in _MESH_FIELDS[:2]), m.color,
+                                   z[f"{body}.vertex_colors"])
+                    for body, m in true.items()}
+    except Exception:  # noqa: BLE001 - any damage to a cache file means: build again
+        return None
+
+
+def _store_drawn(gap_um: float, meshes: dict[str, BodyMesh]) -> None:
+    try:
+        import os
+
+        path = _drawn_path(gap_um)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp.npz")
+        np.savez(tmp, **{f"{b}.{f}": getattr(m, f) for b, m in meshes.items() for f in _MESH_FIELDS})
+        os.replace(tmp, path)
+    except OSError:  # a folder that cannot be written only costs the time
+        pass
+
+
+def _build_drawn(gap_um: float, true: dict) -> dict[str, BodyMesh]:
     from gyroviz.geometry import COLORS as part_colors
     from gyroviz.geometry import Geometry, build_parts
 
-    true, source = device_meshes()
     bodies: dict[str, list] = {}
     for part in build_parts(Geometry().replace(gap=gap_um)).values():
         bodies.setdefault(part.body, []).append(part)
@@ -115,7 +159,7 @@ def drawn_meshes(gap_um: float | None = None) -> tuple[dict[str, BodyMesh], str]
                              np.concatenate([m.normals for m in soups]), true[body].color,
                              np.concatenate([np.tile(np.array(m.color, np.uint8), (len(m.positions), 1))
                                              for m in soups]))
-    return out, f"{source}, gap drawn {gap_um:g} um"
+    return out
 
 
 @dataclass(frozen=True)

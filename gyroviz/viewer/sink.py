@@ -347,6 +347,8 @@ def open_sink(args: argparse.Namespace, name: str, *, blueprint=None, recordings
               application_id: str = APPLICATION_ID, say: Callable[[str], None] = print) -> Sink:
     """Open the Rerun sink that the viewer flags of `args` ask for (see the module doc).
 
+    The same as ``plan_sink(args, name, ...).open(blueprint)``.
+
     Parameters
     ----------
     args : argparse.Namespace
@@ -370,27 +372,96 @@ def open_sink(args: argparse.Namespace, name: str, *, blueprint=None, recordings
     RecordingError
         The .rrd exists already, or nothing listens at the --connect URL.
     """
-    import rerun as rr
+    return plan_sink(args, name, recordings_dir=recordings_dir, application_id=application_id, say=say).open(blueprint)
 
+
+@dataclass
+class SinkPlan:
+    """A sink decided and checked, not yet open: what `plan_sink` returns.
+
+    Every check that can fail has been made (a --save file is reserved as its ``.part``, a
+    --connect URL answers, a --serve server runs), but rerun is not imported yet, so the
+    import can overlap other work (the integration). `open` makes the `Sink`; `abort`
+    releases what was reserved.
+    """
+
+    mode: str
+    name: str
+    application_id: str
+    say: Callable[[str], None] = field(default=print, repr=False)
+    path: Path | None = None
+    url: str | None = None
+    reason: str = ""
+    serve_for: float | None = None
+    _part: Path | None = field(default=None, repr=False)
+    _lock_fd: int | None = field(default=None, repr=False)
+    _server: subprocess.Popen | None = field(default=None, repr=False)
+    _web_url: str | None = field(default=None, repr=False)
+
+    def open(self, blueprint=None) -> Sink:
+        """Import rerun, create the recording stream and connect it to the planned sink."""
+        import rerun as rr
+
+        rec = rr.RecordingStream(self.application_id, recording_id=self.name)
+        say = self.say
+        if self.mode == "connect":
+            rec.connect_grpc(self.url, default_blueprint=blueprint)
+            return Sink(rec, "connect", url=self.url, reason=self.reason, say=say)
+        if self.mode == "serve":
+            rec.connect_grpc(self.url, default_blueprint=blueprint)
+            return Sink(rec, "serve", url=self.url, reason=self.reason, serve_for=self.serve_for, say=say,
+                        _server=self._server, _web_url=self._web_url)
+        if self.mode == "stdout":
+            rec.stdout(default_blueprint=blueprint)
+            return Sink(rec, "stdout", reason=self.reason, say=say)
+        if self.mode == "spawn":
+            rr.spawn(port=DEFAULT_VIEWER_PORT, connect=True, hide_welcome_screen=True,
+                     executable_path=rerun_executable(), recording=rec, default_blueprint=blueprint)
+            return Sink(rec, "spawn", url=self.url, reason=self.reason, say=say)
+        try:
+            rec.save(self._part, default_blueprint=blueprint)
+        except Exception as exc:  # noqa: BLE001 - the SDK's own errors: one line, no partial file left
+            self.abort()
+            raise RecordingError(f"cannot write {self.path}: {exc}") from None
+        return Sink(rec, "save", path=self.path, reason=self.reason, say=say, _part=self._part,
+                    _lock_fd=self._lock_fd)
+
+    def abort(self) -> None:
+        """Release the reserved ``.part`` and stop a started server (the plan is not opened)."""
+        if self._lock_fd is not None:
+            os.close(self._lock_fd)
+            self._lock_fd = None
+        if self._part is not None:
+            self._part.unlink(missing_ok=True)
+            self._part = None
+        if self._server is not None:
+            stop_process(self._server)
+            self._server = None
+
+
+def plan_sink(args: argparse.Namespace, name: str, *, recordings_dir: str | Path = "recordings",
+              application_id: str = APPLICATION_ID, say: Callable[[str], None] = print) -> SinkPlan:
+    """Decide and check the sink of `args` without importing rerun (see `SinkPlan`).
+
+    Parameters and errors are those of `open_sink`.
+    """
     opt = lambda key, default=None: getattr(args, key, default)  # noqa: E731
-    rec = rr.RecordingStream(application_id, recording_id=name)
+    plan = lambda mode, **kw: SinkPlan(mode, name, application_id, say, **kw)  # noqa: E731
     connect = opt("connect")
     if connect is not None or opt("url"):
         url = _grpc_url(connect if isinstance(connect, str) else opt("url"))
         _require_listening(url)
-        rec.connect_grpc(url, default_blueprint=blueprint)
-        return Sink(rec, "connect", url=url, reason="--connect", say=say)
+        return plan("connect", url=url, reason="--connect")
     if opt("serve"):
-        return _open_serve(rec, args, blueprint, say)
+        bind = opt("bind", "127.0.0.1")
+        server, url, web = start_web_server(bind, opt("grpc_port", DEFAULT_SERVE_PORT), opt("web_port", DEFAULT_WEB_PORT))
+        return plan("serve", url=url, reason=f"--serve on {bind}", serve_for=opt("serve_for"), _server=server,
+                    _web_url=web)
     if opt("stdout"):
-        rec.stdout(default_blueprint=blueprint)
-        return Sink(rec, "stdout", reason="--stdout", say=say)
+        return plan("stdout", reason="--stdout")
     save = opt("save")
     if save is None and not opt("headless") and has_display():
-        url = f"rerun+http://127.0.0.1:{DEFAULT_VIEWER_PORT}/proxy"
-        rr.spawn(port=DEFAULT_VIEWER_PORT, connect=True, hide_welcome_screen=True, executable_path=rerun_executable(),
-                 recording=rec, default_blueprint=blueprint)
-        return Sink(rec, "spawn", url=url, reason="display found", say=say)
+        return plan("spawn", url=f"rerun+http://127.0.0.1:{DEFAULT_VIEWER_PORT}/proxy", reason="display found")
     if save is not None:
         path, reason = Path(save), f"--save {save}"
         if path.suffix != ".rrd":
@@ -398,10 +469,12 @@ def open_sink(args: argparse.Namespace, name: str, *, blueprint=None, recordings
     else:
         path = Path(recordings_dir) / f"{name}.rrd"
         reason = "--headless" if opt("headless") else "no display (DISPLAY and WAYLAND_DISPLAY are unset)"
-    return _open_file(rec, path, blueprint, reason, say)
+    part, fd = _reserve_file(path)
+    return plan("save", path=path, reason=reason, _part=part, _lock_fd=fd)
 
 
-def _open_file(rec, path: Path, blueprint, reason: str, say) -> Sink:
+def _reserve_file(path: Path) -> tuple[Path, int]:
+    """Create ``PATH.part`` exclusively and hold its lock; refuse an existing `path`."""
     from gyroviz.recording.lock import hold
 
     part = path.with_name(path.name + ".part")
@@ -424,13 +497,7 @@ def _open_file(rec, path: Path, blueprint, reason: str, say) -> Sink:
     except OSError as exc:
         raise RecordingError(f"cannot write {path}: {exc.strerror or exc}") from None
     hold(fd)  # `gyroviz list` and `clean` see the .rrd.part is live
-    try:
-        rec.save(part, default_blueprint=blueprint)
-    except Exception as exc:  # noqa: BLE001 - the SDK's own errors: one line, no partial file left
-        os.close(fd)
-        part.unlink(missing_ok=True)
-        raise RecordingError(f"cannot write {path}: {exc}") from None
-    return Sink(rec, "save", path=path, reason=reason, say=say, _part=part, _lock_fd=fd)
+    return part, fd
 
 
 def _grpc_url(value: str | None) -> str:
@@ -451,15 +518,6 @@ def _require_listening(url: str, timeout: float = 2.0) -> None:
         socket.create_connection((host, port), timeout=timeout).close()
     except OSError:
         raise RecordingError(f"no viewer listens at {url}; start one with `rerun` (or drop --connect)") from None
-
-
-def _open_serve(rec, args, blueprint, say) -> Sink:
-    bind = getattr(args, "bind", "127.0.0.1")
-    server, url, web = start_web_server(bind, getattr(args, "grpc_port", DEFAULT_SERVE_PORT),
-                                        getattr(args, "web_port", DEFAULT_WEB_PORT))
-    rec.connect_grpc(url, default_blueprint=blueprint)
-    return Sink(rec, "serve", url=url, reason=f"--serve on {bind}", serve_for=getattr(args, "serve_for", None),
-                say=say, _server=server, _web_url=web)
 
 
 def _port_busy(host: str, port: int) -> bool:
