@@ -57,6 +57,7 @@ def _positive(name: str, value):
 
 
 def run(args) -> int:
+    from gyroviz.cli.simulate_cmd import settings_from_args
     from gyroviz.core.simulate import simulate
     from gyroviz.recording import Recorder
     from gyroviz.viewer import log as vlog
@@ -66,6 +67,7 @@ def run(args) -> int:
     t_wall = time.perf_counter()
     params = params_from_args(args)
     tau_end = tau_end_from_args(args)
+    settings = settings_from_args(args, tau_end)  # every solver option checked before any work
     preset = get_preset(args.preset)
     max_points = _positive("max-points", args.max_points) or vlog.MAX_POINTS
     max_transforms = _positive("max-transforms", args.max_transforms) or vlog.MAX_TRANSFORMS
@@ -79,8 +81,7 @@ def run(args) -> int:
     k, kt = _exaggeration(args, params, tau_end, envelope)
     branches = _response(params, envelope, notes)
 
-    solver = {"tau_end": tau_end, "samples_per_period": args.samples_per_period, "rtol": args.rtol, "atol": args.atol}
-    recorder = Recorder(args.out, args.name, params=params, preset=args.preset, model=args.model, solver=solver,
+    recorder = Recorder(args.out, args.name, params=params, preset=args.preset, solver=settings,
                         config={"command": "run", "preset": args.preset, "config": args.config, "set": args.sets},
                         exaggerate=k)
     # Every check of the sink is made before simulating (a bad --connect fails at once); rerun
@@ -91,8 +92,7 @@ def run(args) -> int:
     try:
         with recorder:
             with _beside(_preload if plan is not None else None):
-                result = simulate(params, tau_end, model=args.model, samples_per_period=args.samples_per_period,
-                                  rtol=args.rtol, atol=args.atol, callback=recorder.on_samples)
+                result = simulate(params, settings=settings, callback=recorder.on_samples)
             mcap = recorder.finish(result, envelope)
         steady, beat = _report(result, envelope, mcap)
         if plan is None:  # no viewer and no --save: the MCAP is enough, `gyroviz view` rebuilds the .rrd

@@ -53,30 +53,34 @@ def _duration(seconds: float) -> str:
     return f"{seconds * 1e3:.4g} ms" if seconds < 1 else f"{seconds:.4g} s"
 
 
-def _simulate_recorded(args, params, tau_end):
+def settings_from_args(args, tau_end: float):
+    """The run's `SolverSettings` from the solver options (checked here, once)."""
+    from gyroviz.core.settings import SolverSettings
+
+    return SolverSettings(tau_end, args.model, args.samples_per_period, args.rtol, args.atol)
+
+
+def _simulate_recorded(args, params, settings):
     """simulate() with a Recorder as its callback (see gyroviz.recording)."""
     from gyroviz.recording import Recorder
 
-    solver = {"tau_end": tau_end, "samples_per_period": args.samples_per_period, "rtol": args.rtol, "atol": args.atol}
-    with Recorder(args.out, args.name, params=params, preset=args.preset, model=args.model, solver=solver,
+    with Recorder(args.out, args.name, params=params, preset=args.preset, solver=settings,
                   config={"command": "simulate", "preset": args.preset, "config": args.config, "set": args.sets}) as rec:
-        result = simulate(params, tau_end, model=args.model, samples_per_period=args.samples_per_period,
-                          rtol=args.rtol, atol=args.atol, callback=rec.on_samples)
+        result = simulate(params, settings=settings, callback=rec.on_samples)
         return result, rec.finish(result)
 
 
 def run(args) -> int:
     params = params_from_args(args)
+    settings = settings_from_args(args, tau_end_from_args(args))
     if getattr(args, "record", False):
-        result, recording = _simulate_recorded(args, params, tau_end_from_args(args))
+        result, recording = _simulate_recorded(args, params, settings)
     else:
         if args.name is not None:
             from gyroviz.errors import ParameterError
 
             raise ParameterError(f"--name {args.name!r} is not allowed without --record")
-        result, recording = simulate(params, tau_end_from_args(args), model=args.model,
-                                     samples_per_period=args.samples_per_period, rtol=args.rtol,
-                                     atol=args.atol), None
+        result, recording = simulate(params, settings=settings), None
     s = summary(result)
     if recording is not None:
         s["recording"] = str(recording)

@@ -17,6 +17,7 @@ from gyroviz.core.equations import MODELS, barriers, energies
 from gyroviz.core.kinematics import Orientations, orientations
 from gyroviz.core.params import Params
 from gyroviz.core.progress import Progress
+from gyroviz.core.settings import SolverSettings
 from gyroviz.core.steady import HarmonicEnvelope, SteadyState, harmonic_envelope, steady_state
 from gyroviz.errors import ParameterError, SimulationError
 
@@ -68,6 +69,8 @@ class Run:
         "exact" or "cubic".
     samples_per_period : int
     stats : SolverStats
+    settings : SolverSettings or None
+        What the run was asked for (None for a run built from a recording that lacks them).
     """
 
     tau: np.ndarray
@@ -79,6 +82,7 @@ class Run:
     model: str
     samples_per_period: int
     stats: SolverStats = field(repr=False)
+    settings: SolverSettings | None = field(default=None, repr=False)
 
     @property
     def t(self) -> np.ndarray:
@@ -111,30 +115,17 @@ class Run:
         return self.steady_state(min(periods, available)) if available >= 1 else None
 
 
-def _check_options(tau_end, model, samples_per_period, rtol, atol) -> None:
-    if model not in MODELS:
-        raise ParameterError(f"model={model!r} is not allowed; allowed: {', '.join(MODELS)}")
-    if isinstance(tau_end, bool) or not isinstance(tau_end, (int, float)) or not math.isfinite(tau_end) or tau_end <= 0:
-        raise ParameterError(f"tau_end={tau_end!r} is not allowed: the end time must be a finite number > 0")
-    if isinstance(samples_per_period, bool) or not isinstance(samples_per_period, (int, np.integer)) \
-            or samples_per_period < 4:
-        raise ParameterError(f"samples_per_period={samples_per_period!r} is not allowed: an integer >= 4")
-    if not (isinstance(rtol, (int, float)) and 1e-15 <= rtol < 1):
-        raise ParameterError(f"rtol={rtol!r} is not allowed: 1e-15 <= rtol < 1")
-    if not (isinstance(atol, (int, float)) and 0 < atol < 1 and math.isfinite(atol)):
-        raise ParameterError(f"atol={atol!r} is not allowed: 0 < atol < 1")
-
-
-def simulate(params: Params, tau_end: float, *, model: str = "cubic", samples_per_period: int = 32,
+def simulate(params: Params, tau_end: float | None = None, *, model: str = "cubic", samples_per_period: int = 32,
              rtol: float = 1e-10, atol: float = 1e-14, progress: bool | None = None,
-             callback: Callable[[int, int, np.ndarray, np.ndarray], None] | None = None) -> Run:
+             callback: Callable[[int, int, np.ndarray, np.ndarray], None] | None = None,
+             settings: SolverSettings | None = None) -> Run:
     """Integrate the equations of motion from the initial state of `params` to `tau_end`.
 
     Parameters
     ----------
     params : Params
         Nondimensional parameters and initial conditions.
-    tau_end : float
+    tau_end : float, optional
         End of the run in dimensionless time (> 0); the last sample is the last grid point
         not after it.
     model : {"cubic", "exact"}
@@ -156,6 +147,10 @@ def simulate(params: Params, tau_end: float, *, model: str = "cubic", samples_pe
         `simulate`. Being off the main thread, it cannot install signal handlers, and
         thread-local state (``np.errstate``, say) set around `simulate` does not reach it.
         `tau` and `y` are never overwritten, so the callback may keep references to them.
+    settings : SolverSettings, optional
+        All of `tau_end`, `model`, `samples_per_period`, `rtol`, `atol` at once (then
+        `tau_end` must not be given and the four keywords are ignored). Without it they are
+        made into a `SolverSettings` (checked there), which the returned `Run` carries.
 
     Returns
     -------
@@ -170,9 +165,16 @@ def simulate(params: Params, tau_end: float, *, model: str = "cubic", samples_pe
     """
     if not isinstance(params, Params):
         raise ParameterError(f"params={params!r} is not allowed: a gyroviz Params is required")
-    _check_options(tau_end, model, samples_per_period, rtol, atol)
-    dtau = params.drive_period / samples_per_period
-    n = int(math.floor(tau_end / dtau * (1 + 1e-12))) + 1
+    if settings is None:
+        settings = SolverSettings(tau_end, model, samples_per_period, rtol, atol)  # type: ignore[arg-type]
+    elif not isinstance(settings, SolverSettings):
+        raise ParameterError(f"settings={settings!r} is not allowed: a gyroviz SolverSettings is required")
+    elif tau_end is not None:
+        raise ParameterError(f"tau_end={tau_end!r} is not allowed with settings: give the end in the settings")
+    tau_end, model, samples_per_period = settings.tau_end, settings.model, settings.samples_per_period
+    rtol, atol = settings.rtol, settings.atol
+    dtau = settings.dtau(params.drive_period)
+    n = settings.samples(params.drive_period)
     if n < 2:
         raise ParameterError(f"tau_end={tau_end!r} is not allowed: shorter than one output sample "
                              f"({dtau:.4g}); use tau_end >= {dtau:.4g}")
@@ -227,4 +229,4 @@ def simulate(params: Params, tau_end: float, *, model: str = "cubic", samples_pe
         raise SimulationError(f"the step size collapsed at tau={state[0]:.6g} (phi={state[3]:.4g}, "
                               f"theta={state[5]:.4g}); the equations are too stiff or singular there")
     solver = SolverStats(int(stats[0]), int(stats[1]), int(stats[2]), elapsed, float(rtol), float(atol), compile_s)
-    return Run(tau, out[0], out[1], out[2], out[3], params, model, samples_per_period, solver)
+    return Run(tau, out[0], out[1], out[2], out[3], params, model, samples_per_period, solver, settings)

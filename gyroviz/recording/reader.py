@@ -173,7 +173,8 @@ class Content:
         if spp is None:
             spp = round(params.drive_period / (tau[1] - tau[0])) if len(tau) > 1 else 32
         stats = _stats(self.status, meta)
-        run = Run(tau, y[0], y[1], y[2], y[3], params, meta.get("model", "cubic"), spp, stats)
+        run = Run(tau, y[0], y[1], y[2], y[3], params, meta.get("model", "cubic"), spp, stats,
+                  settings_from_metadata(meta))
         return Recording(path, run, self.envelope_object(params), params, dict(meta), dict(self.status),
                          self.config or {})
 
@@ -578,14 +579,26 @@ def samples_per_period(meta: dict, path: Path) -> int | None:
     text = meta.get("solver.samples_per_period")
     if text is None:
         return None
+    from gyroviz.core.settings import check_samples_per_period
+
     try:
-        value = int(text)
-    except ValueError:
-        value = 0
-    if value < 4:
-        raise RecordingError(f"{path}: holds solver settings gyroviz does not accept: samples_per_period={text!r} "
-                             "(an integer >= 4)")
-    return value
+        return check_samples_per_period(int(text))
+    except (ValueError, GyrovizError) as exc:
+        reason = exc if isinstance(exc, GyrovizError) else f"samples_per_period={text!r} is not an integer"
+        raise RecordingError(f"{path}: holds solver settings gyroviz does not accept: {reason}") from None
+
+
+def settings_from_metadata(meta: dict):
+    """The `SolverSettings` a recording was made with, or None when it lacks some of them
+    (or they are not ones gyroviz accepts: the run is still shown, without them)."""
+    from gyroviz.core.settings import SolverSettings
+
+    try:
+        return SolverSettings(float(meta["solver.tau_end"]), meta.get("model", "cubic"),
+                              int(meta["solver.samples_per_period"]), float(meta["solver.rtol"]),
+                              float(meta["solver.atol"]))
+    except (KeyError, ValueError, GyrovizError):
+        return None
 
 
 def _stats(status: dict, meta: dict) -> SolverStats:

@@ -23,6 +23,7 @@ from typing import Any, Mapping
 
 import numpy as np
 from gyroviz.core.params import PARAM_NAMES, Params
+from gyroviz.core.settings import SolverSettings
 from gyroviz.errors import ParameterError, RecordingError
 from gyroviz.recording import layout, lock, scene
 from gyroviz.recording.mcapfile import McapWriter, create_exclusive
@@ -74,10 +75,11 @@ class Recorder:
         Parameters of the run.
     preset : str, optional
         Preset the parameters came from (stored; shown by ``gyroviz list``).
-    model : str
-        "cubic" or "exact".
-    solver : mapping, optional
-        Solver settings (tau_end, samples_per_period, rtol, atol), stored as exact reprs.
+    model : str, optional
+        "cubic" or "exact" (default: the settings' model, else "cubic").
+    solver : SolverSettings or mapping, optional
+        The run's `gyroviz.core.settings.SolverSettings` (tau_end, samples_per_period, rtol,
+        atol are stored as exact reprs); a mapping of some of those keys is stored as given.
     config : mapping, optional
         The full configuration (CLI options, config-file values...), stored with the rest
         as the JSON attachment ``config.json``.
@@ -102,8 +104,8 @@ class Recorder:
     """
 
     def __init__(self, out_dir: str | os.PathLike = "recordings", name: str | None = None, *,
-                 params: Params, preset: str | None = None, model: str = "cubic",
-                 solver: Mapping[str, Any] | None = None, config: Mapping[str, Any] | None = None,
+                 params: Params, preset: str | None = None, model: str | None = None,
+                 solver: SolverSettings | Mapping[str, Any] | None = None, config: Mapping[str, Any] | None = None,
                  exaggerate: float = 1.0, max_frames: int = layout.MAX_FRAMES,
                  meshes: Mapping[str, bytes] | None = None, compression: str = "") -> None:
         if not isinstance(params, Params):
@@ -114,6 +116,14 @@ class Recorder:
         if isinstance(max_frames, bool) or not isinstance(max_frames, int) or max_frames < 2:
             raise RecordingError(f"max_frames={max_frames!r} is not allowed: an integer >= 2")
         check_name(name)
+        self.settings = solver if isinstance(solver, SolverSettings) else None
+        if self.settings is not None:
+            if model is not None and model != self.settings.model:
+                raise RecordingError(f"model={model!r} is not allowed: the solver settings are for "
+                                     f"{self.settings.model!r}")
+            model = self.settings.model
+            solver = self.settings.record()
+        model = model or "cubic"
         if "tau_end" in (solver or {}):  # before any file exists: a run whose log times overflow is refused
             layout.check_time_span(solver["tau_end"], params.omega1)
         if compression not in COMPRESSIONS:
