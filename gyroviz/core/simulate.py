@@ -18,10 +18,12 @@ from gyroviz.core.kinematics import Orientations, orientations
 from gyroviz.core.params import Params
 from gyroviz.core.progress import Progress
 from gyroviz.core.settings import SolverSettings
+from gyroviz.core.window import Window
 from gyroviz.core.steady import HarmonicEnvelope, SteadyState, harmonic_envelope, steady_state
 from gyroviz.errors import ParameterError, SimulationError
 
-# Refuse runs whose output alone would not fit comfortably in memory (4 float64 per sample).
+# Refuse in-memory runs whose output alone would not fit comfortably in memory (5 float64 per
+# sample); a streamed run (keep=False) holds a fixed window and has no such bound.
 MAX_SAMPLES = 50_000_000
 CHUNK = 8192  # output samples per compiled call: the progress and callback granularity
 
@@ -115,10 +117,43 @@ class Run:
         return self.steady_state(min(periods, available)) if available >= 1 else None
 
 
+@dataclass(frozen=True, eq=False)
+class StreamedRun:
+    """What a streamed `simulate` (``keep=False``) returns: the run's samples went to the
+    callback and are not kept.
+
+    Attributes
+    ----------
+    params : Params
+    model : str
+    samples_per_period : int
+    stats : SolverStats
+    settings : SolverSettings
+    samples : int
+        Samples handed to the callback (``len()`` too).
+    tau_last : float
+        Time of the last sample.
+    end : ndarray
+        The state (phi, dphi, theta, dtheta) at the last sample.
+    """
+
+    params: Params
+    model: str
+    samples_per_period: int
+    stats: SolverStats = field(repr=False)
+    settings: SolverSettings = field(repr=False)
+    samples: int
+    tau_last: float
+    end: np.ndarray = field(repr=False)
+
+    def __len__(self) -> int:
+        return self.samples
+
+
 def simulate(params: Params, tau_end: float | None = None, *, model: str = "cubic", samples_per_period: int = 32,
              rtol: float = 1e-10, atol: float = 1e-14, progress: bool | None = None,
              callback: Callable[[int, int, np.ndarray, np.ndarray], None] | None = None,
-             settings: SolverSettings | None = None) -> Run:
+             settings: SolverSettings | None = None, keep: bool = True) -> Run | StreamedRun:
     """Integrate the equations of motion from the initial state of `params` to `tau_end`.
 
     Parameters
@@ -151,10 +186,17 @@ def simulate(params: Params, tau_end: float | None = None, *, model: str = "cubi
         All of `tau_end`, `model`, `samples_per_period`, `rtol`, `atol` at once (then
         `tau_end` must not be given and the four keywords are ignored). Without it they are
         made into a `SolverSettings` (checked there), which the returned `Run` carries.
+    keep : bool, default True
+        False streams the run: the samples go to `callback` (required) and only a fixed
+        window of them is held, so the memory does not grow with the run and the
+        `MAX_SAMPLES` bound does not apply. The callback then returns the index below
+        which it needs no sample again (None: it needs them all, nothing is given back),
+        and may read only samples from that mark on. Returns a `StreamedRun`.
 
     Returns
     -------
-    Run
+    Run or StreamedRun
+        `StreamedRun` with ``keep=False``.
 
     Raises
     ------
@@ -178,18 +220,26 @@ def simulate(params: Params, tau_end: float | None = None, *, model: str = "cubi
     if n < 2:
         raise ParameterError(f"tau_end={tau_end!r} is not allowed: shorter than one output sample "
                              f"({dtau:.4g}); use tau_end >= {dtau:.4g}")
-    if n > MAX_SAMPLES:
+    if keep and n > MAX_SAMPLES:
         raise ParameterError(f"tau_end={tau_end!r} with samples_per_period={samples_per_period} gives {n} samples;"
-                             f" at most {MAX_SAMPLES} are allowed")
+                             f" at most {MAX_SAMPLES} are allowed in memory (stream longer runs: keep=False "
+                             "with a callback, as the recorder does)")
+    if not keep and callback is None:
+        raise ParameterError("keep=False is not allowed without a callback: the samples would be lost")
     code = MODELS[model]
     q = params.as_array()
     phi_b, theta_b = barriers(params)
     # Past sqrt(2) times the barrier angle the quartic potential is below its value at rest:
     # the motion has gone over the top and runs away.
     limits = np.array([math.sqrt(2) * phi_b, math.sqrt(2) * theta_b])
-    out = np.empty((4, n))
+    window = None if keep else Window(n, dtau)
+    if window is None:
+        out = np.empty((4, n))
+        tau = np.arange(n) * dtau
+    else:
+        out, tau = window.y, window.tau
+        callback = _releasing(callback, window)
     stats = np.zeros(3, dtype=np.int64)
-    tau = np.arange(n) * dtau
     t_end = (n - 1) * dtau
     state = dop853.start(params.y0)
     # before the clock starts, so that elapsed_s is the integration alone
@@ -207,6 +257,9 @@ def simulate(params: Params, tau_end: float | None = None, *, model: str = "cubi
                 elapsed += time.perf_counter() - t0
                 k_new = int(state[2])
                 if call is not None and k_new > k_done:
+                    if window is not None:
+                        window.fill_tau(k_done, k_new)
+                        last = out[:, k_new - 1].copy()  # before the callback may release it
                     call(k_done, k_new, tau, out)
                 k_done = k_new
                 bar.update(state[0])
@@ -229,4 +282,16 @@ def simulate(params: Params, tau_end: float | None = None, *, model: str = "cubi
         raise SimulationError(f"the step size collapsed at tau={state[0]:.6g} (phi={state[3]:.4g}, "
                               f"theta={state[5]:.4g}); the equations are too stiff or singular there")
     solver = SolverStats(int(stats[0]), int(stats[1]), int(stats[2]), elapsed, float(rtol), float(atol), compile_s)
+    if window is not None:
+        return StreamedRun(params, model, samples_per_period, solver, settings, k_done, (k_done - 1) * dtau, last)
     return Run(tau, out[0], out[1], out[2], out[3], params, model, samples_per_period, solver, settings)
+
+
+def _releasing(callback: Callable, window: Window) -> Callable[[int, int, np.ndarray, np.ndarray], None]:
+    """`callback`, then the samples below the mark it returns go back to the system."""
+    def call(start: int, stop: int, tau: np.ndarray, y: np.ndarray) -> None:
+        mark = callback(start, stop, tau, y)
+        if mark is not None:
+            window.release(min(int(mark), stop))
+
+    return call

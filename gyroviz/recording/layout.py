@@ -133,6 +133,13 @@ def register(w: McapWriter, exaggerate: float) -> Channels:
     return Channels(*ids, envelope_schema=w.add_schema("gyroviz.EnvelopeBlock", data["gyroviz.EnvelopeBlock"]))
 
 
+def recording_bytes(samples: int) -> int:
+    """An upper estimate of the size of a recording of `samples` samples: six float64 a
+    sample in the sample blocks, their message and chunk records, the views and the scene."""
+    per_sample = 6 * 8 + 4
+    return int(samples * per_sample) + 8 * MAX_FRAMES * 1024 + 16 * 2**20
+
+
 def write_scene(w: McapWriter, ch: Channels, glbs: Mapping[str, bytes]) -> None:
     w.add_chunk([(ch.scene, 0, 0, [scene.scene_update(glbs)])])
 

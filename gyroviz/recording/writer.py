@@ -16,6 +16,7 @@ import json
 import math
 import os
 import re
+import shutil
 import threading
 import zlib
 from pathlib import Path
@@ -196,6 +197,7 @@ class Recorder:
             raise RecordingError(f"recording {str(self.part_path)!r} is already open")
         try:
             self.out_dir.mkdir(parents=True, exist_ok=True)
+            self._check_space()
             while True:
                 try:
                     fd = create_exclusive(self.part_path)
@@ -235,8 +237,20 @@ class Recorder:
         self._writer = w
         return self
 
+    def _check_space(self) -> None:
+        """Refuse, before any file exists, a run whose recording would not fit on the disk."""
+        if self.settings is None:
+            return
+        n = self.settings.samples(self.params.drive_period)
+        need = layout.recording_bytes(n)
+        free = shutil.disk_usage(self.out_dir).free
+        if need > free:
+            raise RecordingError(f"a recording of {n:,} samples needs about {need / 1e9:.3g} GB in "
+                                 f"{str(self.out_dir)!r}, which has {free / 1e9:.3g} GB free; shorten the run "
+                                 "(--tau-end), lower --samples-per-period or choose another --out folder")
+
     # Samples --------------------------------------------------------------------------------
-    def on_samples(self, start: int, stop: int, tau: np.ndarray, y: np.ndarray) -> None:
+    def on_samples(self, start: int, stop: int, tau: np.ndarray, y: np.ndarray) -> int:
         """`simulate` callback: record samples ``[start, stop)``; rows of `y`: phi, dphi, theta, dtheta.
 
         `tau` and `y` are the run's whole arrays, the same length at every call, as simulate
@@ -245,6 +259,9 @@ class Recorder:
         arrays that are not overwritten afterwards (simulate's never are). Safe to call from
         another thread than the one that closes the recording (simulate calls it from its
         helper thread): closing waits for a call under way.
+
+        Returns the index below which no sample is read again (a streamed `simulate` gives
+        those back): samples from there on, less than one chunk, wait for the next call.
         """
         with self._lock:
             if self._writer is None or self.status:
@@ -254,6 +271,9 @@ class Recorder:
                 raise RecordingError(f"samples {start}..{stop} are not allowed: they must follow on from {self._written}")
             if self._stride is None:
                 self._n = len(tau)
+                if self.settings is not None and self._n != self.settings.samples(self.params.drive_period):
+                    raise RecordingError(f"tau of {len(tau)} samples is not allowed: the solver settings give "
+                                         f"{self.settings.samples(self.params.drive_period)}")
                 self._stride = layout.views_stride(tau, self.solver.get("samples_per_period"),
                                                    self.params.drive_period, self.max_frames)
             elif len(tau) != self._n:
@@ -266,6 +286,7 @@ class Recorder:
                     self._flush(full)
                 except OSError as exc:
                     self._fail(exc)
+            return min(self._flushed, self._viewed)
 
     def _flush(self, stop: int) -> None:
         w, ch = self._writer, self._channels
@@ -281,12 +302,13 @@ class Recorder:
 
         Parameters
         ----------
-        run : Run
-            The result of the `simulate` call that fed `on_samples`.
+        run : Run or StreamedRun
+            The result of the `simulate` call that fed `on_samples` (its length and
+            statistics are used; a streamed run's samples are not needed).
         envelope : Envelope or HarmonicEnvelope, optional
             The envelope to store (anything with tau, a1, a2, Psi1, Psi2). None: the slow
             flow `gyroviz.core.slowflow.slow_flow` over the run when that module exists,
-            else the run's per-period harmonic envelope.
+            else the run's per-period harmonic envelope (not for a streamed run).
 
         Returns
         -------
@@ -414,11 +436,15 @@ def _envelope(run, envelope):
     """(kind, envelope) for the envelope channel."""
     if envelope is not None:
         return ("slowflow" if hasattr(envelope, "psi1") else "harmonic"), envelope
+    streamed = not hasattr(run, "tau")
     try:
         from gyroviz.core.slowflow import slow_flow
     except ImportError:
+        if streamed:
+            raise RecordingError("a streamed run keeps no samples for its harmonic envelope: pass the envelope "
+                                 "to finish()") from None
         return "harmonic", run.envelope()
-    return "slowflow", slow_flow(run.params, float(run.tau[-1]))
+    return "slowflow", slow_flow(run.params, float(run.tau_last if streamed else run.tau[-1]))
 
 
 def _jsonable(value):
