@@ -1,0 +1,142 @@
+"""Streamed runs and solver settings: a streamed recording equals the in-memory one bit for
+bit (read with the mcap library's reader), the memory of a streamed run does not grow with
+its length (peak RSS of a subprocess), the settings are checked once and carried along."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gyroviz.core.settings import SolverSettings
+from gyroviz.core.simulate import Run, StreamedRun, simulate
+from gyroviz.core.window import Window
+from gyroviz.errors import ParameterError, RecordingError
+from gyroviz.presets import get_preset
+from gyroviz.recording import Recorder, load
+
+ROOT = Path(__file__).resolve().parent.parent
+PARAMS = get_preset("paper").params
+
+
+def _messages(path: Path) -> list[tuple[str, int, int, bytes]]:
+    from mcap.reader import make_reader
+
+    with open(path, "rb") as f:
+        return [(c.topic, m.log_time, m.sequence, bytes(m.data)) for _, c, m in make_reader(f).iter_messages()]
+
+
+def _record(tmp_path: Path, name: str, settings: SolverSettings, keep: bool):
+    with Recorder(tmp_path, name, params=PARAMS, preset="paper", solver=settings) as rec:
+        run = simulate(PARAMS, settings=settings, callback=rec.on_samples, keep=keep, progress=False)
+        return run, rec.finish(run, None)
+
+
+def test_streamed_recording_equals_in_memory_bit_for_bit(tmp_path):
+    settings = SolverSettings(30000.0)  # 152,790 samples: several chunks and a partial last one
+    whole, a = _record(tmp_path, "whole", settings, keep=True)
+    streamed, b = _record(tmp_path, "streamed", settings, keep=False)
+    assert isinstance(whole, Run) and isinstance(streamed, StreamedRun)
+    assert len(streamed) == len(whole)
+    assert [getattr(streamed.stats, k) for k in ("steps", "rejected", "nfev")] == \
+        [getattr(whole.stats, k) for k in ("steps", "rejected", "nfev")]
+    assert streamed.tau_last == whole.tau[-1]
+    np.testing.assert_array_equal(streamed.end, [whole.phi[-1], whole.dphi[-1], whole.theta[-1], whole.dtheta[-1]])
+    ma, mb = _messages(a), _messages(b)
+    assert len(ma) == len(mb) > 20 and ma == mb  # samples, views, frames, scene, envelope
+    back = load(b).run  # and the streamed file reads back to the in-memory run
+    for key in ("tau", "phi", "dphi", "theta", "dtheta"):
+        np.testing.assert_array_equal(getattr(back, key), getattr(whole, key))
+    assert back.settings == whole.settings == settings
+
+
+_CHILD = """
+import json, resource, sys
+from gyroviz.core.settings import SolverSettings
+from gyroviz.core.simulate import simulate
+from gyroviz.presets import get_preset
+from gyroviz.recording import Recorder
+params = get_preset("paper").params
+settings = SolverSettings(float(sys.argv[2]))
+keep = sys.argv[3] == "1"
+with Recorder(sys.argv[1], f"m{sys.argv[2]}{int(keep)}", params=params, solver=settings) as rec:
+    run = simulate(params, settings=settings, callback=rec.on_samples, keep=keep, progress=False)
+    rec.finish(run, None)
+print(json.dumps([len(run), resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024]))
+"""
+
+
+@pytest.mark.slow
+def test_peak_memory_of_a_streamed_run_does_not_grow_with_its_length(tmp_path):
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+
+    def peak(tau_end: float, keep: bool) -> tuple[int, int]:
+        out = subprocess.run([sys.executable, "-c", _CHILD, str(tmp_path), repr(tau_end), "1" if keep else "0"],
+                             env=env, check=True, capture_output=True, text=True).stdout
+        return tuple(json.loads(out.strip().splitlines()[-1]))
+
+    (n1, kept1), (n2, kept2) = peak(4e5, True), peak(1.2e6, True)
+    (_, streamed1), (_, streamed2) = peak(4e5, False), peak(1.2e6, False)
+    grown = n2 - n1  # 4.07 M samples more
+    # in memory the peak grows by at least the 40 bytes a sample of tau and y take...
+    assert kept2 - kept1 > 0.8 * 40 * grown
+    # ... streamed by less than 2 bytes a sample (a fixed window; the chunk index grows a little)
+    assert streamed2 - streamed1 < 2 * grown
+    assert streamed2 < 600 * 2**20
+
+
+def test_window_gives_back_only_below_the_mark():
+    w2 = Window(10_000, 0.5)
+    w2.fill_tau(0, 10_000)
+    w2.y[:] = 1.0
+    w2.release(6000)
+    assert np.all(w2.y[:, 6000:] == 1.0)  # at and above the mark: intact, every row
+    # whole pages below it are given back (read as zeros); a row keeps the page it shares
+    # with the end of the row before (at most 512 samples)
+    assert np.all(w2.y[:, 512:5000] == 0.0) and np.all(w2.y[0, :5000] == 0.0)
+    assert np.all(w2.tau[:5000] == 0.0)
+    np.testing.assert_array_equal(w2.tau[6000:], np.arange(6000, 10_000) * 0.5)  # bit for bit arange(n) * dtau
+    w2.release(9000)  # again, from the last mark: the page it started in goes too
+    assert np.all(w2.y[:, 512:8500] == 0.0) and np.all(w2.y[:, 9000:] == 1.0)
+
+
+def test_solver_settings_are_checked_once_with_one_line_each():
+    for kwargs, match in (({"tau_end": -1.0}, "tau_end=-1.0 is not allowed"),
+                          ({"tau_end": 1e3, "model": "linear"}, "model='linear' is not allowed"),
+                          ({"tau_end": 1e3, "samples_per_period": 3}, "samples_per_period=3 is not allowed: an integer >= 4"),
+                          ({"tau_end": 1e3, "rtol": 1e-16}, "rtol=1e-16 is not allowed: 1e-15 <= rtol < 1"),
+                          ({"tau_end": 1e3, "atol": 0.0}, "atol=0.0 is not allowed: 0 < atol < 1")):
+        with pytest.raises(ParameterError, match=match):
+            SolverSettings(**kwargs)
+    # the keyword form of simulate goes through the same check
+    with pytest.raises(ParameterError, match="samples_per_period=3 is not allowed"):
+        simulate(PARAMS, 100.0, samples_per_period=3)
+    s = SolverSettings(100, samples_per_period=np.int64(16))
+    assert type(s.tau_end) is float and type(s.samples_per_period) is int
+    with pytest.raises(ParameterError, match="tau_end=5.0 is not allowed with settings"):
+        simulate(PARAMS, 5.0, settings=s)
+    with pytest.raises(ParameterError, match="keep=False is not allowed without a callback"):
+        simulate(PARAMS, settings=s, keep=False)
+    run = simulate(PARAMS, settings=s, progress=False)
+    assert run.settings is s and run.samples_per_period == 16
+    assert len(run) == s.samples(PARAMS.drive_period) and run.tau[-1] <= 100.0 < run.tau[-1] + s.dtau(PARAMS.drive_period)
+
+
+def test_recording_that_does_not_fit_on_the_disk_is_refused_before_any_file(tmp_path, monkeypatch):
+    import shutil
+    from collections import namedtuple
+
+    usage = namedtuple("usage", "total used free")
+    monkeypatch.setattr(shutil, "disk_usage", lambda path: usage(10**9, 10**9 - 10**7, 10**7))
+    settings = SolverSettings(1e9)  # 5 G samples, no memory bound when streamed: the disk is the bound
+    with pytest.raises(RecordingError, match=r"needs about .* GB .* which has 0.01 GB free"):
+        with Recorder(tmp_path, "big", params=PARAMS, solver=settings):
+            pass
+    assert list(tmp_path.iterdir()) == []
+    with pytest.raises(RecordingError, match="model='exact' is not allowed: the solver settings are for 'cubic'"):
+        Recorder(tmp_path, "m", params=PARAMS, model="exact", solver=settings)
