@@ -13,6 +13,7 @@ Usage: ``python benchmarks/bench_mainjob.py [ROUNDS] [-- extra options for both 
 from __future__ import annotations
 
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -29,10 +30,18 @@ _ENV.pop("WAYLAND_DISPLAY", None)
 
 
 def _time(args: list[str], cwd: str) -> float:
+    """Wall time of one command; its CPU time (user + system) is added to `CPU`."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     subprocess.run([sys.executable, "-m", "gyroviz", *args], env=_ENV, cwd=cwd, check=True,
                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    return time.perf_counter() - t0
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    CPU[args[0]].append(after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime)
+    return wall
+
+
+CPU: dict[str, list[float]] = {"simulate": [], "run": []}
 
 
 def main() -> None:
@@ -56,11 +65,15 @@ def main() -> None:
                 raise SystemExit(f"round {i}: the run did not write both x.rrd and its MCAP recording")
             for f in out.iterdir():  # keep the disk use of the rounds bounded
                 f.unlink()
+    cpu = [r / s for s, r in zip(CPU["simulate"][1:], CPU["run"])]  # the first simulate was the warm-up
     r = statistics.median(ratios)
     print(f"gyroviz simulate {' '.join(extra)}: {statistics.median(sim):.2f} s (median of {rounds})")
     print(f"gyroviz run --headless --save X.rrd: {statistics.median(run):.2f} s")
     print(f"ratio run / simulate: median {r:.2f} (pairs {', '.join(f'{x:.2f}' for x in ratios)}); "
           f"goal <= {GOAL}: {'met' if r <= GOAL else 'NOT met'}")
+    print(f"CPU time (user + system, all threads) run / simulate: median {statistics.median(cpu):.2f} "
+          f"(simulate {statistics.median(CPU['simulate'][1:]):.2f} s, run {statistics.median(CPU['run']):.2f} s): "
+          "on a loaded machine the wall ratio tends to this one")
 
 
 if __name__ == "__main__":

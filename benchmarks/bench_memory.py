@@ -53,7 +53,8 @@ def measure(tau_end: float, keep: bool, out: str) -> dict:
 def main() -> None:
     lengths = [float(x) for x in sys.argv[1:3]] or [2e5, 1.6e6]
     with tempfile.TemporaryDirectory(prefix="gyroviz-mem-") as tmp:
-        subprocess.run([sys.executable, "-c", "from gyroviz.core import dop853; dop853.prepare(0)"], env=_ENV)
+        subprocess.run([sys.executable, "-c", "from gyroviz.core import dop853; dop853.prepare(0)"], env=_ENV,
+                       check=True)
         res = {(keep, tau): measure(tau, keep, tmp) for tau in lengths for keep in (True, False)}
     print(f"{'mode':<10} {'samples':>11} {'peak RSS MB':>12} {'MCAP MB':>9} {'time s':>7}")
     for (keep, tau), r in res.items():

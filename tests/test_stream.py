@@ -80,14 +80,18 @@ def test_peak_memory_of_a_streamed_run_does_not_grow_with_its_length(tmp_path):
                              env=env, check=True, capture_output=True, text=True).stdout
         return tuple(json.loads(out.strip().splitlines()[-1]))
 
+    # compiled (or loaded) once before: a compilation's own peak would hide the runs'
+    subprocess.run([sys.executable, "-c", "from gyroviz.core import dop853; dop853.prepare(0)"], env=env, check=True)
     (n1, kept1), (n2, kept2) = peak(4e5, True), peak(1.2e6, True)
     (_, streamed1), (_, streamed2) = peak(4e5, False), peak(1.2e6, False)
     grown = n2 - n1  # 4.07 M samples more
     # in memory the peak grows by at least the 40 bytes a sample of tau and y take...
-    assert kept2 - kept1 > 0.8 * 40 * grown
+    figures = f"peaks in memory {kept1 / 2**20:.0f}, {kept2 / 2**20:.0f} MB; streamed {streamed1 / 2**20:.0f}, " \
+              f"{streamed2 / 2**20:.0f} MB"
+    assert kept2 - kept1 > 0.8 * 40 * grown, figures
     # ... streamed by less than 2 bytes a sample (a fixed window; the chunk index grows a little)
-    assert streamed2 - streamed1 < 2 * grown
-    assert streamed2 < 600 * 2**20
+    assert streamed2 - streamed1 < 2 * grown, figures
+    assert streamed2 < 600 * 2**20, figures
 
 
 def test_window_gives_back_only_below_the_mark():
@@ -134,9 +138,30 @@ def test_recording_that_does_not_fit_on_the_disk_is_refused_before_any_file(tmp_
     usage = namedtuple("usage", "total used free")
     monkeypatch.setattr(shutil, "disk_usage", lambda path: usage(10**9, 10**9 - 10**7, 10**7))
     settings = SolverSettings(1e9)  # 5 G samples, no memory bound when streamed: the disk is the bound
-    with pytest.raises(RecordingError, match=r"needs about .* GB .* which has 0.01 GB free"):
-        with Recorder(tmp_path, "big", params=PARAMS, solver=settings):
-            pass
+    with pytest.raises(RecordingError, match=r"needs about .* GB .* which has 0.01 GB free"), \
+            Recorder(tmp_path, "big", params=PARAMS, solver=settings):
+        pass
     assert list(tmp_path.iterdir()) == []
     with pytest.raises(RecordingError, match="model='exact' is not allowed: the solver settings are for 'cubic'"):
         Recorder(tmp_path, "m", params=PARAMS, model="exact", solver=settings)
+
+
+def test_drawn_meshes_from_the_cache_are_the_built_ones_bit_for_bit(tmp_path, monkeypatch):
+    from gyroviz.viewer import motion
+
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    true, _ = motion.device_meshes()
+    assert motion._cached_drawn(100.0, true) is None  # nothing stored yet
+    built = motion._build_drawn(100.0, true)
+    motion._store_drawn(100.0, built)
+    assert len(list((tmp_path / "gyroviz").glob("drawn-meshes-*.npz"))) == 1
+    cached = motion._cached_drawn(100.0, true)
+    assert cached.keys() == built.keys() == true.keys()
+    for body, m in built.items():
+        c = cached[body]
+        assert c.color == m.color
+        for f in ("positions", "normals", "vertex_colors"):
+            assert getattr(c, f).dtype == getattr(m, f).dtype
+            np.testing.assert_array_equal(getattr(c, f), getattr(m, f))
+    # the drawn gap is deeper than the true one: the substrate's mesh differs from the true one
+    assert not np.array_equal(built["substrate"].positions, true["substrate"].positions)

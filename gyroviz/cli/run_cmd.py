@@ -12,7 +12,12 @@ import time
 
 import numpy as np
 
-from gyroviz.cli.common import add_param_args, add_solver_args, params_from_args, tau_end_from_args
+from gyroviz.cli.common import (
+    add_param_args,
+    add_solver_args,
+    params_from_args,
+    tau_end_from_args,
+)
 from gyroviz.errors import GyrovizError, ParameterError
 from gyroviz.presets import get_preset
 
@@ -58,11 +63,11 @@ def _positive(name: str, value):
 
 def run(args) -> int:
     from gyroviz.cli.simulate_cmd import settings_from_args
-    from gyroviz.core.simulate import simulate
+    from gyroviz.core.simulate import check_fits_in_memory, simulate
     from gyroviz.recording import Recorder
     from gyroviz.viewer import log as vlog
-    from gyroviz.viewer.sink import deferred, plan_sink
     from gyroviz.viewer.show import show_run
+    from gyroviz.viewer.sink import deferred, plan_sink
 
     t_wall = time.perf_counter()
     params = params_from_args(args)
@@ -84,6 +89,7 @@ def run(args) -> int:
     recorder = Recorder(args.out, args.name, params=params, preset=args.preset, solver=settings,
                         config={"command": "run", "preset": args.preset, "config": args.config, "set": args.sets},
                         exaggerate=k)
+    check_fits_in_memory(params, settings)  # before the recording's file is created
     # Every check of the sink is made before simulating (a bad --connect fails at once); rerun
     # itself is imported while the integration runs, which leaves the interpreter free. The
     # layout follows the logged data (units, ranges), so it is sent after logging.
@@ -121,15 +127,15 @@ def run(args) -> int:
 def _preload() -> None:
     """Import what showing the run needs (rerun above all, about a second): called on a
     thread while the compiled integrator runs without the interpreter lock."""
-    import rerun  # noqa: F401
+    import rerun
 
-    import gyroviz.core.beat  # noqa: F401
-    import gyroviz.core.residual  # noqa: F401
-    import gyroviz.core.strobe  # noqa: F401
-    import gyroviz.geometry.clearance  # noqa: F401
-    import gyroviz.viewer.blueprint  # noqa: F401
-    import gyroviz.viewer.response  # noqa: F401
-    import gyroviz.viewer.summary  # noqa: F401
+    import gyroviz.core.beat
+    import gyroviz.core.residual
+    import gyroviz.core.strobe
+    import gyroviz.geometry.clearance
+    import gyroviz.viewer.blueprint
+    import gyroviz.viewer.response
+    import gyroviz.viewer.summary
 
 
 class _beside:
@@ -146,10 +152,10 @@ class _beside:
     def _call(fn) -> None:
         try:
             fn()
-        except Exception:  # noqa: BLE001 - the import is repeated, and reported, where it is used
+        except Exception:
             pass
 
-    def __enter__(self) -> "_beside":
+    def __enter__(self) -> _beside:
         if self._thread is not None:
             self._thread.start()
         return self

@@ -11,7 +11,7 @@ from gyroviz.cli.common import (
     print_json,
     tau_end_from_args,
 )
-from gyroviz.core.simulate import simulate
+from gyroviz.core.simulate import check_fits_in_memory, simulate
 
 
 def register(sub) -> None:
@@ -64,8 +64,10 @@ def _simulate_recorded(args, params, settings):
     """simulate() with a Recorder as its callback (see gyroviz.recording)."""
     from gyroviz.recording import Recorder
 
-    with Recorder(args.out, args.name, params=params, preset=args.preset, solver=settings,
-                  config={"command": "simulate", "preset": args.preset, "config": args.config, "set": args.sets}) as rec:
+    rec = Recorder(args.out, args.name, params=params, preset=args.preset, solver=settings,
+                   config={"command": "simulate", "preset": args.preset, "config": args.config, "set": args.sets})
+    check_fits_in_memory(params, settings)  # before the recording's file is created
+    with rec:
         result = simulate(params, settings=settings, callback=rec.on_samples)
         return result, rec.finish(result)
 
@@ -80,6 +82,7 @@ def run(args) -> int:
             from gyroviz.errors import ParameterError
 
             raise ParameterError(f"--name {args.name!r} is not allowed without --record")
+        check_fits_in_memory(params, settings)
         result, recording = simulate(params, settings=settings), None
     s = summary(result)
     if recording is not None:

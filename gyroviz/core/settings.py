@@ -76,7 +76,7 @@ class SolverSettings:
 
     def samples(self, drive_period: float) -> int:
         """Output samples of the run (from tau = 0 to the last grid point not after tau_end)."""
-        return int(math.floor(self.tau_end / self.dtau(drive_period) * (1 + 1e-12))) + 1
+        return math.floor(self.tau_end / self.dtau(drive_period) * (1 + 1e-12)) + 1
 
     def record(self) -> dict[str, float | int]:
         """The settings a recording stores as ``solver.*`` (the model is stored on its own)."""

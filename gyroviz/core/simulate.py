@@ -18,8 +18,13 @@ from gyroviz.core.kinematics import Orientations, orientations
 from gyroviz.core.params import Params
 from gyroviz.core.progress import Progress
 from gyroviz.core.settings import SolverSettings
+from gyroviz.core.steady import (
+    HarmonicEnvelope,
+    SteadyState,
+    harmonic_envelope,
+    steady_state,
+)
 from gyroviz.core.window import Window
-from gyroviz.core.steady import HarmonicEnvelope, SteadyState, harmonic_envelope, steady_state
 from gyroviz.errors import ParameterError, SimulationError
 
 # Refuse in-memory runs whose output alone would not fit comfortably in memory (5 float64 per
@@ -220,10 +225,8 @@ def simulate(params: Params, tau_end: float | None = None, *, model: str = "cubi
     if n < 2:
         raise ParameterError(f"tau_end={tau_end!r} is not allowed: shorter than one output sample "
                              f"({dtau:.4g}); use tau_end >= {dtau:.4g}")
-    if keep and n > MAX_SAMPLES:
-        raise ParameterError(f"tau_end={tau_end!r} with samples_per_period={samples_per_period} gives {n} samples;"
-                             f" at most {MAX_SAMPLES} are allowed in memory (stream longer runs: keep=False "
-                             "with a callback, as the recorder does)")
+    if keep:
+        check_fits_in_memory(params, settings)
     if not keep and callback is None:
         raise ParameterError("keep=False is not allowed without a callback: the samples would be lost")
     code = MODELS[model]
@@ -237,6 +240,7 @@ def simulate(params: Params, tau_end: float | None = None, *, model: str = "cubi
         out = np.empty((4, n))
         tau = np.arange(n) * dtau
     else:
+        assert callback is not None  # checked above
         out, tau = window.y, window.tau
         callback = _releasing(callback, window)
     stats = np.zeros(3, dtype=np.int64)
@@ -285,6 +289,21 @@ def simulate(params: Params, tau_end: float | None = None, *, model: str = "cubi
     if window is not None:
         return StreamedRun(params, model, samples_per_period, solver, settings, k_done, (k_done - 1) * dtau, last)
     return Run(tau, out[0], out[1], out[2], out[3], params, model, samples_per_period, solver, settings)
+
+
+def check_fits_in_memory(params: Params, settings: SolverSettings) -> None:
+    """Refuse a run kept in memory (the whole `Run`) with more than `MAX_SAMPLES` samples.
+
+    Raises
+    ------
+    ParameterError
+        Naming the settings, the sample count and the bound.
+    """
+    n = settings.samples(params.drive_period)
+    if n > MAX_SAMPLES:
+        raise ParameterError(f"tau_end={settings.tau_end!r} with samples_per_period={settings.samples_per_period} "
+                             f"gives {n} samples; at most {MAX_SAMPLES} are allowed in memory (a longer run can "
+                             "be streamed to a recording: simulate(..., keep=False) with the recorder's callback)")
 
 
 def _releasing(callback: Callable, window: Window) -> Callable[[int, int, np.ndarray, np.ndarray], None]:

@@ -20,9 +20,24 @@ from typing import Any
 
 import numpy as np
 from mcap.data_stream import ReadDataStream
-from mcap.exceptions import EndOfFile, InvalidMagic, McapError, RecordLengthLimitExceeded
+from mcap.exceptions import (
+    EndOfFile,
+    InvalidMagic,
+    McapError,
+    RecordLengthLimitExceeded,
+)
 from mcap.opcode import Opcode
-from mcap.records import Attachment, Channel, Chunk, DataEnd, Footer, Message, Metadata, Schema, Statistics
+from mcap.records import (
+    Attachment,
+    Channel,
+    Chunk,
+    DataEnd,
+    Footer,
+    Message,
+    Metadata,
+    Schema,
+    Statistics,
+)
 from mcap.stream_reader import CRCValidationError, StreamReader
 
 try:
@@ -579,13 +594,13 @@ def samples_per_period(meta: dict, path: Path) -> int | None:
     text = meta.get("solver.samples_per_period")
     if text is None:
         return None
-    from gyroviz.core.settings import check_samples_per_period
+    from gyroviz.core.settings import MIN_SAMPLES_PER_PERIOD, check_samples_per_period
 
     try:
         return check_samples_per_period(int(text))
-    except (ValueError, GyrovizError) as exc:
-        reason = exc if isinstance(exc, GyrovizError) else f"samples_per_period={text!r} is not an integer"
-        raise RecordingError(f"{path}: holds solver settings gyroviz does not accept: {reason}") from None
+    except (ValueError, GyrovizError):
+        raise RecordingError(f"{path}: holds solver settings gyroviz does not accept: samples_per_period={text!r} "
+                             f"(an integer >= {MIN_SAMPLES_PER_PERIOD})") from None
 
 
 def settings_from_metadata(meta: dict):

@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
+
 from gyroviz.core.params import PARAM_NAMES, Params
 from gyroviz.core.settings import SolverSettings
 from gyroviz.errors import ParameterError, RecordingError
@@ -174,7 +175,7 @@ class Recorder:
         return f"{name}-{k}"
 
     # Context manager ------------------------------------------------------------------------
-    def __enter__(self) -> "Recorder":
+    def __enter__(self) -> Recorder:
         return self.open()
 
     def __exit__(self, exc_type, exc, tb) -> bool:
@@ -191,13 +192,13 @@ class Recorder:
                 self.abort("failed", f"{exc_type.__name__}: {exc}")
         return False
 
-    def open(self) -> "Recorder":
+    def open(self) -> Recorder:
         """Create ``NAME.mcap.part``; write the header, metadata, configuration and meshes."""
         if self._writer is not None:
             raise RecordingError(f"recording {str(self.part_path)!r} is already open")
+        self._check_space()
         try:
             self.out_dir.mkdir(parents=True, exist_ok=True)
-            self._check_space()
             while True:
                 try:
                     fd = create_exclusive(self.part_path)
@@ -243,7 +244,11 @@ class Recorder:
             return
         n = self.settings.samples(self.params.drive_period)
         need = layout.recording_bytes(n)
-        free = shutil.disk_usage(self.out_dir).free
+        folder = next((p for p in (self.out_dir, *self.out_dir.absolute().parents) if p.is_dir()), Path("."))
+        try:
+            free = shutil.disk_usage(folder).free
+        except OSError:  # no answer: the writes will say what is wrong
+            return
         if need > free:
             raise RecordingError(f"a recording of {n:,} samples needs about {need / 1e9:.3g} GB in "
                                  f"{str(self.out_dir)!r}, which has {free / 1e9:.3g} GB free; shorten the run "
