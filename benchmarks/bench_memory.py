@@ -23,6 +23,7 @@ from pathlib import Path
 GOAL_MB = 600.0
 _ROOT = str(Path(__file__).resolve().parent.parent)
 _ENV = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, (_ROOT, os.environ.get("PYTHONPATH"))))}
+_WARM = "from gyroviz.core import dop853; from gyroviz.core.equations import MODELS; dop853.prepare(MODELS['cubic'])"
 _CHILD = """
 import json, resource, sys, time
 from gyroviz.core.settings import SolverSettings
@@ -53,7 +54,7 @@ def measure(tau_end: float, keep: bool, out: str) -> dict:
 def main() -> None:
     lengths = [float(x) for x in sys.argv[1:3]] or [2e5, 1.6e6]
     with tempfile.TemporaryDirectory(prefix="gyroviz-mem-") as tmp:
-        subprocess.run([sys.executable, "-c", "from gyroviz.core import dop853; dop853.prepare(0)"], env=_ENV,
+        subprocess.run([sys.executable, "-c", _WARM], env=_ENV,
                        check=True)
         res = {(keep, tau): measure(tau, keep, tmp) for tau in lengths for keep in (True, False)}
     print(f"{'mode':<10} {'samples':>11} {'peak RSS MB':>12} {'MCAP MB':>9} {'time s':>7}")

@@ -55,6 +55,7 @@ def test_streamed_recording_equals_in_memory_bit_for_bit(tmp_path):
     assert back.settings == whole.settings == settings
 
 
+_WARM = "from gyroviz.core import dop853; from gyroviz.core.equations import MODELS; dop853.prepare(MODELS['cubic'])"
 _CHILD = """
 import json, resource, sys
 from gyroviz.core.settings import SolverSettings
@@ -81,7 +82,7 @@ def test_peak_memory_of_a_streamed_run_does_not_grow_with_its_length(tmp_path):
         return tuple(json.loads(out.strip().splitlines()[-1]))
 
     # compiled (or loaded) once before: a compilation's own peak would hide the runs'
-    subprocess.run([sys.executable, "-c", "from gyroviz.core import dop853; dop853.prepare(0)"], env=env, check=True)
+    subprocess.run([sys.executable, "-c", _WARM], env=env, check=True)
     (n1, kept1), (n2, kept2) = peak(4e5, True), peak(1.2e6, True)
     (_, streamed1), (_, streamed2) = peak(4e5, False), peak(1.2e6, False)
     grown = n2 - n1  # 4.07 M samples more
