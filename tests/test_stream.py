@@ -166,3 +166,15 @@ def test_drawn_meshes_from_the_cache_are_the_built_ones_bit_for_bit(tmp_path, mo
             np.testing.assert_array_equal(getattr(c, f), getattr(m, f))
     # the drawn gap is deeper than the true one: the substrate's mesh differs from the true one
     assert not np.array_equal(built["substrate"].positions, true["substrate"].positions)
+
+
+@pytest.mark.parametrize("model", ["cubic", "exact"])
+def test_energies_computed_beside_the_integration_equal_the_later_ones(model):
+    settings = SolverSettings(3000.0, model)  # 15,279 samples: one whole block and a partial one
+    later = simulate(PARAMS, settings=settings, progress=False).energy
+    beside = simulate(PARAMS, settings=settings, progress=False, energy=True)
+    assert "energy" in beside.__dict__  # already there, not computed on first use
+    for name in ("kin_drive", "pot_drive", "kin_sense", "pot_sense", "total", "jacobi"):
+        np.testing.assert_array_equal(getattr(beside.energy, name), getattr(later, name))
+    with pytest.raises(ParameterError, match="energy=True is not allowed with keep=False"):
+        simulate(PARAMS, settings=settings, energy=True, keep=False, callback=lambda *a: None)

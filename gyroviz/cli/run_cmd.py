@@ -98,7 +98,7 @@ def run(args) -> int:
     try:
         with recorder:
             with _beside(_preload if plan is not None else None):
-                result = simulate(params, settings=settings, callback=recorder.on_samples)
+                result = simulate(params, settings=settings, callback=recorder.on_samples, energy=plan is not None)
             mcap = recorder.finish(result, envelope)
         steady, beat = _report(result, envelope, mcap)
         if plan is None:  # no viewer and no --save: the MCAP is enough, `gyroviz view` rebuilds the .rrd

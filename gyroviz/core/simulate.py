@@ -158,7 +158,7 @@ class StreamedRun:
 def simulate(params: Params, tau_end: float | None = None, *, model: str = "cubic", samples_per_period: int = 32,
              rtol: float = 1e-10, atol: float = 1e-14, progress: bool | None = None,
              callback: Callable[[int, int, np.ndarray, np.ndarray], None] | None = None,
-             settings: SolverSettings | None = None, keep: bool = True) -> Run | StreamedRun:
+             settings: SolverSettings | None = None, keep: bool = True, energy: bool = False) -> Run | StreamedRun:
     """Integrate the equations of motion from the initial state of `params` to `tau_end`.
 
     Parameters
@@ -198,6 +198,11 @@ def simulate(params: Params, tau_end: float | None = None, *, model: str = "cubi
         which it needs no sample again (None: it needs them all, nothing is given back),
         and may read only samples from that mark on. Returns a `StreamedRun`.
 
+    energy : bool, default False
+        Compute `Run.energy` block by block on the callback's helper thread, beside the
+        integration (the same values as computing it afterwards), instead of on first use.
+        Only with ``keep=True``.
+
     Returns
     -------
     Run or StreamedRun
@@ -227,6 +232,8 @@ def simulate(params: Params, tau_end: float | None = None, *, model: str = "cubi
                              f"({dtau:.4g}); use tau_end >= {dtau:.4g}")
     if keep:
         check_fits_in_memory(params, settings)
+    if energy and not keep:
+        raise ParameterError("energy=True is not allowed with keep=False: a streamed run keeps no energies")
     if not keep and callback is None:
         raise ParameterError("keep=False is not allowed without a callback: the samples would be lost")
     code = MODELS[model]
@@ -243,6 +250,10 @@ def simulate(params: Params, tau_end: float | None = None, *, model: str = "cubi
         assert callback is not None  # checked above
         out, tau = window.y, window.tau
         callback = _releasing(callback, window)
+    parts = None
+    if energy:
+        parts = {name: np.empty(n) for name in Energies.__dataclass_fields__}
+        callback = _with_energies(callback, model, params, parts)
     stats = np.zeros(3, dtype=np.int64)
     t_end = (n - 1) * dtau
     state = dop853.start(params.y0)
@@ -288,7 +299,22 @@ def simulate(params: Params, tau_end: float | None = None, *, model: str = "cubi
     solver = SolverStats(int(stats[0]), int(stats[1]), int(stats[2]), elapsed, float(rtol), float(atol), compile_s)
     if window is not None:
         return StreamedRun(params, model, samples_per_period, solver, settings, k_done, (k_done - 1) * dtau, last)
-    return Run(tau, out[0], out[1], out[2], out[3], params, model, samples_per_period, solver, settings)
+    run = Run(tau, out[0], out[1], out[2], out[3], params, model, samples_per_period, solver, settings)
+    if parts is not None:
+        run.__dict__["energy"] = Energies(**parts)  # the cached_property's slot, filled beside the integration
+    return run
+
+
+def _with_energies(callback: Callable | None, model: str, params: Params, parts: dict[str, np.ndarray]):
+    """`callback` (if any), then the energies of the block into `parts`."""
+    def call(start: int, stop: int, tau: np.ndarray, y: np.ndarray):
+        mark = callback(start, stop, tau, y) if callback is not None else None
+        for name, values in energies(model, params, y[0, start:stop], y[1, start:stop], y[2, start:stop],
+                                     y[3, start:stop]).items():
+            parts[name][start:stop] = values
+        return mark
+
+    return call
 
 
 def check_fits_in_memory(params: Params, settings: SolverSettings) -> None:
