@@ -475,7 +475,7 @@ def plan_sink(args: argparse.Namespace, name: str, *, recordings_dir: str | Path
 
 def _reserve_file(path: Path) -> tuple[Path, int]:
     """Create ``PATH.part`` exclusively and hold its lock; refuse an existing `path`."""
-    from gyroviz.recording.lock import hold
+    from gyroviz.filelock import hold
 
     part = path.with_name(path.name + ".part")
     if path.exists():
