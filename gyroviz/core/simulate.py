@@ -8,20 +8,24 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import Any, Literal, overload
 
 import numpy as np
 
 from gyroviz.core import dop853
 from gyroviz.core.callback_thread import CallbackThread
-from gyroviz.core.equations import MODELS, barriers, energies, rate_code
+from gyroviz.core.equations import barriers, energies, rate_code
 from gyroviz.core.kinematics import Orientations, orientations
 from gyroviz.core.params import Params
 from gyroviz.core.progress import Progress
 from gyroviz.core.rate import RateProfile
+from gyroviz.core.settings import SolverSettings
 from gyroviz.core.steady import HarmonicEnvelope, SteadyState, harmonic_envelope, steady_state
+from gyroviz.core.window import Window
 from gyroviz.errors import ParameterError, SimulationError
 
-# Refuse runs whose output alone would not fit comfortably in memory (4 float64 per sample).
+# Refuse in-memory runs whose output alone would not fit comfortably in memory (5 float64 per
+# sample); a streamed run (keep=False) holds a fixed window and has no such bound.
 MAX_SAMPLES = 50_000_000
 CHUNK = 8192  # output samples per compiled call: the progress and callback granularity
 
@@ -69,6 +73,8 @@ class Run:
         "exact" or "cubic".
     samples_per_period : int
     stats : SolverStats
+    settings : SolverSettings or None
+        What the run was asked for (None for a run built from a recording that lacks them).
     rate : RateProfile or None
         The input rate omega_z(tau) when it was not the constant params.omega_z.
     """
@@ -82,6 +88,7 @@ class Run:
     model: str
     samples_per_period: int
     stats: SolverStats = field(repr=False)
+    settings: SolverSettings | None = field(default=None, repr=False)
     rate: RateProfile | None = None
 
     @property
@@ -116,31 +123,67 @@ class Run:
         return self.steady_state(min(periods, available)) if available >= 1 else None
 
 
-def _check_options(tau_end, model, samples_per_period, rtol, atol) -> None:
-    if model not in MODELS:
-        raise ParameterError(f"model={model!r} is not allowed; allowed: {', '.join(MODELS)}")
-    if isinstance(tau_end, bool) or not isinstance(tau_end, (int, float)) or not math.isfinite(tau_end) or tau_end <= 0:
-        raise ParameterError(f"tau_end={tau_end!r} is not allowed: the end time must be a finite number > 0")
-    if isinstance(samples_per_period, bool) or not isinstance(samples_per_period, (int, np.integer)) \
-            or samples_per_period < 4:
-        raise ParameterError(f"samples_per_period={samples_per_period!r} is not allowed: an integer >= 4")
-    if not (isinstance(rtol, (int, float)) and 1e-15 <= rtol < 1):
-        raise ParameterError(f"rtol={rtol!r} is not allowed: 1e-15 <= rtol < 1")
-    if not (isinstance(atol, (int, float)) and 0 < atol < 1 and math.isfinite(atol)):
-        raise ParameterError(f"atol={atol!r} is not allowed: 0 < atol < 1")
+@dataclass(frozen=True, eq=False)
+class StreamedRun:
+    """What a streamed `simulate` (``keep=False``) returns: the run's samples went to the
+    callback and are not kept.
+
+    Attributes
+    ----------
+    params : Params
+    model : str
+    samples_per_period : int
+    stats : SolverStats
+    settings : SolverSettings
+    samples : int
+        Samples handed to the callback (``len()`` too).
+    tau_last : float
+        Time of the last sample.
+    end : ndarray
+        The state (phi, dphi, theta, dtheta) at the last sample.
+    """
+
+    params: Params
+    model: str
+    samples_per_period: int
+    stats: SolverStats = field(repr=False)
+    settings: SolverSettings = field(repr=False)
+    samples: int
+    tau_last: float
+    end: np.ndarray = field(repr=False)
+
+    def __len__(self) -> int:
+        return self.samples
 
 
-def simulate(params: Params, tau_end: float, *, model: str = "cubic", samples_per_period: int = 32,
+@overload
+def simulate(params: Params, tau_end: float | None = None, *, model: str = "cubic", samples_per_period: int = 32,
              rtol: float = 1e-10, atol: float = 1e-14, progress: bool | None = None,
-             callback: Callable[[int, int, np.ndarray, np.ndarray], None] | None = None,
-             rate: RateProfile | None = None) -> Run:
+             callback: Callable[[int, int, np.ndarray, np.ndarray], Any] | None = None,
+             rate: RateProfile | None = None, settings: SolverSettings | None = None, keep: Literal[True] = True,
+             energy: bool = False) -> Run: ...
+
+
+@overload
+def simulate(params: Params, tau_end: float | None = None, *, model: str = "cubic", samples_per_period: int = 32,
+             rtol: float = 1e-10, atol: float = 1e-14, progress: bool | None = None,
+             callback: Callable[[int, int, np.ndarray, np.ndarray], Any] | None = None,
+             rate: RateProfile | None = None, settings: SolverSettings | None = None, keep: Literal[False],
+             energy: bool = False) -> StreamedRun: ...
+
+
+def simulate(params: Params, tau_end: float | None = None, *, model: str = "cubic", samples_per_period: int = 32,
+             rtol: float = 1e-10, atol: float = 1e-14, progress: bool | None = None,
+             callback: Callable[[int, int, np.ndarray, np.ndarray], Any] | None = None,
+             rate: RateProfile | None = None, settings: SolverSettings | None = None, keep: bool = True,
+             energy: bool = False) -> Run | StreamedRun:
     """Integrate the equations of motion from the initial state of `params` to `tau_end`.
 
     Parameters
     ----------
     params : Params
         Nondimensional parameters and initial conditions.
-    tau_end : float
+    tau_end : float, optional
         End of the run in dimensionless time (> 0); the last sample is the last grid point
         not after it.
     model : {"cubic", "exact"}
@@ -165,10 +208,26 @@ def simulate(params: Params, tau_end: float, *, model: str = "cubic", samples_pe
     rate : RateProfile, optional
         A time-varying input rate omega_z(tau) in place of params.omega_z (the equations then
         carry the Euler torque of its derivative; see `gyroviz.core.rate`).
+    settings : SolverSettings, optional
+        All of `tau_end`, `model`, `samples_per_period`, `rtol`, `atol` at once (then
+        `tau_end` must not be given and the four keywords are ignored). Without it they are
+        made into a `SolverSettings` (checked there), which the returned `Run` carries.
+    keep : bool, default True
+        False streams the run: the samples go to `callback` (required) and only a fixed
+        window of them is held, so the memory does not grow with the run and the
+        `MAX_SAMPLES` bound does not apply. The callback then returns the index below
+        which it needs no sample again (None: it needs them all, nothing is given back),
+        and may read only samples from that mark on. Returns a `StreamedRun`.
+
+    energy : bool, default False
+        Compute `Run.energy` block by block on the callback's helper thread, beside the
+        integration (the same values as computing it afterwards), instead of on first use.
+        Only with ``keep=True``.
 
     Returns
     -------
-    Run
+    Run or StreamedRun
+        `StreamedRun` with ``keep=False``.
 
     Raises
     ------
@@ -179,15 +238,25 @@ def simulate(params: Params, tau_end: float, *, model: str = "cubic", samples_pe
     """
     if not isinstance(params, Params):
         raise ParameterError(f"params={params!r} is not allowed: a gyroviz Params is required")
-    _check_options(tau_end, model, samples_per_period, rtol, atol)
-    dtau = params.drive_period / samples_per_period
-    n = math.floor(tau_end / dtau * (1 + 1e-12)) + 1
+    if settings is None:
+        settings = SolverSettings(tau_end, model, samples_per_period, rtol, atol)  # type: ignore[arg-type]
+    elif not isinstance(settings, SolverSettings):
+        raise ParameterError(f"settings={settings!r} is not allowed: a gyroviz SolverSettings is required")
+    elif tau_end is not None:
+        raise ParameterError(f"tau_end={tau_end!r} is not allowed with settings: give the end in the settings")
+    tau_end, model, samples_per_period = settings.tau_end, settings.model, settings.samples_per_period
+    rtol, atol = settings.rtol, settings.atol
+    dtau = settings.dtau(params.drive_period)
+    n = settings.samples(params.drive_period)
     if n < 2:
         raise ParameterError(f"tau_end={tau_end!r} is not allowed: shorter than one output sample "
                              f"({dtau:.4g}); use tau_end >= {dtau:.4g}")
-    if n > MAX_SAMPLES:
-        raise ParameterError(f"tau_end={tau_end!r} with samples_per_period={samples_per_period} gives {n} samples;"
-                             f" at most {MAX_SAMPLES} are allowed")
+    if keep:
+        check_fits_in_memory(params, settings)
+    if energy and not keep:
+        raise ParameterError("energy=True is not allowed with keep=False: a streamed run keeps no energies")
+    if not keep and callback is None:
+        raise ParameterError("keep=False is not allowed without a callback: the samples would be lost")
     if rate is not None and not isinstance(rate, RateProfile):
         raise ParameterError(f"rate={rate!r} is not allowed: a gyroviz RateProfile or None is required")
     code = rate_code(model, rate)
@@ -197,9 +266,19 @@ def simulate(params: Params, tau_end: float, *, model: str = "cubic", samples_pe
     # Past sqrt(2) times the barrier angle the quartic potential is below its value at rest:
     # the motion has gone over the top and runs away.
     limits = np.array([math.sqrt(2) * phi_b, math.sqrt(2) * theta_b])
-    out = np.empty((4, n))
+    window = None if keep else Window(n, dtau)
+    if window is None:
+        out = np.empty((4, n))
+        tau = np.arange(n) * dtau
+    else:
+        assert callback is not None  # checked above
+        out, tau = window.y, window.tau
+        callback = _releasing(callback, window)
+    parts = None
+    if energy:
+        parts = {name: np.empty(n) for name in Energies.__dataclass_fields__}
+        callback = _with_energies(callback, model, params, parts)
     stats = np.zeros(3, dtype=np.int64)
-    tau = np.arange(n) * dtau
     t_end = (n - 1) * dtau
     state = dop853.start(params.y0)
     # before the clock starts, so that elapsed_s is the integration alone
@@ -218,6 +297,9 @@ def simulate(params: Params, tau_end: float, *, model: str = "cubic", samples_pe
                 elapsed += time.perf_counter() - t0
                 k_new = int(state[2])
                 if call is not None and k_new > k_done:
+                    if window is not None:
+                        window.fill_tau(k_done, k_new)
+                        last = out[:, k_new - 1].copy()  # before the callback may release it
                     call(k_done, k_new, tau, out)
                 k_done = k_new
                 bar.update(state[0])
@@ -240,4 +322,46 @@ def simulate(params: Params, tau_end: float, *, model: str = "cubic", samples_pe
         raise SimulationError(f"the step size collapsed at tau={state[0]:.6g} (phi={state[3]:.4g}, "
                               f"theta={state[5]:.4g}); the equations are too stiff or singular there")
     solver = SolverStats(int(stats[0]), int(stats[1]), int(stats[2]), elapsed, float(rtol), float(atol), compile_s)
-    return Run(tau, out[0], out[1], out[2], out[3], params, model, samples_per_period, solver, rate)
+    if window is not None:
+        return StreamedRun(params, model, samples_per_period, solver, settings, k_done, (k_done - 1) * dtau, last)
+    run = Run(tau, out[0], out[1], out[2], out[3], params, model, samples_per_period, solver, settings, rate)
+    if parts is not None:
+        run.__dict__["energy"] = Energies(**parts)  # the cached_property's slot, filled beside the integration
+    return run
+
+
+def _with_energies(callback: Callable | None, model: str, params: Params, parts: dict[str, np.ndarray]):
+    """`callback` (if any), then the energies of the block into `parts`."""
+    def call(start: int, stop: int, tau: np.ndarray, y: np.ndarray):
+        mark = callback(start, stop, tau, y) if callback is not None else None
+        for name, values in energies(model, params, y[0, start:stop], y[1, start:stop], y[2, start:stop],
+                                     y[3, start:stop]).items():
+            parts[name][start:stop] = values
+        return mark
+
+    return call
+
+
+def check_fits_in_memory(params: Params, settings: SolverSettings) -> None:
+    """Refuse a run kept in memory (the whole `Run`) with more than `MAX_SAMPLES` samples.
+
+    Raises
+    ------
+    ParameterError
+        Naming the settings, the sample count and the bound.
+    """
+    n = settings.samples(params.drive_period)
+    if n > MAX_SAMPLES:
+        raise ParameterError(f"tau_end={settings.tau_end!r} with samples_per_period={settings.samples_per_period} "
+                             f"gives {n} samples; at most {MAX_SAMPLES} are allowed in memory (a longer run can "
+                             "be streamed to a recording: simulate(..., keep=False) with the recorder's callback)")
+
+
+def _releasing(callback: Callable, window: Window) -> Callable[[int, int, np.ndarray, np.ndarray], None]:
+    """`callback`, then the samples below the mark it returns go back to the system."""
+    def call(start: int, stop: int, tau: np.ndarray, y: np.ndarray) -> None:
+        mark = callback(start, stop, tau, y)
+        if mark is not None:
+            window.release(min(int(mark), stop))
+
+    return call

@@ -15,6 +15,7 @@ import json
 import math
 import os
 import re
+import shutil
 import threading
 import zlib
 from collections.abc import Mapping
@@ -26,6 +27,7 @@ import numpy as np
 from gyroviz import filelock
 from gyroviz.core.jsonable import jsonable
 from gyroviz.core.params import PARAM_NAMES, Params
+from gyroviz.core.settings import SolverSettings
 from gyroviz.errors import ParameterError, RecordingError
 from gyroviz.files import publish
 from gyroviz.recording import channels, foxglove_scene
@@ -78,10 +80,11 @@ class Recorder:
         Parameters of the run.
     preset : str, optional
         Preset the parameters came from (stored; shown by ``gyroviz list``).
-    model : str
-        "cubic" or "exact".
-    solver : mapping, optional
-        Solver settings (tau_end, samples_per_period, rtol, atol), stored as exact reprs.
+    model : str, optional
+        "cubic" or "exact" (default: the settings' model, else "cubic").
+    solver : SolverSettings or mapping, optional
+        The run's `gyroviz.core.settings.SolverSettings` (tau_end, samples_per_period, rtol,
+        atol are stored as exact reprs); a mapping of some of those keys is stored as given.
     config : mapping, optional
         The full configuration (CLI options, config-file values...), stored with the rest
         as the JSON attachment ``config.json``.
@@ -106,8 +109,8 @@ class Recorder:
     """
 
     def __init__(self, out_dir: str | os.PathLike = "recordings", name: str | None = None, *,
-                 params: Params, preset: str | None = None, model: str = "cubic",
-                 solver: Mapping[str, Any] | None = None, config: Mapping[str, Any] | None = None,
+                 params: Params, preset: str | None = None, model: str | None = None,
+                 solver: SolverSettings | Mapping[str, Any] | None = None, config: Mapping[str, Any] | None = None,
                  exaggerate: float = 1.0, max_frames: int = channels.MAX_FRAMES,
                  meshes: Mapping[str, bytes] | None = None, compression: str = "") -> None:
         if not isinstance(params, Params):
@@ -118,14 +121,22 @@ class Recorder:
         if isinstance(max_frames, bool) or not isinstance(max_frames, int) or max_frames < 2:
             raise ParameterError(f"max_frames={max_frames!r} is not allowed: an integer >= 2")
         check_name(name)
-        if solver and "tau_end" in solver:  # before any file exists: a run whose log times overflow is refused
-            channels.check_time_span(solver["tau_end"], params.omega1)
+        record: Mapping[str, Any]
+        if isinstance(solver, SolverSettings):
+            if model is not None and model != solver.model:
+                raise ParameterError(f"model={model!r} is not allowed: the solver settings are for {solver.model!r}")
+            self.settings, model, record = solver, solver.model, solver.record()
+        else:
+            self.settings, record = None, solver or {}
+        model = model or "cubic"
+        if "tau_end" in record:  # before any file exists: a run whose log times overflow is refused
+            channels.check_time_span(record["tau_end"], params.omega1)
         if compression not in COMPRESSIONS:
             raise ParameterError(f"compression={compression!r} is not allowed: one of {', '.join(map(repr, COMPRESSIONS))}")
         self.compression = compression
         self.out_dir = Path(out_dir)
         self.params, self.preset, self.model = params, preset, model
-        self.solver = dict(solver or {})
+        self.solver = dict(record)
         self.config = dict(config or {})
         self.exaggerate = float(exaggerate)
         self.max_frames = max_frames
@@ -191,6 +202,7 @@ class Recorder:
         """Create ``NAME.mcap.part``; write the header, metadata, configuration and meshes."""
         if self._writer is not None:
             raise RecordingError(f"recording {str(self.part_path)!r} is already open")
+        self._check_space()
         try:
             self.out_dir.mkdir(parents=True, exist_ok=True)
             while True:
@@ -233,8 +245,24 @@ class Recorder:
         self._writer = w
         return self
 
+    def _check_space(self) -> None:
+        """Refuse, before any file exists, a run whose recording would not fit on the disk."""
+        if self.settings is None:
+            return
+        n = self.settings.samples(self.params.drive_period)
+        need = channels.recording_bytes(n)
+        folder = next((p for p in (self.out_dir, *self.out_dir.absolute().parents) if p.is_dir()), Path("."))
+        try:
+            free = shutil.disk_usage(folder).free
+        except OSError:  # no answer: the writes will say what is wrong
+            return
+        if need > free:
+            raise RecordingError(f"a recording of {n:,} samples needs about {need / 1e9:.3g} GB in "
+                                 f"{str(self.out_dir)!r}, which has {free / 1e9:.3g} GB free; shorten the run "
+                                 "(--tau-end), lower --samples-per-period or choose another --out folder")
+
     # Samples --------------------------------------------------------------------------------
-    def on_samples(self, start: int, stop: int, tau: np.ndarray, y: np.ndarray) -> None:
+    def on_samples(self, start: int, stop: int, tau: np.ndarray, y: np.ndarray) -> int:
         """`simulate` callback: record samples ``[start, stop)``; rows of `y`: phi, dphi, theta, dtheta.
 
         `tau` and `y` are the run's whole arrays, the same length at every call, as simulate
@@ -243,6 +271,9 @@ class Recorder:
         arrays that are not overwritten afterwards (simulate's never are). Safe to call from
         another thread than the one that closes the recording (simulate calls it from its
         helper thread): closing waits for a call under way.
+
+        Returns the index below which no sample is read again (a streamed `simulate` gives
+        those back): samples from there on, less than one chunk, wait for the next call.
         """
         with self._lock:
             if self._writer is None or self.status:
@@ -252,6 +283,9 @@ class Recorder:
                 raise ParameterError(f"samples {start}..{stop} are not allowed: they must follow on from {self._written}")
             if self._stride is None:
                 self._n = len(tau)
+                if self.settings is not None and self._n != self.settings.samples(self.params.drive_period):
+                    raise RecordingError(f"tau of {len(tau)} samples is not allowed: the solver settings give "
+                                         f"{self.settings.samples(self.params.drive_period)}")
                 self._stride = channels.views_stride(tau, self.solver.get("samples_per_period"),
                                                    self.params.drive_period, self.max_frames)
             elif len(tau) != self._n:
@@ -264,6 +298,7 @@ class Recorder:
                     self._flush(full)
                 except OSError as exc:
                     self._fail(exc)
+            return min(self._flushed, self._viewed)
 
     def _flush(self, stop: int) -> None:
         w, ch = self._writer, self._channels
@@ -282,12 +317,13 @@ class Recorder:
 
         Parameters
         ----------
-        run : Run
-            The result of the `simulate` call that fed `on_samples`.
+        run : Run or StreamedRun
+            The result of the `simulate` call that fed `on_samples` (its length and
+            statistics are used; a streamed run's samples are not needed).
         envelope : Envelope or HarmonicEnvelope, optional
             The envelope to store (anything with tau, a1, a2, Psi1, Psi2). None: the slow
             flow `gyroviz.core.slowflow.slow_flow` over the run when that module exists,
-            else the run's per-period harmonic envelope.
+            else the run's per-period harmonic envelope (not for a streamed run).
 
         Returns
         -------
@@ -400,7 +436,8 @@ def _envelope(run, envelope):
         return ("slowflow" if hasattr(envelope, "phase1") else "harmonic"), envelope
     from gyroviz.core.slowflow import slow_flow
 
-    return "slowflow", slow_flow(run.params, float(run.tau[-1]))
+    streamed = not hasattr(run, "tau")
+    return "slowflow", slow_flow(run.params, float(run.tau_last if streamed else run.tau[-1]))
 
 
 def _version() -> str:
