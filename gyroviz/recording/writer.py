@@ -122,6 +122,7 @@ class Recorder:
             raise ParameterError(f"max_frames={max_frames!r} is not allowed: an integer >= 2")
         check_name(name)
         record: Mapping[str, Any]
+        self.settings: SolverSettings | None
         if isinstance(solver, SolverSettings):
             if model is not None and model != solver.model:
                 raise ParameterError(f"model={model!r} is not allowed: the solver settings are for {solver.model!r}")
