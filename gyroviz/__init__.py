@@ -29,6 +29,8 @@ _LAZY = {
     "analytic_solution": "gyroviz.core.analytic",
     "residuals": "gyroviz.core.analytic",
     "load": "gyroviz.recording",
+    "explore": "gyroviz.explorer",  # ipywidgets and rerun-notebook: the `notebook` extra
+    "Explorer": "gyroviz.explorer",
 }
 
 
