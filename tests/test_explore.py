@@ -233,13 +233,14 @@ def test_notebook_in_a_browser_redraws_the_viewer_when_a_slider_moves(tmp_path):
                     pytest.fail(f"the Jupyter server did not start:\n{(tmp_path / 'server.log').read_text()[-2000:]}")
                 time.sleep(0.3)
         with sync_playwright() as pw:
-            browser = pw.chromium.launch(executable_path=str(CHROMIUM), args=[
-                "--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-                "--disable-component-update", "--disable-sync", "--no-first-run",
-                "--enable-unsafe-swiftshader", "--use-angle=swiftshader",  # WebGL on the CPU
-                f"--user-data-dir={tmp_path / 'profile'}"])
+            # a fresh profile (--user-data-dir, which Playwright takes as this argument)
+            browser = pw.chromium.launch_persistent_context(
+                str(tmp_path / "profile"), executable_path=str(CHROMIUM), viewport={"width": 1400, "height": 1300},
+                args=["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+                      "--disable-component-update", "--disable-sync", "--no-first-run",
+                      "--enable-unsafe-swiftshader", "--use-angle=swiftshader"])  # WebGL on the CPU
             try:
-                page = browser.new_page(viewport={"width": 1400, "height": 1300})
+                page = browser.pages[0] if browser.pages else browser.new_page()
                 page.goto(f"http://127.0.0.1:{port}/lab/tree/explore.ipynb?token={token}")
                 page.wait_for_function("window.jupyterapp && document.querySelector('.jp-Notebook .jp-Cell')",
                                        timeout=120_000)
