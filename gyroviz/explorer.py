@@ -332,7 +332,8 @@ class Explorer:
         if viewer is None:
             from rerun.notebook import Viewer
 
-            viewer = Viewer(width=width, height=height, use_global_recording=False)
+            # dark as the desktop viewer: the white envelopes and labels are drawn for it
+            viewer = Viewer(width=width, height=height, use_global_recording=False, theme="dark")
         self.viewer = viewer
         self._build_controls()
         self._worker = threading.Thread(target=self._work, name="gyroviz-explore", daemon=True)

@@ -172,6 +172,26 @@ def test_record_button_writes_the_run_in_view_to_mcap(explorer):
         explorer.record("explore-test")
 
 
+@pytest.mark.slow
+def test_snapshot_button_renders_the_run_in_view(explorer, tmp_path):
+    from PIL import Image
+
+    from gyroviz.viewer.snapshot import vulkan_available
+
+    ok, where = vulkan_available()
+    if not ok:
+        pytest.skip(f"no Vulkan driver for the headless viewer ({where})")
+    explorer.wait("full", 1)
+    png = explorer.snapshot(tmp_path / "snap.png", size=(1280, 720))
+    img = np.asarray(Image.open(png).convert("RGB"))
+    assert img.shape[:2] == (720, 1280)
+    assert explorer.picture.value == png.read_bytes()
+    # the phi panel (middle column, top) holds the run's blue band: the gimbal's colour
+    panel = img[80:230, 560:950].reshape(-1, 3).astype(int)
+    blue = np.mean((panel[:, 2] > 180) & (panel[:, 0] < 120))
+    assert blue > 0.05, f"{blue:.3f} of the phi panel is the run's blue"
+
+
 def test_update_refuses_an_unknown_control(explorer):
     with pytest.raises(ParameterError, match="control 'alpha1' is not allowed; allowed: sigma"):
         explorer.update(alpha1=2.0)
@@ -216,6 +236,10 @@ def test_notebook_in_a_browser_redraws_the_viewer_when_a_slider_moves(tmp_path):
            "JUPYTER_CONFIG_DIR": str(tmp_path / "cfg"), "JUPYTER_RUNTIME_DIR": str(tmp_path / "rt"),
            "JUPYTER_DATA_DIR": str(tmp_path / "data")}
     env.pop("JUPYTER_PATH", None)
+    # no news prompt over the output
+    settings = tmp_path / "cfg" / "lab" / "user-settings" / "@jupyterlab" / "apputils-extension"
+    settings.mkdir(parents=True)
+    (settings / "notification.jupyterlab-settings").write_text('{"fetchNews": "false", "checkForUpdates": false}')
     log = open(tmp_path / "server.log", "w")
     server = subprocess.Popen(
         [sys.executable, "-m", "jupyter", "lab", "--no-browser", "--allow-root", f"--ServerApp.port={port}",
@@ -235,7 +259,7 @@ def test_notebook_in_a_browser_redraws_the_viewer_when_a_slider_moves(tmp_path):
         with sync_playwright() as pw:
             # a fresh profile (--user-data-dir, which Playwright takes as this argument)
             browser = pw.chromium.launch_persistent_context(
-                str(tmp_path / "profile"), executable_path=str(CHROMIUM), viewport={"width": 1400, "height": 1300},
+                str(tmp_path / "profile"), executable_path=str(CHROMIUM), viewport={"width": 1500, "height": 1250},
                 args=["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
                       "--disable-component-update", "--disable-sync", "--no-first-run",
                       "--enable-unsafe-swiftshader", "--use-angle=swiftshader"])  # WebGL on the CPU
@@ -246,12 +270,12 @@ def test_notebook_in_a_browser_redraws_the_viewer_when_a_slider_moves(tmp_path):
                                        timeout=120_000)
                 page.wait_for_function("document.querySelector('.jp-Notebook-ExecutionIndicator, #jp-main-statusbar')"
                                        " && document.body.innerText.includes('Idle')", timeout=120_000)
+                page.evaluate("window.jupyterapp.commands.execute('application:toggle-left-area')")
                 page.evaluate("window.jupyterapp.commands.execute('notebook:run-all-cells')")
                 status = page.locator(".widget-html-content").first
                 page.wait_for_function("[...document.querySelectorAll('.widget-html-content')]"
                                        ".some(e => e.innerText.includes('cubic model:'))", timeout=300_000)
                 first_status = status.inner_text()
-                output = page.locator(".jp-OutputArea-output").last
                 viewer = page.locator(".jp-OutputArea-output canvas").last
                 viewer.wait_for(timeout=300_000)
                 before = _settled(page, viewer, tmp_path / "before.png")
@@ -263,7 +287,12 @@ def test_notebook_in_a_browser_redraws_the_viewer_when_a_slider_moves(tmp_path):
                     "t => [...document.querySelectorAll('.widget-html-content')].some(e => "
                     "e.innerText.includes('cubic model:') && e.innerText !== t)", arg=first_status, timeout=300_000)
                 after = _settled(page, viewer, tmp_path / "after.png")
-                output.screenshot(path=str(tmp_path / "explore.png"))
+                top = page.locator(".jp-OutputArea-output .widget-vbox").first.bounding_box()
+                low = viewer.bounding_box()
+                x0, y0 = min(top["x"], low["x"]), top["y"]
+                page.screenshot(path=str(tmp_path / "explore.png"), clip={
+                    "x": x0, "y": y0, "width": max(top["x"] + top["width"], low["x"] + low["width"]) - x0,
+                    "height": low["y"] + low["height"] - y0})
             finally:
                 browser.close()
     finally:
@@ -279,8 +308,8 @@ def test_notebook_in_a_browser_redraws_the_viewer_when_a_slider_moves(tmp_path):
     assert response > 0.005, f"the response plot did not change ({response:.4f} of its pixels)"
     assert top_bar < 0.01, f"the viewer's top bar changed ({top_bar:.4f})"
     keep = os.environ.get("GYROVIZ_EXPLORE_PNG")
-    if keep:
-        shutil.copy(tmp_path / "explore.png", keep)
+    if keep:  # the picture of the README: the controls and the viewer after the move
+        Image.open(tmp_path / "explore.png").convert("RGB").save(keep, optimize=True)
 
 
 def _settled(page, viewer, path: Path, timeout: float = 120.0) -> Path:
