@@ -27,9 +27,10 @@ import tempfile
 import threading
 import time
 import uuid
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Literal
 
 import numpy as np
 
@@ -252,8 +253,8 @@ def preview_markdown(pv: Preview, beat, name: str, notes=()) -> str:
     env, s = pv.envelope, pv.settings
     p = s.params
     L = [f"### {name}", "",
-         f"slow flow · τ 0 … {s.tau_end:.6g} · t 0 … {seconds(s.tau_end / p.omega1)} · computed in "
-         f"{pv.elapsed_s * 1e3:.0f} ms", "",
+         (f"slow flow · τ 0 … {s.tau_end:.6g} · t 0 … {seconds(s.tau_end / p.omega1)} · computed in "
+          f"{pv.elapsed_s * 1e3:.0f} ms"), "",
          "**Slow flow**", "",
          f"- at the end: a₁ = {env.a1[-1]:.4g} rad, a₂ = {env.a2[-1]:.4g} rad",
          f"- peaks: a₁ = {np.max(env.a1):.4g}, a₂ = {np.max(env.a2):.4g}",
@@ -306,7 +307,7 @@ class Explorer:
     """
 
     def __init__(self, preset: str = "paper", *, model: str = "cubic", tau_end: float | None = None, viewer=None,
-                 width: int | str = "auto", height: int = 720, out: str | Path = "recordings",
+                 width: int | Literal["auto"] = "auto", height: int = 720, out: str | Path = "recordings",
                  samples_per_period: int = 16, max_points: int = MAX_POINTS, max_transforms: int = MAX_TRANSFORMS,
                  start: bool = True, **changes: float) -> None:
         if model not in MODELS:
@@ -343,7 +344,7 @@ class Explorer:
 
     # controls ------------------------------------------------------------------------------
     def _build_controls(self) -> None:
-        import ipywidgets as W
+        import ipywidgets as W  # type: ignore[import-untyped]
 
         p, s = self._settings.params, self._settings
         labels = {"sigma": "σ detuning", "omega_z": "ω_z rate", "c1": "c₁ drive damping",
@@ -373,8 +374,10 @@ class Explorer:
         for name, w in self.sliders.items():
             w.observe(lambda change, name=name: self._moved(name, change["new"]), names="value")
         self.model.observe(lambda change: self._moved("model", change["new"]), names="value")
-        self.together.observe(lambda change: change["new"] and self._moved("c1", self.sliders["c1"].value),
-                              names="value")
+        def linked(change) -> None:
+            if change["new"]:
+                self._moved("c1", self.sliders["c1"].value)
+        self.together.observe(linked, names="value")
         self.record_button.on_click(lambda _: self._task(self.record))
         self.snapshot_button.on_click(lambda _: self._task(self.snapshot))
         sl = self.sliders
@@ -478,6 +481,8 @@ class Explorer:
         self._status(gen, "computing the slow flow …")
         what = f"{settings.model} model"
         p = settings.params
+        k: float | str
+        kt: float | str
         try:
             pv = preview(settings)
         except GyrovizError as exc:  # the full model says what happens; the slow flow only that it failed
@@ -495,7 +500,8 @@ class Explorer:
             peak = max(float(np.max(env.a1)), float(np.max(env.a2)), abs(p.phi0), abs(p.theta0))
             k, kt = auto_factors(peak, abs(p.omega_z) * settings.tau_end)
         else:
-            env, branches, notes, k, kt = None, None, ("slow flow not shown: it could not be integrated",), "auto", "auto"
+            env, branches, notes = None, None, ("slow flow not shown: it could not be integrated",)
+            k = kt = "auto"
 
         def stop_if_outdated(start, stop, tau, y):
             self._check(gen)
@@ -651,5 +657,5 @@ def explore(preset: str = "paper", **kwargs) -> Explorer:
     return Explorer(preset, **kwargs)
 
 
-__all__ = ["Explorer", "Settings", "Shown", "Bound", "Preview", "control_bounds", "explore", "preview", "log_preview",
-           "log_state"]
+__all__ = ["Bound", "Explorer", "Preview", "Settings", "Shown", "control_bounds", "explore", "log_preview", "log_state",
+           "preview"]

@@ -9,6 +9,7 @@ Playwright), moves a slider and checks that the viewer redrew the frequency resp
 
 from __future__ import annotations
 
+import contextlib
 import importlib.util
 import os
 import secrets
@@ -26,10 +27,9 @@ import pytest
 
 pytest.importorskip("ipywidgets", reason="ipywidgets is not installed: pip install -e '.[notebook]'")
 
-import gyroviz  # noqa: E402
-from gyroviz.core.params import Params  # noqa: E402
-from gyroviz.errors import ParameterError  # noqa: E402
-from gyroviz.explorer import CONTROLS, Explorer, control_bounds  # noqa: E402
+import gyroviz
+from gyroviz.errors import ParameterError
+from gyroviz.explorer import CONTROLS, Explorer, control_bounds
 
 ROOT = Path(__file__).resolve().parents[1]
 CHROMIUM = Path("/usr/bin/chromium")
@@ -217,7 +217,7 @@ def _free_port() -> int:
 def _changed(a: np.ndarray, b: np.ndarray, box) -> float:
     """Fraction of pixels in box (x0, y0, x1, y1 as fractions) whose colour moved by > 24."""
     h, w = a.shape[:2]
-    x0, y0, x1, y1 = (int(round(f * n)) for f, n in zip(box, (w, h, w, h)))
+    x0, y0, x1, y1 = (round(f * n) for f, n in zip(box, (w, h, w, h)))
     d = np.abs(a[y0:y1, x0:x1].astype(int) - b[y0:y1, x0:x1].astype(int)).max(axis=2)
     return float(np.mean(d > 24))
 
@@ -231,7 +231,6 @@ def test_notebook_in_a_browser_redraws_the_viewer_when_a_slider_moves(tmp_path):
     work = tmp_path / "nb"
     work.mkdir()
     shutil.copy(ROOT / "examples" / "explore.ipynb", work / "explore.ipynb")
-    port, token = _free_port(), secrets.token_hex(8)
     env = {**os.environ, "PYTHONPATH": str(ROOT), "RERUN_NOTEBOOK_ASSET": "serve-local",  # no network here
            "JUPYTER_CONFIG_DIR": str(tmp_path / "cfg"), "JUPYTER_RUNTIME_DIR": str(tmp_path / "rt"),
            "JUPYTER_DATA_DIR": str(tmp_path / "data")}
@@ -240,65 +239,45 @@ def test_notebook_in_a_browser_redraws_the_viewer_when_a_slider_moves(tmp_path):
     settings = tmp_path / "cfg" / "lab" / "user-settings" / "@jupyterlab" / "apputils-extension"
     settings.mkdir(parents=True)
     (settings / "notification.jupyterlab-settings").write_text('{"fetchNews": "false", "checkForUpdates": false}')
-    log = open(tmp_path / "server.log", "w")
-    server = subprocess.Popen(
-        [sys.executable, "-m", "jupyter", "lab", "--no-browser", "--allow-root", f"--ServerApp.port={port}",
-         "--ServerApp.ip=127.0.0.1", f"--IdentityProvider.token={token}", "--LabApp.expose_app_in_browser=True",
-         f"--ServerApp.root_dir={work}", "--LabApp.news_url=", "--LabApp.check_for_updates_class=jupyterlab.NeverCheckForUpdate"],
-        cwd=work, env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
-    try:
-        deadline = time.monotonic() + 60
-        while True:
-            try:
-                urllib.request.urlopen(f"http://127.0.0.1:{port}/api/status?token={token}", timeout=1)
-                break
-            except OSError:
-                if time.monotonic() > deadline or server.poll() is not None:
-                    pytest.fail(f"the Jupyter server did not start:\n{(tmp_path / 'server.log').read_text()[-2000:]}")
-                time.sleep(0.3)
-        with sync_playwright() as pw:
-            # a fresh profile (--user-data-dir, which Playwright takes as this argument)
-            browser = pw.chromium.launch_persistent_context(
-                str(tmp_path / "profile"), executable_path=str(CHROMIUM), viewport={"width": 1500, "height": 1250},
-                args=["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-                      "--disable-component-update", "--disable-sync", "--no-first-run",
-                      "--enable-unsafe-swiftshader", "--use-angle=swiftshader"])  # WebGL on the CPU
-            try:
-                page = browser.pages[0] if browser.pages else browser.new_page()
-                page.goto(f"http://127.0.0.1:{port}/lab/tree/explore.ipynb?token={token}")
-                page.wait_for_function("window.jupyterapp && document.querySelector('.jp-Notebook .jp-Cell')",
-                                       timeout=120_000)
-                page.wait_for_function("document.querySelector('.jp-Notebook-ExecutionIndicator, #jp-main-statusbar')"
-                                       " && document.body.innerText.includes('Idle')", timeout=120_000)
-                page.evaluate("window.jupyterapp.commands.execute('application:toggle-left-area')")
-                page.evaluate("window.jupyterapp.commands.execute('notebook:run-all-cells')")
-                status = page.locator(".widget-html-content").first
-                page.wait_for_function("[...document.querySelectorAll('.widget-html-content')]"
-                                       ".some(e => e.innerText.includes('cubic model:'))", timeout=300_000)
-                first_status = status.inner_text()
-                viewer = page.locator(".jp-OutputArea-output canvas").last
-                viewer.wait_for(timeout=300_000)
-                before = _settled(page, viewer, tmp_path / "before.png")
-                handle = page.locator(".widget-slider .noUi-handle").first  # σ
-                handle.focus()
-                for _ in range(40):
-                    page.keyboard.press("ArrowRight")
-                page.wait_for_function(
-                    "t => [...document.querySelectorAll('.widget-html-content')].some(e => "
-                    "e.innerText.includes('cubic model:') && e.innerText !== t)", arg=first_status, timeout=300_000)
-                after = _settled(page, viewer, tmp_path / "after.png")
-                top = page.locator(".jp-OutputArea-output .widget-vbox").first.bounding_box()
-                low = viewer.bounding_box()
-                x0, y0 = min(top["x"], low["x"]), top["y"]
-                page.screenshot(path=str(tmp_path / "explore.png"), clip={
-                    "x": x0, "y": y0, "width": max(top["x"] + top["width"], low["x"] + low["width"]) - x0,
-                    "height": low["y"] + low["height"] - y0})
-            finally:
-                browser.close()
-    finally:
-        os.killpg(server.pid, signal.SIGTERM)
-        server.wait(timeout=30)
-        log.close()
+    with _jupyter_lab(work, env, tmp_path / "server.log") as (port, token), sync_playwright() as pw:
+        # a fresh profile (--user-data-dir, which Playwright takes as this argument)
+        browser = pw.chromium.launch_persistent_context(
+            str(tmp_path / "profile"), executable_path=str(CHROMIUM), viewport={"width": 1500, "height": 1250},
+            args=["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+                  "--disable-component-update", "--disable-sync", "--no-first-run",
+                  "--enable-unsafe-swiftshader", "--use-angle=swiftshader"])  # WebGL on the CPU
+        try:
+            page = browser.pages[0] if browser.pages else browser.new_page()
+            page.goto(f"http://127.0.0.1:{port}/lab/tree/explore.ipynb?token={token}")
+            page.wait_for_function("window.jupyterapp && document.querySelector('.jp-Notebook .jp-Cell')",
+                                   timeout=120_000)
+            page.wait_for_function("document.querySelector('.jp-Notebook-ExecutionIndicator, #jp-main-statusbar')"
+                                   " && document.body.innerText.includes('Idle')", timeout=120_000)
+            page.evaluate("window.jupyterapp.commands.execute('application:toggle-left-area')")
+            page.evaluate("window.jupyterapp.commands.execute('notebook:run-all-cells')")
+            status = page.locator(".widget-html-content").first
+            page.wait_for_function("[...document.querySelectorAll('.widget-html-content')]"
+                                   ".some(e => e.innerText.includes('cubic model:'))", timeout=300_000)
+            first_status = status.inner_text()
+            viewer = page.locator(".jp-OutputArea-output canvas").last
+            viewer.wait_for(timeout=300_000)
+            before = _settled(page, viewer, tmp_path / "before.png")
+            handle = page.locator(".widget-slider .noUi-handle").first  # σ
+            handle.focus()
+            for _ in range(40):
+                page.keyboard.press("ArrowRight")
+            page.wait_for_function(
+                "t => [...document.querySelectorAll('.widget-html-content')].some(e => "
+                "e.innerText.includes('cubic model:') && e.innerText !== t)", arg=first_status, timeout=300_000)
+            after = _settled(page, viewer, tmp_path / "after.png")
+            top = page.locator(".jp-OutputArea-output .widget-vbox").first.bounding_box()
+            low = viewer.bounding_box()
+            x0, y0 = min(top["x"], low["x"]), top["y"]
+            page.screenshot(path=str(tmp_path / "explore.png"), clip={
+                "x": x0, "y": y0, "width": max(top["x"] + top["width"], low["x"] + low["width"]) - x0,
+                "height": low["y"] + low["height"] - y0})
+        finally:
+            browser.close()
     a = np.asarray(Image.open(before).convert("RGB"))
     b = np.asarray(Image.open(after).convert("RGB"))
     # the frequency response (right column, top) moved its operating point and curves ...
@@ -310,6 +289,32 @@ def test_notebook_in_a_browser_redraws_the_viewer_when_a_slider_moves(tmp_path):
     keep = os.environ.get("GYROVIZ_EXPLORE_PNG")
     if keep:  # the picture of the README: the controls and the viewer after the move
         Image.open(tmp_path / "explore.png").convert("RGB").save(keep, optimize=True)
+
+
+@contextlib.contextmanager
+def _jupyter_lab(work: Path, env: dict, log_path: Path):
+    """A JupyterLab server on a free local port serving `work`; yields (port, token)."""
+    port, token = _free_port(), secrets.token_hex(8)
+    with open(log_path, "w") as log:
+        server = subprocess.Popen(
+            [sys.executable, "-m", "jupyter", "lab", "--no-browser", "--allow-root", f"--ServerApp.port={port}",
+             "--ServerApp.ip=127.0.0.1", f"--IdentityProvider.token={token}", "--LabApp.expose_app_in_browser=True",
+             f"--ServerApp.root_dir={work}"],
+            cwd=work, env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+        try:
+            deadline = time.monotonic() + 60
+            while True:
+                try:
+                    urllib.request.urlopen(f"http://127.0.0.1:{port}/api/status?token={token}", timeout=1)
+                    break
+                except OSError:
+                    if time.monotonic() > deadline or server.poll() is not None:
+                        pytest.fail(f"the Jupyter server did not start:\n{log_path.read_text()[-2000:]}")
+                    time.sleep(0.3)
+            yield port, token
+        finally:
+            os.killpg(server.pid, signal.SIGTERM)
+            server.wait(timeout=30)
 
 
 def _settled(page, viewer, path: Path, timeout: float = 120.0) -> Path:
