@@ -192,6 +192,29 @@ def test_snapshot_button_renders_the_run_in_view(explorer, tmp_path):
     assert blue > 0.05, f"{blue:.3f} of the phi panel is the run's blue"
 
 
+def test_c1_and_c2_move_together_or_apart(explorer):
+    c = explorer.bounds["c1"].hi / 2
+    explorer.sliders["c1"].value = c
+    assert explorer.sliders["c2"].value == c  # linked by default
+    explorer.update(together=False, c2=c / 2)
+    s = explorer.settings_from_controls()
+    assert (s.params.c1, s.params.c2) == (c, c / 2)
+    explorer.together.value = True  # linking again takes c1 for both
+    s = explorer.settings_from_controls()
+    assert s.params.c1 == s.params.c2 == c
+
+
+def test_the_example_notebook_is_small_and_has_no_outputs():
+    import json
+
+    path = ROOT / "examples" / "explore.ipynb"
+    nb = json.loads(path.read_text())
+    code = [c for c in nb["cells"] if c["cell_type"] == "code"]
+    assert code and all(c["outputs"] == [] and c["execution_count"] is None for c in code)
+    assert "gyroviz.explore(" in "".join(code[0]["source"])
+    assert path.stat().st_size < 4000
+
+
 def test_update_refuses_an_unknown_control(explorer):
     with pytest.raises(ParameterError, match="control 'alpha1' is not allowed; allowed: sigma"):
         explorer.update(alpha1=2.0)
