@@ -30,7 +30,7 @@ NEGATIVE_NUMBER = re.compile(r"^-(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?$")
 
 COMMANDS = ("simulate", "presets", "response", "sweep", "figures", "mesh", "device",
             "run", "view", "snapshot", "replay", "compare", "listing", "recover", "clean", "export",
-            "movie")
+            "movie", "study")
 
 
 # module -> the (command, help) pairs its `register` adds, as `gyroviz --help` lists them;
@@ -47,11 +47,12 @@ SUMMARIES: dict[str, tuple[tuple[str, str], ...]] = {
     "view": (("view", "open a saved .rrd file in the Rerun viewer"),),
     "snapshot": (("snapshot", "screenshot a saved .rrd in a headless Rerun viewer"),),
     "replay": (("replay", "show a recorded run (MCAP) in the Rerun viewer, without simulating"),),
-    "compare": (("compare", "compare two recordings: overlay, differences, parameter diff"),),
+    "compare": (("compare", "compare two or more recordings: overlay, differences, parameter diff"),),
     "listing": (("list", "list the MCAP recordings in a folder (default recordings/)"),),
     "recover": (("recover", "rebuild a recording from the .mcap.part of a killed run"),),
     "clean": (("clean", "free disk space: remove old, surplus or incomplete recordings (dry run unless --yes)"),),
     "export": (("export", "write a recording's samples as CSV, Parquet or NumPy .npz"),),
+    "study": (("study", "maps over 1-3 parameters: steady states, transients, basins (Dask, Zarr)"),),
     "movie": (("movie", "write an MP4 (and GIF) of a run: 3D device and envelopes with a moving cursor"),),
 }
 
