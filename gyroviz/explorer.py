@@ -280,6 +280,53 @@ def log_state(rec, run, envelope, branches, *, name: str, notes=(), exaggerate="
     return info
 
 
+class DesktopViewer:
+    """The Rerun desktop viewer as the explorer's view, for a script or a notebook.
+
+    Each state is a recording sent to the viewer over gRPC; the viewer is switched to it and
+    all but the newest `keep` states are closed, so its memory holds a few runs, not all.
+
+    Parameters
+    ----------
+    url : str, optional
+        A running viewer's gRPC address ("rerun+http://127.0.0.1:9876/proxy"); default: spawn
+        one on `port`.
+    port : int
+        Port of the spawned viewer.
+    keep : int
+        States left open in the viewer (>= 1).
+    """
+
+    def __init__(self, url: str | None = None, *, port: int = 9876, keep: int = 2) -> None:
+        import rerun as rr
+        from rerun.experimental import ViewerClient
+
+        if isinstance(keep, bool) or not isinstance(keep, int) or keep < 1:
+            raise ParameterError(f"keep={keep!r} is not allowed: an integer >= 1")
+        if url is None:
+            rr.spawn(port=port, connect=False, hide_welcome_screen=True)
+            url = f"rerun+http://127.0.0.1:{port}/proxy"
+        self.url, self.keep = url, keep
+        self.client = ViewerClient(url)
+        self._shown: list[str] = []
+
+    def add_recording(self, rec) -> None:
+        rec.connect_grpc(self.url)
+
+    def set_active_recording(self, recording_id: str) -> None:
+        try:
+            self.client.set_location(f"about:recording?app_id={APP_ID}&recording_id={recording_id}")
+            self._shown = [r for r in self._shown if r != recording_id] + [recording_id]
+            old, self._shown = self._shown[:-self.keep], self._shown[-self.keep:]
+            if old:
+                open_ids = {r.store_id for r in self.client.get_state().recordings}
+                close = [sid for sid in (f"Recording:{APP_ID}:{r}" for r in old) if sid in open_ids]
+                if close:
+                    self.client.close(store_ids=close)
+        except (RuntimeError, OSError, ConnectionError) as exc:
+            raise GyrovizError(f"the Rerun viewer at {self.url} does not answer ({exc}); is it still open?") from None
+
+
 class Explorer:
     """Controls, a Rerun viewer and the worker that answers the controls.
 
@@ -290,10 +337,11 @@ class Explorer:
     model : {"cubic", "exact"}
     tau_end : float, optional
         Run length; default the preset's.
-    viewer : optional
-        Where the states go: anything with ``add_recording(recording)`` and
-        ``set_active_recording(recording_id=...)``. Default a `rerun.notebook.Viewer`
-        (`width`, `height`) shown under the controls.
+    viewer : "notebook", "desktop" or an object, optional
+        Where the states go. "notebook" (default): a `rerun.notebook.Viewer` (`width`,
+        `height`) shown under the controls. "desktop": the Rerun desktop viewer, spawned
+        (`DesktopViewer`), for a plain script too. Or anything with
+        ``add_recording(recording)`` and ``set_active_recording(recording_id=...)``.
     out : path
         Folder of the MCAP recordings and snapshots the buttons make.
     samples_per_period : int
@@ -329,8 +377,12 @@ class Explorer:
         self._closed = False
         self.history: list[Shown] = []
         self.current: Shown | None = None    # the full run in view
-        self._own_viewer = viewer is None
-        if viewer is None:
+        if viewer == "desktop":
+            viewer = DesktopViewer()
+        elif isinstance(viewer, str) and viewer != "notebook":
+            raise ParameterError(f"viewer={viewer!r} is not allowed; allowed: 'notebook', 'desktop' or a viewer object")
+        self._own_viewer = viewer is None or viewer == "notebook"
+        if self._own_viewer:
             from rerun.notebook import Viewer
 
             # dark as the desktop viewer: the white envelopes and labels are drawn for it
@@ -657,5 +709,5 @@ def explore(preset: str = "paper", **kwargs) -> Explorer:
     return Explorer(preset, **kwargs)
 
 
-__all__ = ["Bound", "Explorer", "Preview", "Settings", "Shown", "control_bounds", "explore", "log_preview", "log_state",
+__all__ = ["Bound", "DesktopViewer", "Explorer", "Preview", "Settings", "Shown", "control_bounds", "explore", "log_preview", "log_state",
            "preview"]

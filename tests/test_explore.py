@@ -215,6 +215,46 @@ def test_the_example_notebook_is_small_and_has_no_outputs():
     assert path.stat().st_size < 4000
 
 
+@pytest.mark.slow
+def test_desktop_viewer_follows_the_newest_state_and_keeps_only_a_few(tmp_path):
+    from rerun.experimental import ViewerClient
+
+    from gyroviz.explorer import DesktopViewer
+    from gyroviz.viewer.sink import rerun_executable, stop_process
+    from gyroviz.viewer.snapshot import vulkan_available
+
+    ok, where = vulkan_available()
+    if not ok:
+        pytest.skip(f"no Vulkan driver for the headless viewer ({where})")
+    port = _free_port()
+    proc = subprocess.Popen([rerun_executable(), "--headless", "--port", str(port), "--hide-welcome-screen"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    url = f"rerun+http://127.0.0.1:{port}/proxy"
+    try:
+        deadline = time.monotonic() + 60
+        while True:
+            try:
+                socket.create_connection(("127.0.0.1", port), timeout=0.3).close()
+                break
+            except OSError:
+                assert time.monotonic() < deadline, "the headless viewer did not start"
+                time.sleep(0.1)
+        e = Explorer("paper", tau_end=SHORT, viewer=DesktopViewer(url, keep=2), out=tmp_path)
+        try:
+            e.wait("full", 1)
+            last = e.wait("full", e.update(sigma=1e-5))
+            assert last.kind == "full"
+            state = ViewerClient(url).get_state()
+            assert state.active_recording == f"Recording:gyroviz:{last.recording_id}"
+            # the preview and the full run of the newest change; the three states before are closed
+            assert sorted(r.store_id for r in state.recordings if "explore-" in r.store_id) == sorted(
+                f"Recording:gyroviz:{s.recording_id}" for s in e.history[-2:])
+        finally:
+            e.close()
+    finally:
+        stop_process(proc)
+
+
 def test_update_refuses_an_unknown_control(explorer):
     with pytest.raises(ParameterError, match="control 'alpha1' is not allowed; allowed: sigma"):
         explorer.update(alpha1=2.0)
