@@ -418,7 +418,8 @@ class Explorer:
         self.sliders["tau_end"] = slider("tau_end", s.tau_end)
         self.together = W.Checkbox(value=p.c1 == p.c2, description="c₁ = c₂", indent=False,
                                    layout=W.Layout(width="8em"))
-        self.model = W.ToggleButtons(options=list(MODELS), value=s.model, description="model", style=style)
+        self.model = W.Dropdown(options=list(MODELS), value=s.model, description="model", style=style,
+                                layout=W.Layout(width="18em"))
         self.record_button = W.Button(description="record MCAP", icon="circle")
         self.snapshot_button = W.Button(description="snapshot", icon="camera")
         self.status = W.HTML(value="")
