@@ -218,8 +218,9 @@ COLORS = {"gimbal": (66, 135, 245), "plate": (245, 166, 35)}  # the 3D view's bo
 
 
 def log_preview(rec, pv: Preview, *, name: str, notes=()) -> None:
-    """The envelopes +-a1, +-a2, the response curve with its operating point and a summary into
-    `rec`, and the layout; the 3D view stays empty until the full run comes."""
+    """The envelopes +-a1, +-a2, the mode energies they carry, the response curve with its
+    operating point and a summary into `rec`, and the layout; the 3D view stays empty until
+    the full run comes."""
     import rerun as rr
 
     from gyroviz.core.beat import measure_beat
@@ -229,12 +230,21 @@ def log_preview(rec, pv: Preview, *, name: str, notes=()) -> None:
 
     env, p = pv.envelope, pv.settings.params
     peak = max(float(np.max(env.a1)), float(np.max(env.a2)), 1e-12)
+    # the mode energies averaged over a drive period, to leading order in the amplitudes:
+    # phi = a1 cos(p tau - Psi1) gives <T1 + V1> = (p^2 + 1) a1^2 / 4, and the sense mode
+    # mu (p^2 + w^2) a2^2 / 4
+    e_drive = 0.25 * (p.p**2 + 1.0) * env.a1**2
+    e_sense = 0.25 * p.mu * (p.p**2 + p.w**2) * env.a2**2
     angle = plots.angle_scale(peak)
     glyphs = plots.label_glyphs(angle.range[1] / plots.PAD)
-    scales = plots.Scales(angle, plots.Scale(angle.factor, f"{angle.unit} per unit τ", angle.range),
-                          plots.positive_scale(0.5 * peak**2 * (1 + p.mu), glyphs, "I₀ω₁²"))
+    energy = plots.positive_scale(max(float(np.max(e_drive)), float(np.max(e_sense))), glyphs, "I₀ω₁²")
+    scales = plots.Scales(angle, plots.Scale(angle.factor, f"{angle.unit} per unit τ", angle.range), energy)
     out = plots.SeriesLog(rr, rec, "/", env.tau / p.omega1, {}, {})
     index = plots.log_envelopes(out, env.tau, env.a1, env.a2, "slow flow", scales.angle, p, 1, len(env.tau))
+    for path, e, color in ((f"{E.ENERGY}/drive", e_drive, COLORS["gimbal"]),
+                           (f"{E.ENERGY}/sense", e_sense, COLORS["plate"])):
+        out.style(path, color, 2.0, f"{E.SERIES[path][0]} (slow flow, period average)", minmax=False)
+        rr.send_columns(out.path(path), indexes=index, columns=rr.Scalars.columns(scalars=energy(e)), recording=rec)
     if pv.branches is not None:
         from gyroviz.viewer.response import log_response
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import importlib.util
+import math
 import os
 import secrets
 import shutil
@@ -117,6 +118,12 @@ def test_a_control_change_shows_the_slow_flow_then_the_full_model_of_the_new_val
     idx, phi = _series(tmp_path / f"{full.recording_id}.rrd", f"/{E.PHI}/phi")
     assert len(idx) > 1000
     assert np.max(np.abs(phi / scale - run.phi[idx])) < 1e-12 + 1e-9 * np.max(np.abs(run.phi))
+    # the preview's energies are the full run's, averaged over the last drive periods
+    _, e_pre = _series(tmp_path / f"{pre.recording_id}.rrd", f"/{E.ENERGY}/drive")
+    tail = slice(-200 * explorer.samples_per_period, None)
+    e_run = np.mean(run.energy.kin_drive[tail] + run.energy.pot_drive[tail])
+    e_scale = e_pre[-1] / e_run  # the panel's power of ten
+    assert e_scale == pytest.approx(10 ** round(math.log10(e_scale)), rel=0.02)
     # and the old parameters' run differs there: the check can fail
     old = explorer.wait("full", 1).run
     common = idx[idx < len(old)]
