@@ -41,7 +41,7 @@ from gyroviz.presets import get_preset
 LOG = logging.getLogger(__name__)
 APP_ID = "gyroviz"
 MODELS = ("cubic", "exact")
-PREVIEW_SAMPLES_PER_PERIOD = 8   # the analytic preview: coarse, the plots are decimated anyway
+PREVIEW_POINTS = 4000            # points of each slow-flow series in a preview
 MAX_POINTS = 20_000              # per plotted series: a browser viewer holds every state shown
 MAX_TRANSFORMS = 20_000          # 3D poses per body
 CONTROLS = ("sigma", "omega_z", "c1", "c2", "f0", "w")
@@ -227,6 +227,7 @@ def log_preview(rec, pv: Preview, *, name: str, notes=()) -> None:
     from gyroviz.viewer import entities as E
     from gyroviz.viewer import plots
     from gyroviz.viewer.blueprint import build_blueprint
+    from gyroviz.viewer.decimate import stride
 
     env, p = pv.envelope, pv.settings.params
     peak = max(float(np.max(env.a1)), float(np.max(env.a2)), 1e-12)
@@ -240,7 +241,11 @@ def log_preview(rec, pv: Preview, *, name: str, notes=()) -> None:
     energy = plots.positive_scale(max(float(np.max(e_drive)), float(np.max(e_sense))), glyphs, "I₀ω₁²")
     scales = plots.Scales(angle, plots.Scale(angle.factor, f"{angle.unit} per unit τ", angle.range), energy)
     out = plots.SeriesLog(rr, rec, "/", env.tau / p.omega1, {}, {})
-    index = plots.log_envelopes(out, env.tau, env.a1, env.a2, "slow flow", scales.angle, p, 1, len(env.tau))
+    # the envelopes change on the damping time, thousands of drive periods: a few thousand
+    # points draw them, and every state shown stays in the browser's memory
+    es = stride(len(env.tau), PREVIEW_POINTS)
+    index = plots.log_envelopes(out, env.tau, env.a1, env.a2, "slow flow", scales.angle, p, 1, PREVIEW_POINTS)
+    e_drive, e_sense, a1, a2 = e_drive[::es], e_sense[::es], env.a1[::es], env.a2[::es]
     for path, e, color in ((f"{E.ENERGY}/drive", e_drive, COLORS["gimbal"]),
                            (f"{E.ENERGY}/sense", e_sense, COLORS["plate"])):
         out.style(path, color, 2.0, f"{E.SERIES[path][0]} (slow flow, period average)", minmax=False)
@@ -249,7 +254,7 @@ def log_preview(rec, pv: Preview, *, name: str, notes=()) -> None:
         from gyroviz.viewer.response import log_response
 
         log_response(rr, rec, E.join("/", E.RESPONSE), pv.branches, sigma_run=p.sigma, colors=COLORS,
-                     env_t=index, env_a1=env.a1, env_a2=env.a2)
+                     env_t=index, env_a1=a1, env_a2=a2)
     beat = measure_beat(env.tau, env.a1, env.a2, p)
     rr.log(E.join("/", E.SUMMARY), rr.TextDocument(preview_markdown(pv, beat, name, notes),
                                                   media_type=rr.MediaType.MARKDOWN), static=True, recording=rec)

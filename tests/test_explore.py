@@ -30,7 +30,7 @@ pytest.importorskip("ipywidgets", reason="ipywidgets is not installed: pip insta
 
 import gyroviz
 from gyroviz.errors import ParameterError
-from gyroviz.explorer import CONTROLS, Explorer, control_bounds
+from gyroviz.explorer import CONTROLS, PREVIEW_POINTS, Explorer, control_bounds
 
 ROOT = Path(__file__).resolve().parents[1]
 CHROMIUM = Path("/usr/bin/chromium")
@@ -111,8 +111,9 @@ def test_a_control_change_shows_the_slow_flow_then_the_full_model_of_the_new_val
     _, a1 = _series(tmp_path / f"{pre.recording_id}.rrd", f"/{E.PHI}/envelope")
     ref = slow_flow(params, tau=np.arange(0.0, SHORT, params.drive_period))
     scale = 1e3  # mrad: a peak of a few mrad
-    assert len(a1) == len(ref.a1)
-    assert np.max(np.abs(a1 / scale - ref.a1)) < 1e-9 * np.max(ref.a1)
+    ref_a1 = ref.a1[::-(-len(ref.a1) // PREVIEW_POINTS)]  # drawn on at most PREVIEW_POINTS points
+    assert len(a1) == len(ref_a1) <= PREVIEW_POINTS
+    assert np.max(np.abs(a1 / scale - ref_a1)) < 1e-9 * np.max(ref_a1)
     # the full state's phi is a separate integration's phi at the logged samples
     run = gyroviz.simulate(params, SHORT, samples_per_period=explorer.samples_per_period, progress=False)
     idx, phi = _series(tmp_path / f"{full.recording_id}.rrd", f"/{E.PHI}/phi")
