@@ -725,5 +725,5 @@ def explore(preset: str = "paper", **kwargs) -> Explorer:
     return Explorer(preset, **kwargs)
 
 
-__all__ = ["Bound", "DesktopViewer", "Explorer", "Preview", "Settings", "Shown", "control_bounds", "explore", "log_preview", "log_state",
-           "preview"]
+__all__ = ["Bound", "DesktopViewer", "Explorer", "Preview", "Settings", "Shown", "control_bounds", "explore",
+           "log_preview", "log_state", "preview"]
