@@ -44,7 +44,7 @@ SUMMARIES: dict[str, tuple[tuple[str, str], ...]] = {
     "mesh": (("mesh", "write the device meshes (GLB) of a geometry"),),
     "device": (("device", "mass properties, stiffness and nondimensional parameters of a geometry"),),
     "run": (("run", "simulate, record and show a run in the Rerun viewer (the main job)"),),
-    "view": (("view", "open a saved .rrd file in the Rerun viewer"),),
+    "view": (("view", "open a saved .rrd, or a recording (.mcap) drawn for the viewer, in Rerun"),),
     "snapshot": (("snapshot", "screenshot a saved .rrd in a headless Rerun viewer"),),
     "replay": (("replay", "show a recorded run (MCAP) in the Rerun viewer, without simulating"),),
     "compare": (("compare", "compare two or more recordings: overlay, differences, parameter diff"),),

@@ -10,7 +10,7 @@ from gyroviz.viewer.sink import seconds
 
 
 def register(sub) -> None:
-    p = sub.add_parser("view", help="open a saved .rrd file in the Rerun viewer",
+    p = sub.add_parser("view", help="open a saved .rrd, or a recording (.mcap) drawn for the viewer, in Rerun",
                        description="Open a saved .rrd file (from `gyroviz run`) in the native Rerun viewer; "
                                    "without a display, or with --serve, host the web viewer on localhost.")
     p.add_argument("file", metavar="FILE.rrd", help="the saved viewer file, or a recording NAME.mcap (its "
