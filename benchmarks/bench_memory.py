@@ -25,7 +25,9 @@ _ROOT = str(Path(__file__).resolve().parent.parent)
 _ENV = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, (_ROOT, os.environ.get("PYTHONPATH"))))}
 _WARM = "from gyroviz.core import dop853; from gyroviz.core.equations import MODELS; dop853.prepare(MODELS['cubic'])"
 _CHILD = """
-import json, resource, sys, time
+import json, sys, time
+def hwm_kb():  # VmHWM: this program's own peak (ru_maxrss keeps the parent's across fork and exec)
+    return next(int(line.split()[1]) for line in open("/proc/self/status") if line.startswith("VmHWM:"))
 from gyroviz.core.settings import SolverSettings
 from gyroviz.core.simulate import simulate
 from gyroviz.presets import get_preset
@@ -33,12 +35,12 @@ from gyroviz.recording import Recorder
 out, tau_end, keep = sys.argv[1], float(sys.argv[2]), sys.argv[3] == "1"
 params = get_preset("paper").params
 settings = SolverSettings(tau_end)
-base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+base = hwm_kb()
 t0 = time.perf_counter()
 with Recorder(out, f"m{int(keep)}", params=params, preset="paper", solver=settings) as rec:
     run = simulate(params, settings=settings, callback=rec.on_samples, keep=keep, progress=False)
     path = rec.finish(run, None)
-print(json.dumps({"samples": len(run), "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+print(json.dumps({"samples": len(run), "peak_mb": hwm_kb() / 1024,
                   "base_mb": base / 1024, "s": time.perf_counter() - t0, "mcap_mb": path.stat().st_size / 1e6}))
 """
 

@@ -57,7 +57,7 @@ def test_streamed_recording_equals_in_memory_bit_for_bit(tmp_path):
 
 _WARM = "from gyroviz.core import dop853; from gyroviz.core.equations import MODELS; dop853.prepare(MODELS['cubic'])"
 _CHILD = """
-import json, resource, sys
+import json, sys
 from gyroviz.core.settings import SolverSettings
 from gyroviz.core.simulate import simulate
 from gyroviz.presets import get_preset
@@ -68,7 +68,10 @@ keep = sys.argv[3] == "1"
 with Recorder(sys.argv[1], f"m{sys.argv[2]}{int(keep)}", params=params, solver=settings) as rec:
     run = simulate(params, settings=settings, callback=rec.on_samples, keep=keep, progress=False)
     rec.finish(run, None)
-print(json.dumps([len(run), resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024]))
+# VmHWM, the high-water mark of this program's own memory: ru_maxrss would also carry the
+# parent's resident size at fork time across exec (Linux keeps it in the rusage)
+hwm = next(int(line.split()[1]) for line in open("/proc/self/status") if line.startswith("VmHWM:"))
+print(json.dumps([len(run), hwm * 1024]))
 """
 
 
@@ -144,7 +147,7 @@ def test_recording_that_does_not_fit_on_the_disk_is_refused_before_any_file(tmp_
             Recorder(tmp_path, "big", params=PARAMS, solver=settings):
         pass
     assert list(tmp_path.iterdir()) == []
-    with pytest.raises(RecordingError, match="model='exact' is not allowed: the solver settings are for 'cubic'"):
+    with pytest.raises(ParameterError, match="model='exact' is not allowed: the solver settings are for 'cubic'"):
         Recorder(tmp_path, "m", params=PARAMS, model="exact", solver=settings)
 
 
