@@ -26,6 +26,7 @@ def main(argv: list[str]) -> int:
         spec.loader.exec_module(module)
         print(f"=== {path.stem} ===", flush=True)
         t0 = time.perf_counter()
+        sys.argv = [str(path)]  # each benchmark with its defaults, not run.py's names as its options
         module.main()
         print(f"({path.stem}: {time.perf_counter() - t0:.1f} s)\n", flush=True)
     return 0
