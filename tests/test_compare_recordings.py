@@ -28,7 +28,8 @@ def record(out, name, preset="paper", spp=32, tau_end=TAU_END, **changes):
     params = dataclasses.replace(get_preset(preset).params, **changes)
     with Recorder(out, name, params=params, preset=preset,
                   solver={"tau_end": tau_end, "samples_per_period": spp, "rtol": 1e-10, "atol": 1e-14}) as recorder:
-        recorder.finish(simulate(params, tau_end, samples_per_period=spp, callback=recorder.on_samples))
+        run = simulate(params, tau_end, samples_per_period=spp, callback=recorder.on_samples)
+        recorder.finish(run, slow_flow(params, float(run.tau[-1])))
     return recorder.path
 
 

@@ -20,6 +20,7 @@ from mcap_protobuf.decoder import DecoderFactory
 import gyroviz
 from gyroviz.core.kinematics import orientations
 from gyroviz.core.simulate import simulate
+from gyroviz.core.slowflow import slow_flow
 from gyroviz.errors import ParameterError, RecordingError, SimulationError
 from gyroviz.presets import get_preset
 from gyroviz.recording import Recorder, channels, list_recordings, load, recover
@@ -36,7 +37,7 @@ def record(out, name=None, preset="paper", tau_end=TAU_END, **changes):
     solver = {"tau_end": tau_end, "samples_per_period": 32, "rtol": 1e-10, "atol": 1e-14}
     with Recorder(out, name, params=params, preset=preset, solver=solver, config={"test": True}) as recorder:
         run = simulate(params, tau_end, callback=recorder.on_samples)
-        recorder.finish(run)
+        recorder.finish(run, slow_flow(params, float(run.tau[-1])))
     return recorder.path, run
 
 
@@ -112,9 +113,7 @@ def test_load_gives_the_run_back_bit_exact(recorded):
     assert recording.run.samples_per_period == run.samples_per_period
     assert recording.complete and recording.preset == "paper" and recording.name == "paper-a"
     assert recording.config["config"] == {"test": True} and recording.config["params"] == run.params.to_dict()
-    # the envelope is the slow flow of the same parameters (an independent computation)
-    from gyroviz.core.slowflow import slow_flow
-
+    # the envelope is the slow flow of the same parameters, computed again here
     env = slow_flow(run.params, float(run.tau[-1]))
     np.testing.assert_array_equal(recording.envelope.a1, env.a1)
     np.testing.assert_array_equal(recording.envelope.phase2, env.phase2)

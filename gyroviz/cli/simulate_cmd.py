@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import sys
+
 from gyroviz import __version__
 from gyroviz.cli.common import (
     add_param_args,
@@ -12,6 +14,7 @@ from gyroviz.cli.common import (
     tau_end_from_args,
 )
 from gyroviz.core.simulate import check_fits_in_memory, simulate
+from gyroviz.errors import GyrovizError
 
 
 def register(sub) -> None:
@@ -69,7 +72,7 @@ def _simulate_recorded(args, params, settings):
     check_fits_in_memory(params, settings)  # before the recording's file is created
     with recorder:
         result = simulate(params, settings=settings, callback=recorder.on_samples)
-        return result, recorder.finish(result)
+        return result, recorder.finish(result, _slow_flow(result))
 
 
 def execute(args) -> int:
@@ -112,3 +115,14 @@ def execute(args) -> int:
     if recording is not None:
         print(f"  recorded {recording} ({recording.stat().st_size / 1e6:.1f} MB)")
     return 0
+
+
+def _slow_flow(run):
+    """The slow-flow envelope the recording stores beside the run (None, said, if it fails)."""
+    from gyroviz.core.slowflow import slow_flow
+
+    try:
+        return slow_flow(run.params, float(run.tau[-1]))
+    except GyrovizError as exc:
+        print(f"gyroviz simulate: slow flow not recorded: {exc}", file=sys.stderr)
+        return None

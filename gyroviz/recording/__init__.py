@@ -29,8 +29,8 @@ Recording API (the contract `gyroviz run` and `gyroviz simulate --record` use)
   output never is). It may be called from another thread (simulate's helper thread);
   closing waits for a call under way.
 - ``recorder.finish(run, envelope=None)`` writes the last samples and views, the envelope
-  channel (``envelope=None``: the slow flow is computed, or the per-period harmonic envelope
-  of the run if no slow flow is available), the closing Metadata record ``gyroviz.status``
+  channel (the caller's slow flow or harmonic envelope; ``envelope=None`` writes none: the
+  recorder computes nothing), the closing Metadata record ``gyroviz.status``
   with ``status=complete`` and the solver statistics, the summary; fsyncs, and moves
   ``NAME.mcap.part`` to ``NAME.mcap`` without overwriting anything. It returns ``recorder.path``.
 - ``exaggerate=K`` scales phi and theta in the /tf frames only (`gyroviz run` passes the

@@ -322,9 +322,9 @@ class Recorder:
             The result of the `simulate` call that fed `on_samples` (its length and
             statistics are used; a streamed run's samples are not needed).
         envelope : Envelope or HarmonicEnvelope, optional
-            The envelope to store (anything with tau, a1, a2, Psi1, Psi2). None: the slow
-            flow `gyroviz.core.slowflow.slow_flow` over the run when that module exists,
-            else the run's per-period harmonic envelope (not for a streamed run).
+            The envelope to store (anything with tau, a1, a2, Psi1, Psi2), computed by the
+            caller: the recorder only writes what it is given. None: no envelope channel
+            (readers then fall back to the run's own per-period harmonic envelope).
 
         Returns
         -------
@@ -337,12 +337,7 @@ class Recorder:
             self.abort("failed", f"the run has {len(run)} samples but {self._written} were recorded")
             raise RecordingError(f"recording {str(self.part_path)!r}: the run has {len(run)} samples but "
                                  f"{self._written} were recorded; pass Recorder.on_samples as simulate's callback")
-        try:
-            kind, envelope = _envelope(run, envelope)
-        except Exception as exc:
-            self.abort("failed", f"envelope: {type(exc).__name__}: {exc}")
-            raise
-        if not self._close("complete", "", run.stats, (kind, envelope)):
+        if not self._close("complete", "", run.stats, None if envelope is None else (_kind(envelope), envelope)):
             raise RecordingError(f"recording {str(self.part_path)!r}: samples were still being written after "
                                  f"{CLOSE_WAIT:g} s; the file is left as it is ('gyroviz recover' rebuilds it)")
         publish(self.part_path, self.path)
@@ -431,14 +426,9 @@ class Recorder:
                 "gyroviz_version": _version(), "created": self.created.isoformat()}
 
 
-def _envelope(run, envelope):
-    """(kind, envelope) for the envelope channel."""
-    if envelope is not None:
-        return ("slowflow" if hasattr(envelope, "phase1") else "harmonic"), envelope
-    from gyroviz.core.slowflow import slow_flow
-
-    streamed = not hasattr(run, "tau")
-    return "slowflow", slow_flow(run.params, float(run.tau_last if streamed else run.tau[-1]))
+def _kind(envelope) -> str:
+    """The envelope channel's kind: a slow flow, or a run's harmonic fit."""
+    return "slowflow" if hasattr(envelope, "phase1") else "harmonic"
 
 
 def _version() -> str:
