@@ -136,21 +136,20 @@ def log_comparison(recording, recordings: Sequence, cmp, *, labels: Sequence[str
     import rerun as rr
 
     from gyroviz.viewer.decimate import minmax_indices
-    from gyroviz.viewer.log import MAX_POINTS, auto_exaggeration, log_run
-    from gyroviz.viewer.plots import angle_scale, choose_scales
+    from gyroviz.viewer.log import MAX_POINTS
+    from gyroviz.viewer.plots import angle_scale
+    from gyroviz.viewer.show import Shown, log_runs
 
     runs = [r.run for r in recordings]
     colors = [run_color(i) for i in range(len(runs))]
     names = legend_names(labels, runs)
-    k = exaggerate if exaggerate != "auto" else min(auto_exaggeration(r)[0] for r in runs)
-    # one unit and range per panel for every run, so their bands and lines can be overlaid
-    scales = choose_scales(runs, envelopes)
-    infos = []
-    for i, (label, r) in enumerate(zip(labels, recordings)):
-        note = [f"{label} = {paths[i]}" if i < len(paths) else label, r.state]
-        infos.append(log_run(r.run, envelopes[i], exaggerate=k, recording=recording, prefix=f"/{RUNS}/{label}",
-                             name=f"{label}: {r.name}", notes=note, styles=run_styles(names[i], colors[i]),
-                             scales=scales))
+    # the runs as `run` and `replay` log theirs, on one unit and range per panel for all (so
+    # their bands and lines can be overlaid) and one 3D factor
+    shown = [Shown(f"/{RUNS}/{label}", r.run, envelopes[i], run_styles(names[i], colors[i]), f"{label}: {r.name}",
+                   [f"{label} = {paths[i]}" if i < len(paths) else label, r.state])
+             for i, (label, r) in enumerate(zip(labels, recordings))]
+    logged, scales, _ = log_runs(recording, shown, exaggerate=exaggerate)
+    infos = list(logged.values())
     w1 = runs[0].params.omega1
     t_env = cmp.envelope_tau / w1
     dtau = runs[0].params.drive_period / runs[0].samples_per_period

@@ -79,17 +79,18 @@ class Shown:
     notes: Sequence[str] = field(default_factory=tuple)
 
 
-def show_runs(sink, shown: Sequence[Shown], *, exaggerate="auto", analytic: bool = False,
-              legend: str | None = "LeftTop", send: bool = True):
-    """Log several runs into `sink` on one set of units and ranges; returns (infos, blueprint).
+def log_runs(rec, shown: Sequence[Shown], *, exaggerate="auto", analytic: bool = False):
+    """Log several runs into the recording `rec` on one set of units and ranges and one 3D
+    factor ("auto": the smallest automatic one, so the 3D views compare like with like).
 
-    The exaggeration is one factor for all ("auto": the smallest automatic one, so the 3D views
-    compare like with like). The blueprint has one 3D view per run and plots overlaying them,
-    legends in `legend` (None: off); it is sent unless `send` is False (e.g. to add views).
+    Returns
+    -------
+    (dict, Scales, list)
+        The `LogInfo` of each run by prefix, the shared scales, and each run's residual check
+        (None without an envelope).
     """
     from gyroviz.core.beat import run_beat
     from gyroviz.core.residual import period_check
-    from gyroviz.viewer.blueprint import build_blueprint
     from gyroviz.viewer.log import auto_exaggeration
     from gyroviz.viewer.plots import choose_scales
 
@@ -97,10 +98,23 @@ def show_runs(sink, shown: Sequence[Shown], *, exaggerate="auto", analytic: bool
               for s in shown]
     scales = choose_scales([s.run for s in shown], [s.envelope for s in shown], checks)
     k = exaggerate if exaggerate not in (None, "auto") else min(auto_exaggeration(s.run)[0] for s in shown)
-    infos = {s.prefix: log_run(s.run, s.envelope, exaggerate=k, analytic=analytic, recording=sink.rec,
+    infos = {s.prefix: log_run(s.run, s.envelope, exaggerate=k, analytic=analytic, recording=rec,
                                prefix=s.prefix, name=s.name, notes=s.notes, styles=s.styles, scales=scales,
                                check=c, beat=run_beat(s.run))
              for s, c in zip(shown, checks)}
+    return infos, scales, checks
+
+
+def show_runs(sink, shown: Sequence[Shown], *, exaggerate="auto", analytic: bool = False,
+              legend: str | None = "LeftTop", send: bool = True):
+    """Log several runs into `sink` (`log_runs`) with the default layout; returns (infos, blueprint).
+
+    The blueprint has one 3D view per run and plots overlaying them, legends in `legend`
+    (None: off); it is sent unless `send` is False (e.g. to add views).
+    """
+    from gyroviz.viewer.blueprint import build_blueprint
+
+    infos, scales, checks = log_runs(sink.rec, shown, exaggerate=exaggerate, analytic=analytic)
     first = next(iter(infos.values()))
     p = shown[0].run.params
     blueprint = build_blueprint(prefixes=[s.prefix for s in shown], exaggerate=first.exaggerate,
