@@ -5,11 +5,43 @@ from __future__ import annotations
 
 import errno
 import os
+import stat
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
 from gyroviz.errors import RecordingError
+
+
+class NotARegularFile(OSError):
+    """`open_regular` found a FIFO, a device or a directory; `kind` says which."""
+
+    def __init__(self, kind: str):
+        super().__init__(kind)
+        self.kind = kind
+
+
+def open_regular(path: str | Path) -> int:
+    """A descriptor of `path` for blocking reads, only if it is a regular file.
+
+    Opened with O_NONBLOCK, so that a FIFO with no writer cannot hang the open, and checked
+    before anything is read (a device such as /dev/zero would read without end).
+
+    Raises
+    ------
+    NotARegularFile
+        With `kind` "a directory", "a FIFO", "a device" or "not a regular file".
+    OSError
+        From the open itself (FileNotFoundError, PermissionError, ...).
+    """
+    fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
+    mode = os.fstat(fd).st_mode
+    if not stat.S_ISREG(mode):
+        os.close(fd)
+        raise NotARegularFile("a directory" if stat.S_ISDIR(mode) else "a FIFO" if stat.S_ISFIFO(mode)
+                              else "a device" if stat.S_ISCHR(mode) or stat.S_ISBLK(mode) else "not a regular file")
+    os.set_blocking(fd, True)
+    return fd
 
 
 @contextmanager

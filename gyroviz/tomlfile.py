@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import os
-import stat
 import tomllib
 from pathlib import Path
 from typing import Any
 
 from gyroviz.errors import ParameterError
+from gyroviz.files import NotARegularFile, open_regular
 
 MAX_BYTES = 1 << 20  # a parameter or geometry file is a few hundred bytes; more is a mistake
 
@@ -21,18 +21,14 @@ def read_toml(path: str | Path, kind: str = "config file") -> dict[str, Any]:
     """
     path = Path(path)
     try:
-        # O_NONBLOCK: opening a FIFO with no writer must not wait for one
-        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
+        fd = open_regular(path)
     except FileNotFoundError:
         raise ParameterError(f"{kind} {str(path)!r} does not exist") from None
+    except NotARegularFile as exc:
+        raise ParameterError(f"{kind} {str(path)!r} is {exc.kind}: a regular TOML file is needed") from None
     except OSError as exc:
         raise ParameterError(f"{kind} {str(path)!r} cannot be read: {exc.strerror}") from None
     with os.fdopen(fd, "rb") as f:
-        mode = os.fstat(fd).st_mode
-        if not stat.S_ISREG(mode):
-            what = "a FIFO" if stat.S_ISFIFO(mode) else "a directory" if stat.S_ISDIR(mode) else "a device"
-            raise ParameterError(f"{kind} {str(path)!r} is {what}: a regular TOML file is needed")
-        os.set_blocking(fd, True)
         data = f.read(MAX_BYTES + 1)
     if len(data) > MAX_BYTES:
         raise ParameterError(f"{kind} {str(path)!r} is larger than {MAX_BYTES >> 20} MiB: not a parameter file")

@@ -11,7 +11,6 @@ import io
 import json
 import math
 import os
-import stat
 import struct
 import zlib
 from dataclasses import dataclass, field
@@ -44,6 +43,7 @@ from gyroviz.core.params import PARAM_NAMES, Params
 from gyroviz.core.simulate import Run, SolverStats
 from gyroviz.errors import GyrovizError, RecordingError
 from gyroviz.filelock import check_not_live
+from gyroviz.files import NotARegularFile, open_regular
 from gyroviz.recording import channels, schema
 
 try:
@@ -541,21 +541,16 @@ class _open:
         self.path = path
 
     def __enter__(self):
-        try:  # O_NONBLOCK: opening a FIFO must not wait for a writer
-            fd = os.open(self.path, os.O_RDONLY | os.O_NONBLOCK)
+        try:
+            fd = open_regular(self.path)
         except FileNotFoundError:
             raise RecordingError(f"{self.path}: does not exist") from None
         except IsADirectoryError:
             raise RecordingError(f"{self.path}: is a directory, not an MCAP recording") from None
+        except NotARegularFile as exc:
+            raise RecordingError(f"{self.path}: is {exc.kind}, not an MCAP recording (a regular file is needed)") from None
         except OSError as exc:
             raise RecordingError(f"{self.path}: cannot be read: {exc.strerror or exc}") from None
-        mode = os.fstat(fd).st_mode
-        if not stat.S_ISREG(mode):
-            os.close(fd)
-            kind = ("a directory" if stat.S_ISDIR(mode) else "a FIFO" if stat.S_ISFIFO(mode)
-                    else "a device" if stat.S_ISCHR(mode) or stat.S_ISBLK(mode) else "not a regular file")
-            raise RecordingError(f"{self.path}: is {kind}, not an MCAP recording (a regular file is needed)")
-        os.set_blocking(fd, True)
         try:
             check_not_live(self.path)
         except RecordingError:
