@@ -42,6 +42,12 @@ def register(sub) -> None:
     p.add_argument("--rows", type=int, default=12, metavar="N", help="rows of the printed table (default 12)")
     p.add_argument("--rrd", metavar="FILE", help="write the sensor view for the Rerun viewer to this .rrd "
                                                  "(gyroviz view FILE / gyroviz snapshot FILE)")
+    r = p.add_argument_group("recording")
+    r.add_argument("--record", action="store_true",
+                   help="record the run to OUT/NAME.mcap while it runs, with the rate profile, psi(t), Omega_z(t) "
+                        "and the demodulated channels (gyroviz replay / view / compare show them)")
+    r.add_argument("--name", default=None, help="recording name (default: PRESET-YYYYMMDD-HHMMSS)")
+    r.add_argument("--out", default="recordings", metavar="DIR", help="folder of the recording (default recordings)")
     p.set_defaults(func=run_sensor)
 
     p = sub.add_parser("scale-factor", help="steady output vs rate: scale factor, nonlinearity, full-scale range",
@@ -107,6 +113,7 @@ def run_sensor(args) -> int:
     from gyroviz.core import sensor
     from gyroviz.core.demod import demodulate
     from gyroviz.core.rate import read_table
+    from gyroviz.core.settings import SolverSettings
     from gyroviz.core.simulate import simulate
     from gyroviz.presets import get_preset
 
@@ -118,10 +125,16 @@ def run_sensor(args) -> int:
     tau_end = args.duration * params.omega1 if args.duration else get_preset(args.preset).tau_end
     if args.rows < 1:
         raise ParameterError(f"--rows {args.rows} is not allowed: at least 1")
+    if args.name is not None and not args.record:
+        raise ParameterError(f"--name {args.name!r} is not allowed without --record")
     sensor.check_rate(params, profile)
     cal = sensor.calibrate(params)
+    settings = SolverSettings(tau_end, args.model)
     try:
-        run = simulate(params, tau_end, model=args.model, rate=profile)
+        if args.record:
+            run, recording = _simulate_recorded(args, params, settings, profile, cal)
+        else:
+            run, recording = simulate(params, settings=settings, rate=profile), None
     except SimulationError as exc:
         found = re.search(r"tau=([-+0-9.eE]+)", str(exc))
         if "escaped" not in str(exc) or not found:
@@ -130,7 +143,7 @@ def run_sensor(args) -> int:
         raise SimulationError(
             f"the rate {float(profile(tau)) * params.omega1 / UNITS[args.unit]:.4g} {args.unit} at "
             f"t={tau / params.omega1:.4g} s is past the escape: {exc}") from None
-    dem = demodulate(run.tau, run.phi, run.theta, params.p, chi=cal.chi)
+    dem = recording[1] if recording else demodulate(run.tau, run.phi, run.theta, params.p, chi=cal.chi)
     to = params.omega1 / UNITS[args.unit]
     true = profile(run.tau) * to
     measured = dem.rate / cal.scale_factor * to
@@ -147,6 +160,7 @@ def run_sensor(args) -> int:
         "demodulation_phase_rad": cal.chi,
         "rms_error": float(np.sqrt(np.mean(err[inner] ** 2))) if inner.any() else None,
         "max_error": float(np.abs(err[inner]).max()) if inner.any() else None,
+        "recording": str(recording[0]) if recording else None,
         "samples": {"t": run.t[rows].tolist(), "true": true[rows].tolist(), "rate": measured[rows].tolist(),
                     "quadrature": quad[rows].tolist()},
     }
@@ -171,7 +185,32 @@ def run_sensor(args) -> int:
     print(f"{'t [s]':>12} {'true':>12} {'rate':>12} {'error':>12} {'quadrature':>12}   [{args.unit}]")
     for k in rows:
         print(f"{run.t[k]:12.5g} {true[k]:12.5g} {measured[k]:12.5g} {err[k]:12.4g} {quad[k]:12.4g}")
+    if recording:
+        print(f"  recorded {recording[0]} ({recording[0].stat().st_size / 1e6:.1f} MB); "
+              f"gyroviz view {recording[0]} shows it")
     return 0
+
+
+def _simulate_recorded(args, params, settings, profile, cal):
+    """The run recorded while it is simulated, with its demodulated output and the slow flow
+    under the same profile; returns (run, (path, demodulated))."""
+    from gyroviz.core.demod import demodulate
+    from gyroviz.core.sensor import sensor_trace
+    from gyroviz.core.simulate import check_fits_in_memory, simulate
+    from gyroviz.core.slowflow import slow_flow
+    from gyroviz.recording import Recorder
+
+    recorder = Recorder(args.out, args.name, params=params, preset=args.preset, solver=settings, rate=profile,
+                        config={"command": "sensor", "preset": args.preset, "config": args.config, "set": args.sets,
+                                "rate": args.rate, "rate_table": args.rate_table, "unit": args.unit})
+    check_fits_in_memory(params, settings)  # before the recording's file is created
+    with recorder:
+        run = simulate(params, settings=settings, rate=profile, callback=recorder.on_samples)
+        dem = demodulate(run.tau, run.phi, run.theta, params.p, chi=cal.chi)
+        trace = sensor_trace(dem, cal, run.samples_per_period)
+        envelope = slow_flow(params, tau=trace.tau, rate=profile)
+        path = recorder.finish(run, envelope, sensor=trace)
+    return run, (path, dem)
 
 
 def _figure_sensor(path, run, true, measured, quad, dem, unit) -> None:

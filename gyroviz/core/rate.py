@@ -263,6 +263,28 @@ class RateProfile:
         pieces = 0.5 * h * (w[1:] + w[:-1]) + h * h / 12.0 * (dw[:-1] - dw[1:])
         return np.concatenate([[0.0], np.cumsum(pieces)]) + (w[0] * tau[0] if tau.size else 0.0)
 
+    def psi_columns(self, tau, carry: tuple | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple]:
+        """(omega_z, d omega_z / d tau, psi) on the ascending times `tau` that follow on from
+        `carry` (the last sample's ``(tau, omega_z, d omega_z, psi)``; None: `tau` starts the run),
+        and the carry for the next piece. Piece by piece the values are bit-equal to
+        `evaluate` and `psi` of the whole grid (the same products, summed in the same order),
+        so a run written as it streams records the yaw its replay computes."""
+        tau = np.asarray(tau, dtype=float)
+        w, dw = self.evaluate(tau)
+        if not tau.size:
+            return w, dw, np.empty(0), carry  # type: ignore[return-value]
+        if carry is None:
+            t_all, w_all, dw_all, start = tau, w, dw, float(w[0] * tau[0])
+        else:
+            t_all, w_all, dw_all = (np.concatenate([[c], a]) for c, a in zip(carry[:3], (tau, w, dw)))
+            start = carry[3]
+        h = np.diff(t_all)
+        pieces = 0.5 * h * (w_all[1:] + w_all[:-1]) + h * h / 12.0 * (dw_all[:-1] - dw_all[1:])
+        psi = np.cumsum(np.concatenate([[start], pieces]))
+        if carry is not None:
+            psi = psi[1:]
+        return w, dw, psi, (float(tau[-1]), float(w[-1]), float(dw[-1]), float(psi[-1]))
+
     @property
     def extent(self) -> tuple[float, float]:
         """The least and greatest omega_z the profile takes."""

@@ -471,3 +471,64 @@ def check_rate(params: Params, profile: RateProfile, *, steps: int = 24) -> None
                     f"from omega_z={wz:.4g} ({wz * params.omega1 * 180 / math.pi:.4g} deg/s) the steady motion "
                     "goes over the softening barrier; allowed are rates below it")
             x = pt.x
+
+
+MAX_TRACE = 20_000  # points of a recorded sensor output (it is low-passed: a few per drive period suffice)
+
+
+@dataclass(frozen=True, eq=False)
+class SensorTrace:
+    """The demodulated output of a run, at every `stride`-th sample: what a recording keeps.
+
+    Attributes
+    ----------
+    index : ndarray of int
+        The samples of the run the values belong to.
+    tau : ndarray
+    rate, quadrature, envelope : ndarray
+        The rate and quadrature channels and the sense envelope |Z2|, in rad of theta.
+    chi : float
+        The demodulation phase.
+    scale_factor : float
+        Rad of theta per unit omega_z (nan: not calibrated).
+    cutoff : float
+        The demodulator's low-pass cutoff (angular frequency per tau).
+    stride : int
+    """
+
+    index: np.ndarray
+    tau: np.ndarray
+    rate: np.ndarray
+    quadrature: np.ndarray
+    envelope: np.ndarray
+    chi: float
+    scale_factor: float
+    cutoff: float
+    stride: int
+
+    def reading(self, omega1: float, unit: str = "deg/s") -> tuple[np.ndarray, np.ndarray]:
+        """The rate and quadrature channels read as a rate in `unit` ("deg/s" or "rad/s")."""
+        if not (math.isfinite(self.scale_factor) and self.scale_factor != 0):
+            raise ParameterError("this sensor output has no scale factor: it cannot be read as a rate")
+        to = omega1 / ((math.pi / 180.0) if unit == "deg/s" else 1.0) / self.scale_factor
+        return self.rate * to, self.quadrature * to
+
+
+def trace_stride(n: int, samples_per_period: int, max_points: int = MAX_TRACE) -> int:
+    """Every how many samples a run of `n` samples keeps its sensor output: at most
+    `max_points` points, and at least one a drive period."""
+    return max(1, min(int(samples_per_period), n // max_points))
+
+
+def sensor_trace(dem, calibration: Calibration | None, samples_per_period: int,
+                 max_points: int = MAX_TRACE) -> SensorTrace:
+    """The `SensorTrace` of a demodulated run (`gyroviz.core.demod.demodulate`), with the
+    scale factor of `calibration` (None: uncalibrated)."""
+    n = len(dem.tau)
+    stride = trace_stride(n, samples_per_period, max_points)
+    idx = np.arange(0, n, stride)
+    if idx[-1] != n - 1:
+        idx = np.append(idx, n - 1)  # the run's end, so the trace spans the run
+    sf = math.nan if calibration is None else float(calibration.scale_factor)
+    return SensorTrace(idx, dem.tau[idx], dem.rate[idx], dem.quadrature[idx], np.abs(dem.Z2[idx]), float(dem.chi),
+                       sf, float(dem.cutoff), stride)

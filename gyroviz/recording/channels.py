@@ -11,6 +11,10 @@ topic                schema                  content
 /gyroviz/envelope    gyroviz.EnvelopeBlock   slow-flow envelope tau, t, a1, a2, Psi1, Psi2
 /tf                  foxglove.FrameTransforms world->substrate->gimbal->plate, decimated
 /gyroviz/scene       foxglove.SceneUpdate    the GLB meshes, once, at t = 0
+/gyroviz/rate        gyroviz.RateBlock       a run under a rate profile: omega_z, d omega_z/d tau
+                                             and psi at every sample, beside its SampleBlock
+/gyroviz/sensor      gyroviz.SensorBlock     its demodulated output (rate, quadrature, |Z2|,
+                                             the reading in deg/s), written at the end
 ===================  ======================  =============================================
 
 Log times are the physical time t = tau / omega1 in nanoseconds.
@@ -35,6 +39,8 @@ TOPIC_PLOT = "/gyroviz/plot"
 TOPIC_ENVELOPE = "/gyroviz/envelope"
 TOPIC_TF = "/tf"
 TOPIC_SCENE = "/gyroviz/scene"
+TOPIC_RATE = "/gyroviz/rate"
+TOPIC_SENSOR = "/gyroviz/sensor"
 META_RUN = "gyroviz"
 META_STATUS = "gyroviz.status"
 CONFIG_ATTACHMENT = "config.json"
@@ -49,6 +55,10 @@ MAX_NS = 2**63 - 1     # log times are unsigned 64-bit; the signed range keeps e
 # samples are still known by their channel id.
 LAYOUT = ((TOPIC_SAMPLES, "gyroviz.SampleBlock"), (TOPIC_PLOT, "gyroviz.Sample"),
           (TOPIC_TF, "foxglove.FrameTransforms"), (TOPIC_SCENE, "foxglove.SceneUpdate"))
+# A run under a rate profile has one channel more, id 5 (the sensor output, like the envelope,
+# comes at the end and is not promised).
+RATE_LAYOUT = ((TOPIC_RATE, "gyroviz.RateBlock"),)
+FINAL_TOPICS = (TOPIC_ENVELOPE, TOPIC_SENSOR)  # channels added when the run is finished
 
 
 def ns(t: float) -> int:
@@ -71,16 +81,21 @@ def schema_data() -> dict[str, bytes]:
     from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
     from mcap_protobuf.schema import build_file_descriptor_set
 
-    data = {f"gyroviz.{n}": schema.SCHEMA_DATA for n in ("SampleBlock", "Sample", "EnvelopeBlock")}
+    data = {f"gyroviz.{n}": schema.SCHEMA_DATA for n in schema.MESSAGES}
     for cls in (FrameTransforms, SceneUpdate):
         data[cls.DESCRIPTOR.full_name] = build_file_descriptor_set(cls).SerializeToString()
     return data
 
 
-def promise() -> str:
+def layout(rate: bool = False) -> tuple:
+    """The channels `register` creates, in order (ids 1, 2, ...)."""
+    return LAYOUT + RATE_LAYOUT if rate else LAYOUT
+
+
+def promise(rate: bool = False) -> str:
     """The ``channels`` metadata value: ``id=topic=schema=crc32 of the schema data;...``."""
     data = schema_data()
-    return ";".join(f"{i}={topic}={name}={zlib.crc32(data[name])}" for i, (topic, name) in enumerate(LAYOUT, 1))
+    return ";".join(f"{i}={topic}={name}={zlib.crc32(data[name])}" for i, (topic, name) in enumerate(layout(rate), 1))
 
 
 def parse_promise(text: str | None) -> dict[int, tuple[str, str, int | None]]:
@@ -122,17 +137,23 @@ class Channels:
     tf: int
     scene: int
     envelope_schema: int
+    rate: int | None = None
+    sensor_schema: int | None = None
 
 
-def register(w: McapWriter, exaggerate: float) -> Channels:
-    """Schemas and channels of a gyroviz recording, in the order of `LAYOUT` (the envelope
-    channel comes at the end)."""
+def register(w: McapWriter, exaggerate: float, rate_profile: str | None = None) -> Channels:
+    """Schemas and channels of a gyroviz recording, in the order of `layout` (the envelope
+    and sensor channels come at the end). `rate_profile`: the JSON of the run's rate profile,
+    which adds the /gyroviz/rate channel (and names the profile in its metadata)."""
     data = schema_data()
-    meta = {TOPIC_SAMPLES: {"samples_per_message": str(BLOCK)}, TOPIC_TF: {"exaggerate": repr(exaggerate)}}
-    samples, plot, tf, scene_ = (w.add_channel(topic, w.add_schema(name, data[name]), meta.get(topic))
-                                 for topic, name in LAYOUT)
+    meta = {TOPIC_SAMPLES: {"samples_per_message": str(BLOCK)}, TOPIC_TF: {"exaggerate": repr(exaggerate)},
+            TOPIC_RATE: {"samples_per_message": str(BLOCK), "profile": rate_profile or ""}}
+    ids = [w.add_channel(topic, w.add_schema(name, data[name]), meta.get(topic))
+           for topic, name in layout(rate_profile is not None)]
     envelope = w.add_schema("gyroviz.EnvelopeBlock", data["gyroviz.EnvelopeBlock"])
-    return Channels(samples, plot, tf, scene_, envelope_schema=envelope)
+    sensor = w.add_schema("gyroviz.SensorBlock", data["gyroviz.SensorBlock"]) if rate_profile is not None else None
+    return Channels(*ids[:4], envelope_schema=envelope, rate=ids[4] if len(ids) > 4 else None,
+                    sensor_schema=sensor)
 
 
 def recording_bytes(samples: int) -> int:
@@ -147,31 +168,37 @@ def write_scene(w: McapWriter, ch: Channels, glbs: Mapping[str, bytes]) -> None:
 
 
 def write_samples(w: McapWriter, ch: Channels, start: int, stop: int, tau: np.ndarray, y: np.ndarray,
-                  omega1: float) -> None:
+                  omega1: float, rate: tuple | None = None) -> None:
     """Samples [start, stop) of `tau` and `y` (rows phi, dphi, theta, dtheta) as chunks of
-    `CHUNK_BLOCKS` SampleBlock messages; `start` is a multiple of `BLOCK`."""
+    `CHUNK_BLOCKS` SampleBlock messages; `start` is a multiple of `BLOCK`. `rate`: the columns
+    (omega_z, d omega_z, psi) of the same samples, each block's RateBlock beside it in its chunk."""
     def block(s):
         e = min(s + BLOCK, stop)
         tb = tau[s:e]
         t = tb / omega1  # the expression of Run.t, so the stored t is bit-equal to run.t
         stamp = ns(t[0])
-        return ch.samples, stamp, s // BLOCK, schema.block_pieces(s, (tb, t, y[0, s:e], y[1, s:e], y[2, s:e], y[3, s:e]))
+        out = [(ch.samples, stamp, s // BLOCK, schema.block_pieces(s, (tb, t, y[0, s:e], y[1, s:e], y[2, s:e], y[3, s:e])))]
+        if rate is not None and ch.rate is not None:
+            out.append((ch.rate, stamp, s // BLOCK, schema.rate_pieces(s, [c[s - start:e - start] for c in rate])))
+        return out
 
     for c in range(start, stop, CHUNK_SAMPLES):
-        w.add_chunk([block(s) for s in range(c, min(c + CHUNK_SAMPLES, stop), BLOCK)])
+        w.add_chunk([m for s in range(c, min(c + CHUNK_SAMPLES, stop), BLOCK) for m in block(s)])
 
 
 def write_views(w: McapWriter, ch: Channels, tau: np.ndarray, y: np.ndarray, start: int, stop: int, params,
-                stride: int, exaggerate: float) -> None:
+                stride: int, exaggerate: float, psi: np.ndarray | None = None) -> None:
     """The decimated /gyroviz/plot samples and /tf frames among samples [start, stop): those
     whose index is a multiple of `stride`, so that views written piece by piece as the
-    samples come are the views of the whole run."""
+    samples come are the views of the whole run. `psi`: the substrate's yaw at samples
+    [start, stop) (a rate profile), else omega_z tau."""
     idx = np.arange(-(-start // stride) * stride, stop, stride)
     if not len(idx):
         return
     t = tau[idx] / params.omega1
     plot = schema.encode_samples(idx, (tau[idx], t, y[0, idx], y[1, idx], y[2, idx], y[3, idx]))
-    tfs = foxglove_scene.frame_transforms(t, params.omega_z * tau[idx], exaggerate * y[0, idx], exaggerate * y[2, idx])
+    yaw = params.omega_z * tau[idx] if psi is None else psi[idx - start]
+    tfs = foxglove_scene.frame_transforms(t, yaw, exaggerate * y[0, idx], exaggerate * y[2, idx])
     size = schema.SAMPLE_SIZE
     stamps = np.round(t * 1e9).astype(np.int64).tolist()  # ns(), vectorised
     messages: list[tuple[int, int, int, list[bytes]]] = []
@@ -194,6 +221,27 @@ def write_envelope(w: McapWriter, ch: Channels, kind: str, env, omega1: float) -
     messages = [(channel, ns(t[s]), s // BLOCK, [schema.encode_envelope((tau[sl], t[sl], *(c[sl] for c in cols)))])
                 for s in range(0, len(tau), BLOCK) for sl in [slice(s, s + BLOCK)]]
     for c in range(0, len(messages), CHUNK_BLOCKS):  # chunks of bounded size, like the samples'
+        w.add_chunk(messages[c:c + CHUNK_BLOCKS])
+
+
+def write_sensor(w: McapWriter, ch: Channels, trace, omega1: float) -> None:
+    """The demodulated output `trace` (`gyroviz.core.sensor.SensorTrace`) on /gyroviz/sensor,
+    its calibration in the channel metadata."""
+    if trace is None or ch.sensor_schema is None or len(trace.tau) == 0:
+        return
+    meta = {"scale_factor": repr(float(trace.scale_factor)), "chi": repr(float(trace.chi)),
+            "cutoff": repr(float(trace.cutoff)), "stride": str(int(trace.stride))}
+    channel = w.add_channel(TOPIC_SENSOR, ch.sensor_schema, meta)
+    tau = np.asarray(trace.tau, float)
+    t = tau / omega1
+    calibrated = math.isfinite(trace.scale_factor) and trace.scale_factor != 0
+    to_dps = omega1 / (math.pi / 180.0) / trace.scale_factor if calibrated else 0.0
+    cols = [np.asarray(trace.index, float), tau, t, np.asarray(trace.rate, float),
+            np.asarray(trace.quadrature, float), np.asarray(trace.envelope, float)]
+    cols += [c * to_dps for c in cols[3:5]] if calibrated else [np.empty(0), np.empty(0)]
+    messages = [(channel, ns(t[s]), s // BLOCK, [schema.encode_sensor([c[s:s + BLOCK] for c in cols])])
+                for s in range(0, len(tau), BLOCK)]
+    for c in range(0, len(messages), CHUNK_BLOCKS):
         w.add_chunk(messages[c:c + CHUNK_BLOCKS])
 
 

@@ -83,6 +83,13 @@ class Recording:
         The closing ``gyroviz.status`` record; empty for a recovered file.
     config : dict
         The ``config.json`` attachment.
+    rate : RateProfile or None
+        The input-rate profile of a run made under one (also ``run.rate``), rebuilt from the
+        metadata; None for a constant rate (and for recordings made before profiles were kept).
+    rate_columns : RateColumns or None
+        omega_z, its derivative and psi at every sample, as recorded on /gyroviz/rate.
+    sensor : SensorTrace or None
+        The demodulated output recorded on /gyroviz/sensor (`gyroviz sensor --record`).
     """
 
     path: Path
@@ -92,6 +99,9 @@ class Recording:
     metadata: dict
     status: dict
     config: dict = field(repr=False)
+    rate: Any = None
+    rate_columns: Any = None
+    sensor: Any = None
 
     @property
     def name(self) -> str:
@@ -114,6 +124,15 @@ class Recording:
     def state(self) -> str:
         """"complete", or why not: "failed", "interrupted", "unfinished", "recovered"..."""
         return self.status.get("status", "incomplete")
+
+
+@dataclass(frozen=True, eq=False)
+class RateColumns:
+    """The input rate recorded beside every sample (nondimensional)."""
+
+    omega_z: np.ndarray
+    domega_z: np.ndarray
+    psi: np.ndarray
 
 
 def load(path: str | os.PathLike) -> Recording:
@@ -155,6 +174,9 @@ class Content:
     blocks: list = field(default_factory=list)        # (start, {field number: array}, Message)
     envelope: list = field(default_factory=list)
     envelope_channel: Channel | None = None
+    rate_blocks: list = field(default_factory=list)   # (start, {field number: array})
+    sensor: list = field(default_factory=list)
+    sensor_channel: Channel | None = None
     scene: Message | None = None
     footer: Footer | None = None
     promised: dict = field(default_factory=dict)      # channel id -> (topic, schema, crc), from the metadata
@@ -188,10 +210,49 @@ class Content:
         if spp is None:
             spp = round(params.drive_period / (tau[1] - tau[0])) if len(tau) > 1 else 32
         stats = _stats(self.status, meta)
+        profile = rate_from_metadata(meta, path)
         run = Run(tau, y[0], y[1], y[2], y[3], params, meta.get("model", "cubic"), spp, stats,
-                  settings_from_metadata(meta))
+                  settings_from_metadata(meta), profile)
         return Recording(path, run, self.envelope_object(params), params, dict(meta), dict(self.status),
-                         self.config or {})
+                         self.config or {}, profile, self.rate_columns(len(tau), path) if profile else None,
+                         self.sensor_object(path) if profile else None)
+
+    def rate_columns(self, n: int, path: Path) -> RateColumns | None:
+        """The /gyroviz/rate columns of samples [0, n), or None if they are not all there."""
+        cols = np.empty((3, n))
+        seen = 0
+        for start, arrays in self.rate_blocks:
+            m = len(arrays.get(2, ()))
+            if start != seen or any(len(arrays.get(k, ())) != m for k in (2, 3, 4)):
+                raise RecordingError(f"{path}: is damaged: the /gyroviz/rate blocks do not follow on at sample {seen}")
+            if start >= n:
+                break
+            m = min(m, n - start)
+            for row, number in enumerate((2, 3, 4)):
+                cols[row, start:start + m] = arrays[number][:m]
+            seen = start + m
+        if seen < n:
+            return None
+        return RateColumns(cols[0], cols[1], cols[2])
+
+    def sensor_object(self, path: Path):
+        if not self.sensor:
+            return None
+        from gyroviz.core.sensor import SensorTrace
+
+        number = {name: i + 1 for i, name in enumerate(schema.SENSOR_FIELDS)}
+        cols = {k: np.concatenate([b.get(number[k], np.empty(0)) for b in self.sensor]) for k in schema.SENSOR_FIELDS}
+        n = len(cols["tau"])
+        if any(len(cols[k]) != n for k in ("index", "t", "rate", "quadrature", "envelope")):
+            raise RecordingError(f"{path}: is damaged: the /gyroviz/sensor columns differ in length")
+        meta = self.sensor_channel.metadata if self.sensor_channel is not None else {}
+        try:
+            sf, chi = float(meta.get("scale_factor", "nan")), float(meta.get("chi", "0"))
+            cutoff, stride = float(meta.get("cutoff", "nan")), int(meta.get("stride", "1"))
+        except ValueError:
+            raise RecordingError(f"{path}: is damaged: the /gyroviz/sensor channel's calibration cannot be read") from None
+        return SensorTrace(cols["index"].astype(np.int64), cols["tau"], cols["rate"], cols["quadrature"],
+                           cols["envelope"], chi, sf, cutoff, stride)
 
     def samples(self, path: Path, strict: bool = True) -> tuple[np.ndarray, np.ndarray]:
         """tau (n,) and y (4, n) of the sample blocks contiguous from sample 0; with
@@ -404,7 +465,7 @@ def _verify(c: Content, path: Path, whole: bool) -> None:
         if crc is not None and zlib.crc32(sch.data) != crc:
             raise RecordingError(f"{bad}the schema {name} of {topic} fails its CRC check")
     for cid, ch in c.data_channels.items():
-        if cid not in c.promised and ch.topic != channels.TOPIC_ENVELOPE:
+        if cid not in c.promised and ch.topic not in channels.FINAL_TOPICS:
             raise RecordingError(f"{bad}a channel record reads {ch.topic!r} (id {cid}), which a gyroviz recording "
                                  "does not have")
     for what, data, summary in (("channel", c.data_channels, c.summary_channels),
@@ -447,6 +508,8 @@ def _take(c: Content, record, path: Path) -> None:
         c.channels[record.id] = record
         if record.topic == channels.TOPIC_ENVELOPE and record.id not in c.promised:
             c.envelope_channel = record
+        if record.topic == channels.TOPIC_SENSOR and record.id not in c.promised:
+            c.sensor_channel = record
     elif isinstance(record, Message):
         topic = c.topic(record.channel_id)
         if topic is None:
@@ -463,6 +526,11 @@ def _take(c: Content, record, path: Path) -> None:
             c.scene = record
         elif topic == channels.TOPIC_ENVELOPE:
             c.envelope.append(_decode(record.data, path, topic)[1])
+        elif topic == channels.TOPIC_RATE:
+            scalars, arrays = _decode(record.data, path, topic)
+            c.rate_blocks.append((scalars.get(1, 0), arrays))
+        elif topic == channels.TOPIC_SENSOR:
+            c.sensor.append(_decode(record.data, path, topic)[1])
     elif isinstance(record, Metadata):
         if record.name in (channels.META_RUN, channels.META_STATUS):
             meta = dict(record.metadata)
@@ -579,6 +647,24 @@ def params_from_metadata(meta: dict, path: Path) -> Params:
         return Params(**values)
     except GyrovizError as exc:
         raise RecordingError(f"{path}: holds parameters gyroviz does not accept: {exc}") from None
+
+
+def rate_from_metadata(meta: dict, path: Path):
+    """The recorded rate profile (``rate.profile``), or None for a run at a constant rate."""
+    text = meta.get("rate.profile")
+    if not text:
+        return None
+    from gyroviz.core.rate import RateProfile
+
+    try:
+        spec = json.loads(text)
+        if not isinstance(spec, dict):
+            raise ValueError(spec)
+        return RateProfile.from_spec(spec)
+    except (ValueError, RecursionError):
+        raise RecordingError(f"{path}: is damaged: its rate profile {text[:80]!r} is not a JSON object") from None
+    except GyrovizError as exc:
+        raise RecordingError(f"{path}: holds a rate profile gyroviz does not accept: {exc}") from None
 
 
 def samples_per_period(meta: dict, path: Path) -> int | None:

@@ -22,7 +22,7 @@ import numpy as np
 from gyroviz.errors import RecordingError
 from gyroviz.recording import channels
 from gyroviz.recording.mcapfile import create_exclusive
-from gyroviz.recording.reader import _open, load, params_from_metadata, samples_per_period, scan
+from gyroviz.recording.reader import _open, load, params_from_metadata, rate_from_metadata, samples_per_period, scan
 from gyroviz.recording.writer import PART, SUFFIX, open_writer, publish
 
 
@@ -85,6 +85,7 @@ def recover(path: str | os.PathLike, out: str | os.PathLike | None = None, *, ke
                              "(give another output with --out)")
     params = params_from_metadata(c.metadata, path)
     samples_per_period(c.metadata, path)  # refused before anything is written
+    profile = rate_from_metadata(c.metadata, path)
     how = ((c.damage or f"truncated at byte {c.truncated_at}") if c.truncated_at is not None
            else f"closed with status {c.status.get('status', '?')!r}: {c.status.get('message', '')}")
     tmp = final.with_name(final.name + ".recovering")
@@ -97,22 +98,29 @@ def recover(path: str | os.PathLike, out: str | os.PathLike | None = None, *, ke
     try:
         w = open_writer(fd)
         # the channels this file has (the schemas of this installation)
-        w.add_metadata(channels.META_RUN, channels.sealed({**c.metadata, "channels": channels.promise()}))
+        w.add_metadata(channels.META_RUN, channels.sealed({**c.metadata,
+                                                           "channels": channels.promise(profile is not None)}))
         if c.config_bytes is not None:
             w.add_attachment(channels.CONFIG_ATTACHMENT, "application/json", c.config_bytes)
-        ch = channels.register(w, exaggerate)
+        ch = channels.register(w, exaggerate, c.metadata.get("rate.profile") if profile is not None else None)
         if c.scene is not None:
             w.add_chunk([(ch.scene, c.scene.log_time, 0, [c.scene.data])])
-        blocks = [(ch.samples, m.log_time, m.sequence, [m.data]) for start, _, m in c.blocks if start < n]
-        for i in range(0, len(blocks), channels.CHUNK_BLOCKS):
-            w.add_chunk(blocks[i:i + channels.CHUNK_BLOCKS])
+        psi = None
+        if profile is None:
+            blocks = [(ch.samples, m.log_time, m.sequence, [m.data]) for start, _, m in c.blocks if start < n]
+            for i in range(0, len(blocks), channels.CHUNK_BLOCKS):
+                w.add_chunk(blocks[i:i + channels.CHUNK_BLOCKS])
+        else:  # the rate columns are the profile's: computed again, as the recorder did, beside the samples
+            rate = profile.psi_columns(tau)[:3]
+            psi = rate[2]
+            channels.write_samples(w, ch, 0, n, tau, y, params.omega1, rate)
         status = {"status": "recovered", "message": f"recovered from {path.name} ({how})",
                   "samples": str(n), "tau_last": repr(float(tau[n - 1])),
                   "original_status": c.status.get("status", "damaged" if c.damage else "killed"),
                   "finished": _dt.datetime.now().astimezone().isoformat()}
         stride = channels.views_stride(tau, samples_per_period(c.metadata, path), params.drive_period)
         status["stride"] = str(stride)
-        channels.write_views(w, ch, tau, y, 0, n, params, stride, exaggerate)
+        channels.write_views(w, ch, tau, y, 0, n, params, stride, exaggerate, psi)
         status["messages"] = json.dumps(w.counts_by_topic(), sort_keys=True)
         w.add_metadata(channels.META_STATUS, channels.sealed(status))
         w.finish()

@@ -23,6 +23,8 @@ PACKAGE = "gyroviz"
 FILE_NAME = "gyroviz/recording.proto"
 
 _D = descriptor_pb2.FieldDescriptorProto
+RATE_FIELDS = ("omega_z", "domega_z", "psi")
+SENSOR_FIELDS = ("index", "tau", "t", "rate", "quadrature", "envelope", "rate_dps", "quadrature_dps")
 # name -> fields (number, name, type, label)
 MESSAGES: dict[str, list[tuple[int, str, int, int]]] = {
     # Full-resolution samples [start, start + len(tau)) of the run.
@@ -36,6 +38,14 @@ MESSAGES: dict[str, list[tuple[int, str, int, int]]] = {
     # Slow-flow envelope samples.
     "EnvelopeBlock": [(i + 1, n, _D.TYPE_DOUBLE, _D.LABEL_REPEATED)
                       for i, n in enumerate(("tau", "t", "a1", "a2", "Psi1", "Psi2"))],
+    # The input rate at samples [start, start + len(omega_z)): omega_z(tau), its derivative and
+    # the substrate's yaw psi(tau), nondimensional (rad per unit tau, rad).
+    "RateBlock": [(1, "start", _D.TYPE_UINT64, _D.LABEL_OPTIONAL)]
+    + [(i + 2, n, _D.TYPE_DOUBLE, _D.LABEL_REPEATED) for i, n in enumerate(RATE_FIELDS)],
+    # The demodulated sensor output at the samples `index`: rate and quadrature channels and the
+    # sense envelope |Z2| in rad of theta, and the rate and quadrature read in deg/s (empty when
+    # the run was not calibrated).
+    "SensorBlock": [(i + 1, n, _D.TYPE_DOUBLE, _D.LABEL_REPEATED) for i, n in enumerate(SENSOR_FIELDS)],
 }
 BLOCK_FIELDS = ("tau", "t", "phi", "dphi", "theta", "dtheta")
 ENVELOPE_FIELDS = ("tau", "t", "a1", "a2", "Psi1", "Psi2")
@@ -85,6 +95,8 @@ def _packed_tag(number: int) -> bytes:
 
 _BLOCK_TAGS = [_packed_tag(i + 2) for i in range(len(BLOCK_FIELDS))]
 _ENVELOPE_TAGS = [_packed_tag(i + 1) for i in range(len(ENVELOPE_FIELDS))]
+_RATE_TAGS = [_packed_tag(i + 2) for i in range(len(RATE_FIELDS))]
+_SENSOR_TAGS = [_packed_tag(i + 1) for i in range(len(SENSOR_FIELDS))]
 
 
 def packed_pieces(tags: list[bytes], columns, head: bytes = b"") -> list[bytes | memoryview]:
@@ -105,6 +117,17 @@ def block_pieces(start: int, columns) -> list:
 def encode_envelope(columns) -> bytes:
     """An EnvelopeBlock, columns in `ENVELOPE_FIELDS` order."""
     return b"".join(packed_pieces(_ENVELOPE_TAGS, columns))
+
+
+def rate_pieces(start: int, columns) -> list:
+    """A RateBlock as buffers: samples from index `start`, columns in `RATE_FIELDS` order."""
+    return packed_pieces(_RATE_TAGS, columns, (b"\x08" + varint(start)) if start else b"")
+
+
+def encode_sensor(columns) -> bytes:
+    """A SensorBlock, columns in `SENSOR_FIELDS` order (empty ones are left out, as protobuf does)."""
+    kept = [(tag, c) for tag, c in zip(_SENSOR_TAGS, columns) if len(c)]
+    return b"".join(packed_pieces([tag for tag, _ in kept], [c for _, c in kept]))
 
 
 # Sample: fixed64 index + 6 doubles, every field present -> a fixed 63-byte record.

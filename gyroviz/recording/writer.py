@@ -97,6 +97,11 @@ class Recorder:
     compression : {"", "zstd", "lz4"}
         MCAP chunk compression of the sample chunks (default none: see docs/recording.md
         for what each saves and costs).
+    rate : RateProfile, optional
+        The run's input-rate profile (`simulate(..., rate=...)`): its definition goes into the
+        metadata (``rate.profile``, JSON with exact floats), and omega_z, its derivative and
+        the substrate's yaw psi at every sample onto /gyroviz/rate as the samples come; the
+        /tf substrate frame turns by psi.
 
     Attributes
     ----------
@@ -112,7 +117,9 @@ class Recorder:
                  params: Params, preset: str | None = None, model: str | None = None,
                  solver: SolverSettings | Mapping[str, Any] | None = None, config: Mapping[str, Any] | None = None,
                  exaggerate: float = 1.0, max_frames: int = channels.MAX_FRAMES,
-                 meshes: Mapping[str, bytes] | None = None, compression: str = "") -> None:
+                 meshes: Mapping[str, bytes] | None = None, compression: str = "", rate=None) -> None:
+        from gyroviz.core.rate import RateProfile
+
         if not isinstance(params, Params):
             raise ParameterError(f"params={params!r} is not allowed: a gyroviz Params is required")
         if isinstance(exaggerate, bool) or not (isinstance(exaggerate, (int, float)) and math.isfinite(exaggerate)
@@ -120,6 +127,10 @@ class Recorder:
             raise ParameterError(f"exaggerate={exaggerate!r} is not allowed: a finite number > 0")
         if isinstance(max_frames, bool) or not isinstance(max_frames, int) or max_frames < 2:
             raise ParameterError(f"max_frames={max_frames!r} is not allowed: an integer >= 2")
+        if rate is not None and not isinstance(rate, RateProfile):
+            raise ParameterError(f"rate={rate!r} is not allowed: a gyroviz RateProfile or None")
+        self.rate = rate
+        self._rate_carry: tuple | None = None  # the last recorded sample's (tau, omega_z, d omega_z, psi)
         check_name(name)
         record: Mapping[str, Any]
         self.settings: SolverSettings | None
@@ -227,7 +238,7 @@ class Recorder:
             w.add_metadata(channels.META_RUN, channels.sealed({**self._metadata(), "config_crc32": str(zlib.crc32(config))}))
             w.add_attachment(channels.CONFIG_ATTACHMENT, "application/json", config,
                              create_time=channels.ns(self.created.timestamp()))
-            self._channels = channels.register(w, self.exaggerate)
+            self._channels = channels.register(w, self.exaggerate, self._rate_json())
             glbs = dict(self.meshes) if self.meshes is not None else foxglove_scene.mesh_glbs()[0]
             channels.write_scene(w, self._channels, glbs)
         except BaseException as exc:
@@ -306,14 +317,26 @@ class Recorder:
         # samples come only after open() and the first on_samples, which set all four
         assert w is not None and ch is not None and self._tau is not None and self._y is not None
         assert self._stride is not None
+        psi = None
         if stop > self._flushed:
-            channels.write_samples(w, ch, self._flushed, stop, self._tau, self._y, self.params.omega1)
+            rate = None
+            if self.rate is not None:
+                # the yaw is carried on from the last recorded sample: the views below
+                # (samples _viewed == _flushed on) take it from these columns
+                *rate, carry = self.rate.psi_columns(self._tau[self._flushed:stop], self._rate_carry)
+                psi = rate[2]
+            channels.write_samples(w, ch, self._flushed, stop, self._tau, self._y, self.params.omega1, rate)
+            if self.rate is not None:
+                self._rate_carry = carry
             self._flushed = stop  # before the views: if they fail, closing must not write these again
-        channels.write_views(w, ch, self._tau, self._y, self._viewed, stop, self.params, self._stride, self.exaggerate)
+        if self.rate is not None and (psi is None or self._viewed != stop - len(psi)):
+            psi = self.rate.psi(self._tau[:stop])[self._viewed:]  # not reached: views follow the samples
+        channels.write_views(w, ch, self._tau, self._y, self._viewed, stop, self.params, self._stride, self.exaggerate,
+                             psi)
         self._viewed = stop
 
     # Closing --------------------------------------------------------------------------------
-    def finish(self, run, envelope=None) -> Path:
+    def finish(self, run, envelope=None, sensor=None) -> Path:
         """Write the last samples, the envelope and the closing status; move the file to ``NAME.mcap``.
 
         Parameters
@@ -325,6 +348,9 @@ class Recorder:
             The envelope to store (anything with tau, a1, a2, Psi1, Psi2), computed by the
             caller: the recorder only writes what it is given. None: no envelope channel
             (readers then fall back to the run's own per-period harmonic envelope).
+        sensor : SensorTrace, optional
+            The demodulated output of a run under a rate profile
+            (`gyroviz.core.sensor.sensor_trace`), written to /gyroviz/sensor.
 
         Returns
         -------
@@ -337,7 +363,12 @@ class Recorder:
             self.abort("failed", f"the run has {len(run)} samples but {self._written} were recorded")
             raise RecordingError(f"recording {str(self.part_path)!r}: the run has {len(run)} samples but "
                                  f"{self._written} were recorded; pass Recorder.on_samples as simulate's callback")
-        if not self._close("complete", "", run.stats, None if envelope is None else (_kind(envelope), envelope)):
+        if sensor is not None and self.rate is None:
+            self.abort("failed", "a sensor output was given for a run without a rate profile")
+            raise ParameterError("sensor= is not allowed for a run recorded without rate=: the demodulated "
+                                 "output belongs to a run under a rate profile")
+        if not self._close("complete", "", run.stats, None if envelope is None else (_kind(envelope), envelope),
+                           sensor):
             raise RecordingError(f"recording {str(self.part_path)!r}: samples were still being written after "
                                  f"{CLOSE_WAIT:g} s; the file is left as it is ('gyroviz recover' rebuilds it)")
         publish(self.part_path, self.path)
@@ -359,7 +390,7 @@ class Recorder:
         if self._writer is not None and not self.status:
             self._close(status, message, None, None)
 
-    def _close(self, status: str, message: str, stats, envelope) -> bool:
+    def _close(self, status: str, message: str, stats, envelope, sensor=None) -> bool:
         """Close the file with `status`; False if a write under way held it too long."""
         # After a call of on_samples under way on another thread; one that hangs (a stuck
         # disk) gets CLOSE_WAIT seconds, then the file is left as it is, for `recover`.
@@ -368,12 +399,12 @@ class Recorder:
             return False
         try:
             if not self.status:
-                self._close_locked(status, message, stats, envelope)
+                self._close_locked(status, message, stats, envelope, sensor)
         finally:
             self._lock.release()
         return True
 
-    def _close_locked(self, status: str, message: str, stats, envelope) -> None:
+    def _close_locked(self, status: str, message: str, stats, envelope, sensor=None) -> None:
         self.status = status
         w, ch = self._writer, self._channels
         assert w is not None and ch is not None  # closing comes after open()
@@ -391,6 +422,8 @@ class Recorder:
             if envelope is not None:
                 kind, env = envelope
                 channels.write_envelope(w, ch, kind, env, self.params.omega1)
+            if sensor is not None:
+                channels.write_sensor(w, ch, sensor, self.params.omega1)
             info["messages"] = json.dumps(w.counts_by_topic(), sort_keys=True)
             w.add_metadata(channels.META_STATUS, channels.sealed(info))
             w.finish()
@@ -413,11 +446,18 @@ class Recorder:
         meta = {"name": self.name, "created": self.created.isoformat(), "gyroviz_version": _version(),
                 "schema_version": channels.SCHEMA_VERSION, "preset": self.preset or "", "model": self.model,
                 "exaggerate": repr(self.exaggerate), "block_samples": str(channels.BLOCK),
-                "channels": channels.promise()}
+                "channels": channels.promise(self.rate is not None)}
+        if self.rate is not None:
+            meta["rate.profile"] = self._rate_json()
         # repr of a float is the shortest string that reads back to the same double
         meta.update({f"params.{k}": repr(getattr(self.params, k)) for k in PARAM_NAMES})
         meta.update({f"solver.{k}": repr(v) for k, v in self.solver.items()})
         return meta
+
+    def _rate_json(self) -> str | None:
+        """The profile's definition, nondimensional: JSON floats are written as their repr,
+        so it reads back to the same doubles."""
+        return None if self.rate is None else json.dumps(self.rate.to_dict(), sort_keys=True)
 
     def _configuration(self) -> dict:
         return {"name": self.name, "preset": self.preset, "model": self.model,
