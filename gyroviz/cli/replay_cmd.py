@@ -41,6 +41,8 @@ def execute(args) -> int:
     from gyroviz.viewer.show import recorded_exaggeration, show_run
 
     recording = load(args.file)
+    if recording.rate is not None:
+        return _replay_sensor(args, recording)
     run_ = recording.run
     p = run_.params
     state = "complete" if recording.complete else f"INCOMPLETE ({recording.state}: {recording.status.get('message', '')})"
@@ -57,4 +59,23 @@ def execute(args) -> int:
                         analytic=args.analytic, name=f"{recording.name} · replay", notes=notes)
         print(f"  viewer: {info.decimation}; 3D angles ×{info.exaggerate:g} (1 = true scale); "
               f"logged in {info.elapsed_s:.1f} s")
+    return 0
+
+
+def _replay_sensor(args, recording) -> int:
+    """A run under a rate profile: the sensor view, as `gyroviz sensor` draws it."""
+    from gyroviz.viewer import open_sink
+    from gyroviz.viewer.sensor_view import describe, show_sensor
+
+    run_ = recording.run
+    state = "complete" if recording.complete else f"INCOMPLETE ({recording.state}: {recording.status.get('message', '')})"
+    unit = recording.config.get("config", {}).get("unit", "deg/s") if isinstance(recording.config, dict) else "deg/s"
+    unit = unit if unit in ("deg/s", "rad/s") else "deg/s"
+    print(f"gyroviz replay: {Path(args.file).name}: preset {recording.preset or '-'}, model {run_.model}, "
+          f"{len(run_):,} samples, t = 0..{run_.t[-1]:.4g} s, rate profile "
+          f"{describe(recording.rate, run_.params.omega1, unit)}, {state}")
+    with open_sink(args, f"{recording.name}-replay", recordings_dir=args.out) as sink:
+        show_sensor(sink, recording, unit=unit)
+        print("  viewer: the sensor view (true and demodulated rate, error, quadrature, θ; "
+              f"substrate turned by ψ(t)){'' if recording.sensor is not None else ', demodulated from the samples'}")
     return 0

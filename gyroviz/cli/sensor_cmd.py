@@ -167,14 +167,15 @@ def run_sensor(args) -> int:
     if args.figure:
         _figure_sensor(args.figure, run, true, measured, quad, dem, args.unit)
     if args.rrd:
+        from gyroviz.core.sensor import sensor_trace
         from gyroviz.core.slowflow import slow_flow
         from gyroviz.files import replacing
         from gyroviz.viewer.sensor_view import save_sensor_view
 
-        envelope = slow_flow(params, tau=run.tau, rate=profile)
+        trace = sensor_trace(dem, cal, run.samples_per_period)
+        envelope = slow_flow(params, tau=trace.tau, rate=profile)
         with replacing(args.rrd) as part:
-            save_sensor_view(str(part), run, dem, true, measured, quad, unit=args.unit, calibration=cal,
-                             slow_flow_a2=envelope.a2)
+            save_sensor_view(str(part), run, trace, unit=args.unit, slow_flow_a2=envelope.a2)
     if args.json:
         print_json(summary)
         return 0

@@ -41,6 +41,17 @@ def panel_titles(scales: Scales | None) -> dict[str, str]:
     }
 
 
+def device_eye(size: float, distance: float = 1.0):
+    """The 3D camera on the device of size `size` (scene units): from the front right, above,
+    far enough that the labels beside the device stay in view; `distance` > 1 steps back
+    (a narrow view)."""
+    import rerun.blueprint as rrb
+
+    d = distance * size
+    return rrb.EyeControls3D(position=[1.05 * d, -1.3 * d, 0.95 * d], look_target=[0.0, 0.0, -0.06 * size],
+                             eye_up=[0.0, 0.0, 1.0])
+
+
 def build_blueprint(*, prefixes: Sequence[str] = ("/",), exaggerate: float | None = None,
                     exaggerate_turn: float | None = None, response_plot: bool = True,
                     residuals: bool = True, analytic: bool = False, scales: Scales | None = None,
@@ -84,8 +95,7 @@ def build_blueprint(*, prefixes: Sequence[str] = ("/",), exaggerate: float | Non
         title += f" · φ, θ ×{exaggerate:g}"
     if exaggerate_turn is not None:
         title += f" · Ω_z·t ×{exaggerate_turn:g}"
-    eye = rrb.EyeControls3D(position=[1.05 * size, -1.3 * size, 0.95 * size], look_target=[0.0, 0.0, -0.06 * size],
-                            eye_up=[0.0, 0.0, 1.0])
+    eye = device_eye(size)
     views3d = [rrb.Spatial3DView(origin=E.join(p, E.WORLD), name=title if len(prefixes) == 1 else f"{title} {p}",
                                  background=(22, 24, 30), eye_controls=eye,
                                  line_grid=rrb.LineGrid3D(visible=False))

@@ -22,10 +22,10 @@ from gyroviz.viewer.decimate import minmax_indices
 
 SENSOR = "sensor"
 PANELS = {
-    f"{SENSOR}/rate": "rate: true and demodulated",
+    f"{SENSOR}/rate": "rate: true white, demodulated blue",
     f"{SENSOR}/error": "error of the demodulated rate",
     f"{SENSOR}/quadrature": "quadrature channel",
-    f"{SENSOR}/theta": "θ and its envelope (rad)",
+    f"{SENSOR}/theta": "θ orange · ±|Z₂| white · ±a₂ slow flow violet (rad)",
 }
 MAX_POINTS = 20_000
 COLORS = {"true": (230, 230, 230), "demodulated": (66, 165, 245), "error": (239, 83, 80),
@@ -55,66 +55,117 @@ def describe(profile, omega1: float, unit: str) -> str:
             f"{hz(v['nu1']):.4g} Hz over {v['duration'] / omega1:.4g} s{start}")
 
 
-def blueprint(unit: str):
+def blueprint(unit: str, size: float = 1.4):
+    """The sensor layout: the device (camera placed for a device of `size` scene units) beside
+    the four plots on one time axis and the profile text."""
     import rerun.blueprint as rrb
 
+    from gyroviz.viewer.blueprint import device_eye
+    from gyroviz.viewer.motion import PLAYBACK_SPEED, TIMELINE_STROBE
+
     def plot(path: str, title: str):
-        return rrb.TimeSeriesView(name=title, origin=path,
-                                  plot_legend=rrb.PlotLegend(corner="LeftTop", visible=True))
+        # no legend box over the data: the titles name the colours (the hover label names every series)
+        return rrb.TimeSeriesView(name=title, origin=path, plot_legend=rrb.PlotLegend(visible=False))
 
     plots = rrb.Vertical(*(plot(p, t if p.endswith("theta") else f"{t} ({unit})") for p, t in PANELS.items()))
     return rrb.Blueprint(
-        rrb.Horizontal(rrb.Spatial3DView(origin=E.WORLD, name="device: substrate turned by ψ(t)"),
+        rrb.Horizontal(rrb.Spatial3DView(origin=E.WORLD, name="device: substrate turned by ψ(t)",
+                                         background=(22, 24, 30), eye_controls=device_eye(size),
+                                         line_grid=rrb.LineGrid3D(visible=False)),
                        rrb.Vertical(plots, rrb.TextDocumentView(origin=f"{SENSOR}/profile", name="profile"),
                                     row_shares=[6, 1]),
                        column_shares=[3, 2]),
-        rrb.TimePanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"),
+        rrb.TimePanel(timeline=TIMELINE_STROBE, playback_speed=PLAYBACK_SPEED, play_state="paused",
+                      state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"),
         rrb.BlueprintPanel(state="collapsed"))
 
 
-def save_sensor_view(path: str, run, dem, true, measured, quad, *, unit: str, calibration,
-                     slow_flow_a2=None, max_points: int = MAX_POINTS) -> None:
-    """Write an .rrd of the sensor view of `run` (with its `rate` profile) to `path`; with
-    `slow_flow_a2` (per sample of the run), the slow flow's envelope beside the demodulated one."""
+def save_sensor_view(path: str, run, trace, *, unit: str, slow_flow_a2=None, max_points: int = MAX_POINTS) -> None:
+    """Write an .rrd of the sensor view of `run` (with its `rate` profile) to `path`.
+
+    `trace` is its demodulated output (`gyroviz.core.sensor.SensorTrace`, calibrated);
+    `slow_flow_a2`, the slow flow's sense amplitude at ``trace.tau``, is drawn beside the
+    demodulated envelope."""
+    import rerun as rr
+
+    rec = rr.RecordingStream("gyroviz-sensor", recording_id=f"sensor-{run.rate.kind}")
+    rec.save(path)
+    motion = log_sensor_view(rec, run, trace, unit=unit, slow_flow_a2=slow_flow_a2, max_points=max_points)
+    rec.send_blueprint(blueprint(unit, motion.size), make_active=True, make_default=True)
+    rec.flush(timeout_sec=30.0)
+    rec.disconnect()
+
+
+def show_sensor(sink, recording, *, unit: str = "deg/s", max_points: int = MAX_POINTS):
+    """Log a recording made under a rate profile into `sink` with the sensor layout (`gyroviz
+    replay`, `gyroviz view`): its recorded demodulated output (demodulated again from the
+    samples if it has none) and its recorded slow flow. Returns the 3D device's `Motion`."""
+    from gyroviz.core import sensor
+    from gyroviz.core.demod import demodulate
+
+    run = recording.run
+    trace = recording.sensor
+    if trace is None or not (math.isfinite(trace.scale_factor) and trace.scale_factor != 0):
+        cal = sensor.calibrate(run.params)
+        dem = demodulate(run.tau, run.phi, run.theta, run.params.p, chi=cal.chi)
+        trace = sensor.sensor_trace(dem, cal, run.samples_per_period)
+    env = recording.envelope
+    a2 = np.interp(trace.tau, env.tau, env.a2) if env is not None and hasattr(env, "phase1") else None
+    motion = log_sensor_view(sink.rec, run, trace, unit=unit, slow_flow_a2=a2, max_points=max_points)
+    sink.send_blueprint(blueprint(unit, motion.size))
+    return motion
+
+
+def log_sensor_view(rec, run, trace, *, unit: str, slow_flow_a2=None, max_points: int = MAX_POINTS):
+    """Log the sensor view of `run` into the recording stream `rec` (see `save_sensor_view`);
+    returns the `Motion` of its 3D device (`gyroviz.viewer.motion.log_motion`)."""
     import rerun as rr
 
     from gyroviz.core.exaggeration import auto_factors
     from gyroviz.core.strobe import strobe
     from gyroviz.viewer.motion import TIMELINE_STROBE, log_motion
 
-    rec = rr.RecordingStream("gyroviz-sensor", recording_id=f"sensor-{run.rate.kind}")
-    rec.save(path, default_blueprint=blueprint(unit))
     t = run.t
     n = len(run)
+    p = run.params
+    to = p.omega1 / (math.pi / 180 if unit == "deg/s" else 1.0)
 
     def send(entity: str, idx, values, names, colors, minmax=False):
         # the carrier needs min/max aggregation: the viewer's default average draws it as 0
         rr.log(entity, rr.SeriesLines(colors=colors, names=names, widths=[1.0 if minmax else 2.0] * len(names),
                                       aggregation_policy="MinMax" if minmax else None), static=True,
                recording=rec)
+        # on the strobe timeline too (its times are true times): the plots show whichever is chosen
         rr.send_columns(entity, indexes=[rr.TimeColumn(E.TIMELINE_T, duration=t[idx]),
-                                         rr.TimeColumn(E.TIMELINE_SAMPLE, sequence=idx)],
+                                         rr.TimeColumn(E.TIMELINE_SAMPLE, sequence=idx),
+                                         rr.TimeColumn(TIMELINE_STROBE, duration=t[idx])],
                         columns=rr.Scalars.columns(scalars=values), recording=rec)
 
-    slow = np.unique(np.linspace(0, n - 1, min(n, max_points // 2)).astype(np.int64))
+    m = len(trace.tau)
+    pick = np.unique(np.linspace(0, m - 1, min(m, max_points // 2)).astype(np.int64))
+    slow = np.asarray(trace.index, dtype=np.int64)[pick]
+    measured, quad = (c[pick] for c in trace.reading(p.omega1, unit))
+    true = run.rate(trace.tau[pick]) * to
     for name, values in (("true", true), ("demodulated", measured)):
-        send(f"{SENSOR}/rate/{name}", slow, values[slow], [name], [COLORS[name]])
-    send(f"{SENSOR}/error/error", slow, (measured - true)[slow], ["error"], [COLORS["error"]])
-    send(f"{SENSOR}/quadrature/quadrature", slow, quad[slow], ["quadrature"], [COLORS["quadrature"]])
+        send(f"{SENSOR}/rate/{name}", slow, values, [name], [COLORS[name]])
+    send(f"{SENSOR}/error/error", slow, measured - true, ["error"], [COLORS["error"]])
+    send(f"{SENSOR}/quadrature/quadrature", slow, quad, ["quadrature"], [COLORS["quadrature"]])
     fast = minmax_indices(run.theta, max_points)
     send(f"{SENSOR}/theta/carrier", fast, run.theta[fast], ["θ"], [COLORS["theta"]], minmax=True)
-    env = np.abs(dem.Z2)
-    send(f"{SENSOR}/theta/envelope", slow, np.column_stack([env[slow], -env[slow]]), ["±|Z₂|", "±|Z₂|"],
+    env = trace.envelope[pick]
+    send(f"{SENSOR}/theta/envelope", slow, np.column_stack([env, -env]), ["±|Z₂|", "±|Z₂|"],
          [COLORS["envelope"]] * 2)
     if slow_flow_a2 is not None:
-        send(f"{SENSOR}/theta/slowflow", slow, np.column_stack([slow_flow_a2[slow], -slow_flow_a2[slow]]),
+        a2 = np.asarray(slow_flow_a2)[pick]
+        send(f"{SENSOR}/theta/slowflow", slow, np.column_stack([a2, -a2]),
              ["±a₂ slow flow", "±a₂ slow flow"], [COLORS["slowflow"]] * 2)
 
     # 3D: the device as `gyroviz run` draws it, with the substrate's pose replaced by psi(t)
     psi = run.rate.psi(run.tau)
     _, kt = auto_factors(1.0, float(np.max(np.abs(psi))) or 1.0)
-    still = dataclasses.replace(run, params=run.params.replace(omega_z=0.0))
-    motion = log_motion(rr, rec, lambda p: p, still, exaggerate_turn=kt)
+    still = dataclasses.replace(run, params=run.params.replace(omega_z=0.0), rate=None)
+    motion = log_motion(rr, rec, lambda q: q, still, exaggerate_turn=kt)
     sub = np.unique(np.linspace(0, n - 1, min(n, 4000)).astype(np.int64))
 
     def yaw(a):
@@ -123,15 +174,13 @@ def save_sensor_view(path: str, run, dem, true, measured, quad, *, unit: str, ca
     rr.send_columns(E.SUBSTRATE, indexes=[rr.TimeColumn(E.TIMELINE_T, duration=t[sub]),
                                           rr.TimeColumn(E.TIMELINE_SAMPLE, sequence=sub)],
                     columns=rr.Transform3D.columns(quaternion=yaw(kt * psi[sub])), recording=rec)
-    p = run.params
     st = strobe(run.tau, run.phi, run.dphi, run.theta, run.dtheta, drive_period=p.drive_period,
                 omega1=p.omega1, apparent_hz=motion.apparent_hz)
     rr.send_columns(E.SUBSTRATE, indexes=[rr.TimeColumn(TIMELINE_STROBE, duration=st.tau / p.omega1)],
                     columns=rr.Transform3D.columns(quaternion=yaw(kt * run.rate.psi(st.tau))), recording=rec)
     text = (f"**rate profile** {describe(run.rate, p.omega1, unit)} · model {run.model} · scale factor "
-            f"{calibration.scale_factor * (math.pi / 180 if unit == 'deg/s' else 1) / p.omega1:.4g} rad of θ "
-            f"per {unit} · demodulation phase {calibration.chi:.3f} rad · 3D: φ, θ ×{motion.exaggerate:g}, "
+            f"{trace.scale_factor * (math.pi / 180 if unit == 'deg/s' else 1) / p.omega1:.4g} rad of θ "
+            f"per {unit} · demodulation phase {trace.chi:.3f} rad · 3D: φ, θ ×{motion.exaggerate:g}, "
             f"ψ(t) ×{kt:g}")
     rr.log(f"{SENSOR}/profile", rr.TextDocument(text, media_type="text/markdown"), static=True, recording=rec)
-    rec.flush(timeout_sec=30.0)
-    rec.disconnect()
+    return motion
