@@ -139,9 +139,19 @@ def show(args, recordings, labels, cmp, say=print) -> None:
         name = f"compare-{stems[0]}-and-{len(stems) - 1}-more"
     with open_sink(args, name, recordings_dir=args.out, say=say) as sink:
         logged = log_comparison(sink.rec, recordings, cmp, labels=labels,
-                                envelopes=[slow_flow_of(r) for r in recordings], exaggerate=args.exaggerate,
+                                envelopes=[_drawn_envelope(r) for r in recordings], exaggerate=args.exaggerate,
                                 paths=[str(f) for f in args.files])
         sink.send_blueprint(compare_blueprint(labels, cmp, logged))
         colors = ", ".join(f"{lab} {c}" for lab, c in zip(labels, logged["colors"]))
         say(f"  viewer: runs under /runs/<label> (colours {colors}), the comparison under /vs; "
             f"3D angles ×{logged['info'][0].exaggerate:g}")
+
+
+def _drawn_envelope(recording):
+    """The slow flow the viewer draws over a run's angles (and checks the run against eqs.
+    (30)-(31) with): none for a run under a rate profile, whose analytic solution at a constant
+    rate does not apply; its own harmonic fit is drawn instead (the comparison still uses
+    its recorded slow flow)."""
+    from gyroviz.recording.comparison import slow_flow_of
+
+    return None if getattr(recording, "rate", None) is not None else slow_flow_of(recording)

@@ -209,7 +209,8 @@ def _simulate_recorded(args, params, settings, profile, cal):
         run = simulate(params, settings=settings, rate=profile, callback=recorder.on_samples)
         dem = demodulate(run.tau, run.phi, run.theta, params.p, chi=cal.chi)
         trace = sensor_trace(dem, cal, run.samples_per_period)
-        envelope = slow_flow(params, tau=trace.tau, rate=profile)
+        # on the slow flow's own grid, as `simulate --record` stores it (the viewer's checks expect that)
+        envelope = slow_flow(params, float(run.tau[-1]), rate=profile)
         path = recorder.finish(run, envelope, sensor=trace)
     return run, (path, dem)
 

@@ -29,6 +29,8 @@ ENVELOPE = "vs/envelope"   # +-a in rad, over the bands
 AMPLITUDE = "vs/amplitude"  # a alone, in mrad: the envelope plots (half the range, numbers a person reads)
 DIFF = "vs/diff"
 SUMMARY = "vs/summary"
+SENSOR = "vs/sensor"  # runs under a rate profile: true and demodulated rate, error, quadrature (deg/s)
+SENSOR_SERIES = ("true", "rate", "error", "quadrature")
 RUNS = "runs"
 COLOR_NAMES = ("blue", "orange", "green", "pink", "yellow", "red", "lavender", "grey")
 
@@ -190,6 +192,7 @@ def log_comparison(recording, recordings: Sequence, cmp, *, labels: Sequence[str
                      rr.TimeColumn(TIMELINE_STROBE, duration=pw.tau[keep] / w1)]
             series(f"/{DIFF}/{d.label}/dphi_aligned", pw.delta_phi[keep] * k_unit, c, name, 1.0, index)
             series(f"/{DIFF}/{d.label}/dtheta_aligned", pw.delta_theta[keep] * k_unit, c, name, 1.0, index)
+    sensor_labels = _log_sensor(recording, recordings, labels, colors, names, infos)
     rr.log(f"/{SUMMARY}", rr.TextDocument(differences_markdown(cmp, names), media_type=rr.MediaType.MARKDOWN),
            static=True, recording=recording)
     # each run's energy-parts panel: the legend in the top corner its data reaches least
@@ -197,7 +200,77 @@ def log_comparison(recording, recordings: Sequence, cmp, *, labels: Sequence[str
     corners = {label: legend_corner([e.kin_drive, e.pot_drive, e.kin_sense, e.pot_sense])
                for label, e in zip(labels, energy)}
     return {"info": infos, "names": names, "colors": colors, "corners": corners, "units": units,
-            "scales": scales}
+            "scales": scales, "sensor": sensor_labels}
+
+
+def sensor_trace_of(recording):
+    """The calibrated demodulated output of a recording under a rate profile: the recorded one,
+    else demodulated from its samples; None for a run at a constant rate."""
+    if getattr(recording, "rate", None) is None:
+        return None
+    trace = recording.sensor
+    if trace is not None and math.isfinite(trace.scale_factor) and trace.scale_factor != 0:
+        return trace
+    from gyroviz.core import sensor
+    from gyroviz.core.demod import demodulate
+
+    run = recording.run
+    cal = sensor.calibrate(run.params)
+    dem = demodulate(run.tau, run.phi, run.theta, run.params.p, chi=cal.chi)
+    return sensor.sensor_trace(dem, cal, run.samples_per_period)
+
+
+def _log_sensor(rec, recordings, labels, colors, names, infos) -> list[str]:
+    """The sensor channels of the runs made under a rate profile, overlaid under
+    /vs/sensor/<label>/{true, rate, error, quadrature} in deg/s, and their substrates turned by
+    psi(t) (one factor for all). Returns the labels of those runs."""
+    import rerun as rr
+
+    from gyroviz.core.exaggeration import auto_factors
+    from gyroviz.viewer.log import MAX_POINTS
+
+    traces = [sensor_trace_of(r) for r in recordings]
+    done = [label for label, t in zip(labels, traces) if t is not None]
+    if not done:
+        return done
+    psis = {label: r.run.rate.psi(r.run.tau) for label, r, t in zip(labels, recordings, traces) if t is not None}
+    _, kt = auto_factors(1.0, max(float(np.max(np.abs(p))) for p in psis.values()) or 1.0)
+    to_dps = 180.0 / math.pi
+    for i, (label, r, trace) in enumerate(zip(labels, recordings, traces)):
+        if trace is None:
+            continue
+        run = r.run
+        p = run.params
+        m = len(trace.tau)
+        pick = np.unique(np.linspace(0, m - 1, min(m, MAX_POINTS // 2)).astype(np.int64))
+        t = trace.tau[pick] / p.omega1
+        idx = np.asarray(trace.index, dtype=np.int64)[pick]
+        index = [rr.TimeColumn(E.TIMELINE_T, duration=t), rr.TimeColumn(E.TIMELINE_SAMPLE, sequence=idx),
+                 rr.TimeColumn(TIMELINE_STROBE, duration=t)]
+        measured, quad = (c[pick] for c in trace.reading(p.omega1, "deg/s"))
+        true = run.rate(trace.tau[pick]) * p.omega1 * to_dps
+        width = line_width(i, len(labels))
+        for name, y, c in (("true", true, _shade(colors[i], 0.55)), ("rate", measured, colors[i]),
+                           ("error", measured - true, colors[i]), ("quadrature", quad, colors[i])):
+            path = f"/{SENSOR}/{label}/{name}"
+            rr.log(path, rr.SeriesLines(colors=[c], widths=[width], names=[f"{names[i]} {name}"]), static=True,
+                   recording=rec)
+            rr.send_columns(path, indexes=index, columns=rr.Scalars.columns(scalars=y), recording=rec)
+        # the substrate as `gyroviz sensor` turns it: by psi(t), over the pose log_run gave it
+        psi = psis[label]
+        n = len(run)
+        sub = np.unique(np.linspace(0, n - 1, min(n, 4000)).astype(np.int64))
+        path = E.join(f"/{RUNS}/{label}", E.SUBSTRATE)
+
+        def yaw(a):
+            return np.column_stack([np.zeros_like(a), np.zeros_like(a), np.sin(a / 2), np.cos(a / 2)])
+
+        tsub = run.tau[sub] / p.omega1
+        rr.send_columns(path, indexes=[rr.TimeColumn(E.TIMELINE_T, duration=tsub),
+                                       rr.TimeColumn(E.TIMELINE_SAMPLE, sequence=sub),
+                                       rr.TimeColumn(TIMELINE_STROBE, duration=tsub)],
+                        columns=rr.Transform3D.columns(quaternion=yaw(kt * psi[sub])), recording=rec)
+    return done
 
 
 def _g(x: float, unit: str = "") -> str:
@@ -244,10 +317,12 @@ def compare_blueprint(labels: Sequence[str], cmp, logged: dict):
 
     info = logged["info"][0]
     size = info.size
-    # stacked views are short: the camera comes closer, and the in-scene text (the factor and
+    # each 3D view has a column's full height (one per tab, or side by side): the camera a bit
+    # closer than a run's, the axis names still in view; the in-scene text (the factor and
     # timeline notes, the same for every run) is left to the view titles and each run's summary
-    eye = rrb.EyeControls3D(position=[0.6 * size, -0.75 * size, 0.55 * size], look_target=[0.0, 0.0, -0.06 * size],
-                            eye_up=[0.0, 0.0, 1.0])
+    from gyroviz.viewer.blueprint import device_eye
+
+    eye = device_eye(size, 0.85)
 
     def view3d(lab: str, name: str):
         world = E.join(f"{RUNS}/{lab}", E.WORLD)
@@ -256,7 +331,13 @@ def compare_blueprint(labels: Sequence[str], cmp, logged: dict):
                                            f"- {E.join(f'{RUNS}/{lab}', STROBE_LABEL)}"],
                                  background=(22, 24, 30), eye_controls=eye, line_grid=rrb.LineGrid3D(visible=False))
 
-    views3d = [view3d(lab, name) for lab, name in zip(labels, logged["names"])]
+    def views3d_of(labs):
+        return [view3d(lab, name) for lab, name in zip(labels, logged["names"]) if lab in labs]
+
+    def column3d(labs):
+        # one 3D view per tab at the column's full height: stacked, each would be a strip
+        views = views3d_of(labs)
+        return views[0] if len(views) == 1 else rrb.Tabs(*views)
 
     scales = logged["scales"]
 
@@ -287,7 +368,9 @@ def compare_blueprint(labels: Sequence[str], cmp, logged: dict):
                        rrb.Vertical(phi, theta, name="bands"))
     texts = [rrb.TextDocumentView(name=f"summary {lab}", origin=f"/{RUNS}/{lab}/{E.SUMMARY}") for lab in labels]
     side = rrb.Tabs(rrb.TextDocumentView(name="differences", origin=f"/{SUMMARY}"), *texts)
-    runs_tab = rrb.Horizontal(rrb.Vertical(*views3d), overlay, side, column_shares=[4, 5, 3], name="runs")
+    runs_tab = rrb.Horizontal(column3d(labels), overlay, side, column_shares=[4, 5, 3], name="runs")
+    # every device at once, side by side in a row
+    devices_tab = rrb.Horizontal(*views3d_of(labels), name="devices side by side")
 
     ref = labels[0]
     # one column per run against the reference: each plot scales to its own difference (a small
@@ -318,7 +401,21 @@ def compare_blueprint(labels: Sequence[str], cmp, logged: dict):
                   logged["corners"][lab], y=scales.energy.range)
              for lab, name in zip(labels, logged["names"])]
     parts_tab = rrb.Vertical(*parts, name="energy parts")
+    tabs = [runs_tab, diff_tab, parts_tab, devices_tab]
+    sensed = logged.get("sensor") or []
+    if sensed:
+        skey = ", ".join(f"{lab} {COLOR_NAMES[labels.index(lab)]}" for lab in sensed)
+
+        def sensor_paths(name: str) -> list[str]:
+            return [f"/{SENSOR}/{lab}/{name}" for lab in sensed]
+
+        sensor_plots = rrb.Vertical(
+            plot(f"rate (deg/s): true dark, demodulated bright · {skey}", sensor_paths("true") + sensor_paths("rate"),
+                 legend=False),
+            plot(f"error of the demodulated rate (deg/s) · {skey}", sensor_paths("error"), legend=False),
+            plot(f"quadrature channel (deg/s) · {skey}", sensor_paths("quadrature"), legend=False))
+        tabs.insert(1, rrb.Horizontal(column3d(sensed), sensor_plots, column_shares=[2, 3], name="sensor"))
     return rrb.Blueprint(
-        rrb.Tabs(runs_tab, diff_tab, parts_tab),
+        rrb.Tabs(*tabs),
         rrb.TimePanel(timeline=TIMELINE_STROBE, playback_speed=PLAYBACK_SPEED, play_state="paused", state="collapsed"),
         rrb.SelectionPanel(state="collapsed"), rrb.BlueprintPanel(state="collapsed"), collapse_panels=False)
