@@ -1,0 +1,111 @@
+"""The sensor view from a recording: `gyroviz sensor --record`, then `replay` / `view` (which
+rebuilds the .rrd from the MCAP) and `compare`, read back from the real .rrd with
+`rerun.chunk.RrdReader`: the sensor entities hold the true rate of the profile, the recorded
+demodulated reading, and the substrate turned by psi(t)."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from gyroviz.cli import main
+from gyroviz.core.rate import RateProfile
+from gyroviz.recording import load
+
+RATE = "step:w1=100,rise=0.02,t0=0.02"
+
+
+def _record(capsys, out, name, *extra):
+    assert main(["sensor", "--rate", RATE, "--duration", "0.12", "--record", "--name", name, "--out", str(out),
+                 "--json", *extra]) == 0
+    return json.loads(capsys.readouterr().out)["recording"]
+
+
+def _chunks(rrd):
+    from rerun.chunk import RrdReader
+
+    by_path: dict[str, list] = {}
+    for chunk in RrdReader(rrd).store().stream().to_chunks():
+        by_path.setdefault(str(chunk.entity_path), []).append(chunk)
+    return by_path
+
+
+def _scalars(chunks):
+    """(sample index, t, values) of the temporal Scalars rows of one entity."""
+    for chunk in chunks:
+        rb = chunk.to_record_batch()
+        if "Scalars:scalars" in rb.schema.names and "sample" in rb.schema.names:
+            values = np.array([v[0] for v in rb.column("Scalars:scalars").to_pylist()])
+            return np.array(rb.column("sample").to_pylist()), values
+    raise AssertionError("no scalars")
+
+
+def _dps(w, omega1):
+    return np.asarray(w) * omega1 * 180 / math.pi
+
+
+def test_view_rebuilds_the_sensor_view_from_the_recording(capsys, tmp_path):
+    from gyroviz.cli.rebuild import rrd_for
+
+    path = _record(capsys, tmp_path, "step")
+    rrd = rrd_for(path, say=lambda _: None)
+    assert rrd.name == "step.rrd"
+    chunks = _chunks(rrd)
+    for entity in ("/sensor/rate/true", "/sensor/rate/demodulated", "/sensor/error/error",
+                   "/sensor/quadrature/quadrature", "/sensor/theta/carrier", "/sensor/theta/envelope",
+                   "/sensor/theta/slowflow", "/sensor/profile"):
+        assert entity in chunks, entity
+    rec = load(path)
+    p = rec.params
+    # the true rate is the profile given on the command line, evaluated independently here
+    profile = RateProfile.physical("step", p.omega1, w1=100, rise=0.02, t0=0.02)
+    idx, true = _scalars(chunks["/sensor/rate/true"])
+    np.testing.assert_allclose(true, _dps(profile(rec.run.tau[idx]), p.omega1), rtol=1e-12, atol=1e-9)
+    assert true.max() == pytest.approx(100.0)
+    # the demodulated rate is the recorded reading at the same samples
+    idx_d, measured = _scalars(chunks["/sensor/rate/demodulated"])
+    reading, _ = rec.sensor.reading(p.omega1)
+    by_index = dict(zip(rec.sensor.index.tolist(), reading))
+    np.testing.assert_array_equal(measured, [by_index[i] for i in idx_d])
+    _, err = _scalars(chunks["/sensor/error/error"])
+    np.testing.assert_allclose(err, measured - true, atol=1e-9)
+    # the substrate turns by psi(t) times one factor: the ramp of a step, not omega_z t (0 here)
+    sub = [c for c in chunks["/world/substrate"] if "sample" in c.to_record_batch().schema.names
+           and c.to_record_batch().num_rows > 100][0].to_record_batch()
+    samples = np.array(sub.column("sample").to_pylist())
+    q = np.array([v[0] for v in sub.column("Transform3D:quaternion").to_pylist()])
+    yaw = 2 * np.arctan2(q[:, 2], q[:, 3])
+    psi = rec.rate_columns.psi[samples]
+    turned = psi > 1e-3 * psi.max()
+    factor = yaw[turned] / psi[turned]
+    np.testing.assert_allclose(factor, factor[0], rtol=1e-6)
+    assert factor[0] >= 1 and psi.max() > 0
+
+
+def test_compare_of_sensor_runs_overlays_their_channels(capsys, tmp_path):
+    a = _record(capsys, tmp_path, "a")
+    b = _record(capsys, tmp_path, "b", "--set", "c2=3e-4")
+    rrd = tmp_path / "cmp.rrd"
+    assert main(["compare", a, b, "--save", str(rrd)]) == 0
+    capsys.readouterr()
+    chunks = _chunks(rrd)
+    for label in ("A", "B"):
+        for name in ("true", "rate", "error", "quadrature"):
+            assert f"/vs/sensor/{label}/{name}" in chunks
+    rec_b = load(b)
+    idx, rate_b = _scalars(chunks["/vs/sensor/B/rate"])
+    reading, _ = rec_b.sensor.reading(rec_b.params.omega1)
+    by_index = dict(zip(rec_b.sensor.index.tolist(), reading))
+    np.testing.assert_array_equal(rate_b, [by_index[i] for i in idx])
+    # a wider sense line responds faster: B's reading leads A's in the rise
+    _, rate_a = _scalars(chunks["/vs/sensor/A/rate"])
+    assert rate_b[len(rate_b) // 2] > rate_a[len(rate_a) // 2]
+
+
+def test_name_without_record_is_one_line(capsys):
+    assert main(["sensor", "--rate", RATE, "--name", "x"]) != 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--name 'x' is not allowed without --record" in err[0], err
