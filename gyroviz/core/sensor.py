@@ -305,14 +305,16 @@ class StepResponse:
     f0: np.ndarray | None = None  # the drive torque over time, with an amplitude loop
 
 
-def _agc_flow(params: Params, profile: RateProfile, x0: np.ndarray, tau: np.ndarray, agc_time: float):
+def agc_flow(params: Params, profile: RateProfile, x0: np.ndarray, tau: np.ndarray, agc_time: float,
+             a1_ref: float | None = None):
     """The slow flow with an integrating amplitude loop on f0 (time constant `agc_time`):
-    f0' = f0 (a1_ref - a1) / (a1_ref agc_time), a1_ref the drive amplitude at rest. Returns the
-    states (n, 4) and f0 (n,)."""
+    f0' = f0 (a1_ref - a1) / (a1_ref agc_time), from the state `x0` and ``params.f0``; a1_ref
+    (default the drive amplitude of `x0`) is the amplitude held. Returns the states (n, 4)
+    and f0 (n,) at the times `tau`."""
     from scipy.integrate import solve_ivp
 
     q1 = mod.coefficients(params.replace(omega_z=1.0))
-    a1_ref = 2 * math.hypot(x0[0], x0[1])
+    a1_ref = 2 * math.hypot(x0[0], x0[1]) if a1_ref is None else float(a1_ref)
     j2, j3, j4 = q1[mod.K2], q1[mod.K3], params.j4
 
     def f(t, z):
@@ -364,7 +366,7 @@ def step_response(params: Params, rate: float, *, rise: float | None = None, dur
         x, _ = integrate_states(q, cal.x0, tau, 1e-10, 1e-14, rate=profile.packed, j4=params.j4)
         final_pt = steady_point(params, rate, x[-1])
     else:
-        x, f0_t = _agc_flow(params, profile, cal.x0, tau, float(agc_time))
+        x, f0_t = agc_flow(params, profile, cal.x0, tau, float(agc_time))
         final_pt = steady_point(params, rate, x[-1], agc_a1=2 * math.hypot(*cal.x0[:2]), f0=float(f0_t[-1]))
     y = output(x, cal.chi).real
     yf = float(output(final_pt.x, cal.chi).real)
