@@ -51,6 +51,7 @@ def test_sensor_reads_a_slow_ramp_and_writes_a_figure(capsys, tmp_path):
     (["sensor", "--rate", "step:w1"], "KEY=VALUE pairs"),
     (["sensor", "--set", "f0=0.05", "--rate", "step:w1=100,rise=0.001", "--duration", "0.01"], "past the escape"),
     (["scale-factor", "--range", "-3"], "--range -3.0 is not allowed"),
+    (["sensor", "--rate", "step:w1=100,rise=0.01", "--agc-time", "-1"], "--agc-time -1.0 is not allowed"),
 ])
 def test_bad_input_is_one_line(capsys, argv, match):
     assert main(argv) != 0

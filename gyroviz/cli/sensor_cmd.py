@@ -40,6 +40,9 @@ def register(sub) -> None:
     p.add_argument("--duration", type=float, metavar="S", help="run length in seconds (default: the preset's)")
     p.add_argument("--model", default="cubic", choices=("cubic", "exact"), help="equations of motion")
     p.add_argument("--rows", type=int, default=12, metavar="N", help="rows of the printed table (default 12)")
+    p.add_argument("--agc-time", type=float, metavar="S",
+                   help="hold the drive amplitude with a loop on f0 of this time constant (s), updated once per "
+                        "drive period; the run then starts on the steady motion at rest")
     p.add_argument("--rrd", metavar="FILE", help="write the sensor view for the Rerun viewer to this .rrd "
                                                  "(gyroviz view FILE / gyroviz snapshot FILE)")
     r = p.add_argument_group("recording")
@@ -130,11 +133,20 @@ def run_sensor(args) -> int:
     sensor.check_rate(params, profile)
     cal = sensor.calibrate(params)
     settings = SolverSettings(tau_end, args.model)
+    if args.agc_time is not None and not (math.isfinite(args.agc_time) and args.agc_time > 0):
+        raise ParameterError(f"--agc-time {args.agc_time} is not allowed: a finite time constant > 0 in s")
+    loop = None
     try:
+        if args.agc_time is not None:
+            from gyroviz.core.agc import at_rest_steady, simulate_agc
+
+            params = at_rest_steady(params)
+            loop = simulate_agc(params, tau_end, agc_time=args.agc_time * params.omega1, rate=profile,
+                                model=args.model)
         if args.record:
-            run, recording = _simulate_recorded(args, params, settings, profile, cal)
+            run, recording = _simulate_recorded(args, params, settings, profile, cal, loop)
         else:
-            run, recording = simulate(params, settings=settings, rate=profile), None
+            run, recording = (simulate(params, settings=settings, rate=profile) if loop is None else loop.run), None
     except SimulationError as exc:
         found = re.search(r"tau=([-+0-9.eE]+)", str(exc))
         if "escaped" not in str(exc) or not found:
@@ -161,6 +173,9 @@ def run_sensor(args) -> int:
         "rms_error": float(np.sqrt(np.mean(err[inner] ** 2))) if inner.any() else None,
         "max_error": float(np.abs(err[inner]).max()) if inner.any() else None,
         "recording": str(recording[0]) if recording else None,
+        "agc_time_s": args.agc_time,
+        "f0_end": float(loop.f0[-1]) if loop is not None and len(loop.f0) else None,
+        "f0_start": float(params.f0),
         "samples": {"t": run.t[rows].tolist(), "true": true[rows].tolist(), "rate": measured[rows].tolist(),
                     "quadrature": quad[rows].tolist()},
     }
@@ -180,6 +195,9 @@ def run_sensor(args) -> int:
         print_json(summary)
         return 0
     print(f"gyroviz sensor: {summary['params_source']}, {args.model} model, {profile!r}, {run.t[-1]:.4g} s")
+    if loop is not None:
+        print(f"amplitude loop on f0 ({args.agc_time:g} s, once per drive period): f0 {params.f0:.6g} -> "
+              f"{summary['f0_end']:.6g} (drive amplitude held at {loop.a1_ref:.5g} rad)")
     print(f"scale factor {summary['scale_factor_rad_per_unit']:.5g} rad of theta per {args.unit}; "
           f"error rms {summary['rms_error']:.4g}, max {summary['max_error']:.4g} {args.unit} "
           f"(low-pass edges of {edge / params.omega1:.3g} s left out)")
@@ -192,9 +210,9 @@ def run_sensor(args) -> int:
     return 0
 
 
-def _simulate_recorded(args, params, settings, profile, cal):
-    """The run recorded while it is simulated, with its demodulated output and the slow flow
-    under the same profile; returns (run, (path, demodulated))."""
+def _simulate_recorded(args, params, settings, profile, cal, loop=None):
+    """The run recorded while it is simulated (or, with the amplitude loop `loop`, after), with
+    its demodulated output and the slow flow under the same profile; returns (run, (path, demodulated))."""
     from gyroviz.core.demod import demodulate
     from gyroviz.core.sensor import sensor_trace
     from gyroviz.core.simulate import check_fits_in_memory, simulate
@@ -203,10 +221,15 @@ def _simulate_recorded(args, params, settings, profile, cal):
 
     recorder = Recorder(args.out, args.name, params=params, preset=args.preset, solver=settings, rate=profile,
                         config={"command": "sensor", "preset": args.preset, "config": args.config, "set": args.sets,
-                                "rate": args.rate, "rate_table": args.rate_table, "unit": args.unit})
+                                "rate": args.rate, "rate_table": args.rate_table, "unit": args.unit,
+                                "agc_time_s": args.agc_time})
     check_fits_in_memory(params, settings)  # before the recording's file is created
     with recorder:
-        run = simulate(params, settings=settings, rate=profile, callback=recorder.on_samples)
+        if loop is None:
+            run = simulate(params, settings=settings, rate=profile, callback=recorder.on_samples)
+        else:  # the loop's run, recorded whole
+            run = loop.run
+            recorder.on_samples(0, len(run), run.tau, np.stack([run.phi, run.dphi, run.theta, run.dtheta]))
         dem = demodulate(run.tau, run.phi, run.theta, params.p, chi=cal.chi)
         trace = sensor_trace(dem, cal, run.samples_per_period)
         # on the slow flow's own grid, as `simulate --record` stores it (the viewer's checks expect that)
