@@ -82,7 +82,7 @@ def test_rate_channel_through_the_mcap_library(recorded):
 
 
 def test_load_rebuilds_the_profile_and_the_columns(recorded):
-    path, run, trace, profile = recorded
+    path, run, _trace, profile = recorded
     r = load(path)
     assert r.rate is not None and r.run.rate is not None
     assert np.array_equal(r.rate.packed, profile.packed) and r.rate.kind == "sine"
@@ -105,7 +105,7 @@ def test_sensor_channel_and_its_reading(recorded):
     for k in ("index", "tau", "rate", "quadrature", "envelope"):
         assert np.array_equal(getattr(back, k), getattr(trace, k)), k
     assert back.scale_factor == trace.scale_factor and back.chi == trace.chi and back.stride == trace.stride
-    reading, quad = back.reading(p.omega1, "rad/s")
+    reading, _quad = back.reading(p.omega1, "rad/s")
     np.testing.assert_allclose(reading * 180 / math.pi, dps, rtol=1e-14)
 
 

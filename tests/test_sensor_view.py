@@ -73,8 +73,8 @@ def test_view_rebuilds_the_sensor_view_from_the_recording(capsys, tmp_path):
     _, err = _scalars(chunks["/sensor/error/error"])
     np.testing.assert_allclose(err, measured - true, atol=1e-9)
     # the substrate turns by psi(t) times one factor: the ramp of a step, not omega_z t (0 here)
-    sub = [c for c in chunks["/world/substrate"] if "sample" in c.to_record_batch().schema.names
-           and c.to_record_batch().num_rows > 100][0].to_record_batch()
+    sub = next(c for c in chunks["/world/substrate"] if "sample" in c.to_record_batch().schema.names
+           and c.to_record_batch().num_rows > 100).to_record_batch()
     samples = np.array(sub.column("sample").to_pylist())
     q = np.array([v[0] for v in sub.column("Transform3D:quaternion").to_pylist()])
     yaw = 2 * np.arctan2(q[:, 2], q[:, 3])

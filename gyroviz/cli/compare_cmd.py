@@ -129,7 +129,6 @@ def _stderr(msg: str) -> None:
 
 def show(args, recordings, labels, cmp, say=print) -> None:
     """Every run under /runs/<label> in its colour, the comparison under /vs."""
-    from gyroviz.recording.comparison import slow_flow_of
     from gyroviz.viewer import open_sink
     from gyroviz.viewer.compare import compare_blueprint, log_comparison
 

@@ -152,7 +152,8 @@ def register(w: McapWriter, exaggerate: float, rate_profile: str | None = None) 
            for topic, name in layout(rate_profile is not None)]
     envelope = w.add_schema("gyroviz.EnvelopeBlock", data["gyroviz.EnvelopeBlock"])
     sensor = w.add_schema("gyroviz.SensorBlock", data["gyroviz.SensorBlock"]) if rate_profile is not None else None
-    return Channels(*ids[:4], envelope_schema=envelope, rate=ids[4] if len(ids) > 4 else None,
+    samples, plot, tf, scene_ = ids[:4]
+    return Channels(samples, plot, tf, scene_, envelope_schema=envelope, rate=ids[4] if len(ids) > 4 else None,
                     sensor_schema=sensor)
 
 
@@ -168,7 +169,7 @@ def write_scene(w: McapWriter, ch: Channels, glbs: Mapping[str, bytes]) -> None:
 
 
 def write_samples(w: McapWriter, ch: Channels, start: int, stop: int, tau: np.ndarray, y: np.ndarray,
-                  omega1: float, rate: tuple | None = None) -> None:
+                  omega1: float, rate=None) -> None:
     """Samples [start, stop) of `tau` and `y` (rows phi, dphi, theta, dtheta) as chunks of
     `CHUNK_BLOCKS` SampleBlock messages; `start` is a multiple of `BLOCK`. `rate`: the columns
     (omega_z, d omega_z, psi) of the same samples, each block's RateBlock beside it in its chunk."""

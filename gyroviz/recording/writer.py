@@ -447,8 +447,9 @@ class Recorder:
                 "schema_version": channels.SCHEMA_VERSION, "preset": self.preset or "", "model": self.model,
                 "exaggerate": repr(self.exaggerate), "block_samples": str(channels.BLOCK),
                 "channels": channels.promise(self.rate is not None)}
-        if self.rate is not None:
-            meta["rate.profile"] = self._rate_json()
+        profile = self._rate_json()
+        if profile is not None:
+            meta["rate.profile"] = profile
         # repr of a float is the shortest string that reads back to the same double
         meta.update({f"params.{k}": repr(getattr(self.params, k)) for k in PARAM_NAMES})
         meta.update({f"solver.{k}": repr(v) for k, v in self.solver.items()})
