@@ -33,6 +33,10 @@ Recording API (the contract `gyroviz run` and `gyroviz simulate --record` use)
   recorder computes nothing), the closing Metadata record ``gyroviz.status``
   with ``status=complete`` and the solver statistics, the summary; fsyncs, and moves
   ``NAME.mcap.part`` to ``NAME.mcap`` without overwriting anything. It returns ``recorder.path``.
+- ``rate=profile`` (a `RateProfile`, for a run simulated with it) stores the profile in the
+  metadata and omega_z, its derivative and the substrate's yaw psi beside every sample as they
+  come (/gyroviz/rate); /tf turns the substrate by psi. ``finish(run, envelope, sensor=trace)``
+  adds the demodulated output (`gyroviz.core.sensor.SensorTrace`) on /gyroviz/sensor.
 - ``exaggerate=K`` scales phi and theta in the /tf frames only (`gyroviz run` passes the
   viewer's factor); the samples are always exact.
 - If the block exits with an exception (a `SimulationError`, Ctrl-C...), or without
