@@ -317,22 +317,22 @@ def compare_blueprint(labels: Sequence[str], cmp, logged: dict):
 
     info = logged["info"][0]
     size = info.size
-    # each 3D view has a column's full height (one per tab, or side by side): the camera a bit
-    # closer than a run's, the axis names still in view; the in-scene text (the factor and
+    # each 3D view has a column's full height (one per tab, or side by side); the camera steps
+    # back in narrow views so the axis names stay in view; the in-scene text (the factor and
     # timeline notes, the same for every run) is left to the view titles and each run's summary
     from gyroviz.viewer.blueprint import device_eye
 
-    eye = device_eye(size, 0.85)
+    narrow, wide = device_eye(size, 1.15), device_eye(size, 0.9)
 
-    def view3d(lab: str, name: str):
+    def view3d(lab: str, name: str, eye=narrow):
         world = E.join(f"{RUNS}/{lab}", E.WORLD)
         return rrb.Spatial3DView(origin=world, name=f"{name} · device 3D ×{info.exaggerate:g}",
                                  contents=[f"+ {world}/**", f"- {E.join(f'{RUNS}/{lab}', E.LABEL)}",
                                            f"- {E.join(f'{RUNS}/{lab}', STROBE_LABEL)}"],
                                  background=(22, 24, 30), eye_controls=eye, line_grid=rrb.LineGrid3D(visible=False))
 
-    def views3d_of(labs):
-        return [view3d(lab, name) for lab, name in zip(labels, logged["names"]) if lab in labs]
+    def views3d_of(labs, eye=narrow):
+        return [view3d(lab, name, eye) for lab, name in zip(labels, logged["names"]) if lab in labs]
 
     def column3d(labs):
         # one 3D view per tab at the column's full height: stacked, each would be a strip
@@ -370,7 +370,8 @@ def compare_blueprint(labels: Sequence[str], cmp, logged: dict):
     side = rrb.Tabs(rrb.TextDocumentView(name="differences", origin=f"/{SUMMARY}"), *texts)
     runs_tab = rrb.Horizontal(column3d(labels), overlay, side, column_shares=[4, 5, 3], name="runs")
     # every device at once, side by side in a row
-    devices_tab = rrb.Horizontal(*views3d_of(labels), name="devices side by side")
+    devices_tab = rrb.Horizontal(*views3d_of(labels, wide if len(labels) <= 2 else narrow),
+                                 name="devices side by side")
 
     ref = labels[0]
     # one column per run against the reference: each plot scales to its own difference (a small
