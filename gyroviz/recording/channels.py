@@ -157,10 +157,11 @@ def register(w: McapWriter, exaggerate: float, rate_profile: str | None = None) 
                     sensor_schema=sensor)
 
 
-def recording_bytes(samples: int) -> int:
+def recording_bytes(samples: int, rate: bool = False) -> int:
     """An upper estimate of the size of a recording of `samples` samples: six float64 a
-    sample in the sample blocks, their message and chunk records, the views and the scene."""
-    per_sample = 6 * 8 + 4
+    sample in the sample blocks (three more with a rate profile), their message and chunk
+    records, the views and the scene."""
+    per_sample = 6 * 8 + 4 + (3 * 8 if rate else 0)
     return int(samples * per_sample) + 8 * MAX_FRAMES * 1024 + 16 * 2**20
 
 

@@ -262,7 +262,7 @@ class Recorder:
         if self.settings is None:
             return
         n = self.settings.samples(self.params.drive_period)
-        need = channels.recording_bytes(n)
+        need = channels.recording_bytes(n, self.rate is not None)
         folder = next((p for p in (self.out_dir, *self.out_dir.absolute().parents) if p.is_dir()), Path("."))
         try:
             free = shutil.disk_usage(folder).free
