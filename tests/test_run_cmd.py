@@ -142,3 +142,32 @@ def test_analytic_panel_costs_little(no_display, capsys):
     n_phi = rows["/" + E.PHI + "/phi"]
     for path in E.ERRORS:
         assert 0 < rows["/" + path] <= n_phi / 16 + 2  # one per drive period (32 samples each) at most
+
+
+def test_preload_imports_what_logging_needs():
+    """`_preload` (run beside the integration) imports rerun and what its first conversions
+    import (pyarrow loads pandas on its first list): logging the scene afterwards imports no
+    new module on the main thread."""
+    code = """
+import sys
+import numpy as np
+from gyroviz.cli.run_cmd import _preload
+assert "rerun" not in sys.modules
+_preload()
+assert "rerun" in sys.modules
+import rerun as rr
+before = set(sys.modules)
+rec = rr.RecordingStream("preload-test")
+rec.memory_recording()
+rr.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True, recording=rec)
+rr.log("label", rr.Points3D([[0.0, 0.0, 0.0]], radii=0.0, labels=["a"], show_labels=True, colors=(1, 2, 3)),
+       static=True, recording=rec)
+rr.send_columns("pose", indexes=[rr.TimeColumn("t", duration=np.zeros(2))],
+                columns=rr.Transform3D.columns(quaternion=np.tile([0.0, 0.0, 0.0, 1.0], (2, 1))), recording=rec)
+new = sorted(m for m in set(sys.modules) - before if not m.startswith("gyroviz"))
+print(new)
+assert not new, new
+"""
+    p = subprocess.run([sys.executable, "-c", code], env=_no_display_env(), capture_output=True, text=True,
+                       timeout=120)
+    assert p.returncode == 0, p.stdout + p.stderr

@@ -84,20 +84,20 @@ def execute(args) -> int:
     # the slow flow first: it is cheap and it sets the exaggeration before anything is written
     envelope, notes = _slow_flow(params, tau_end)
     k, kt = _exaggeration(args, params, tau_end, envelope)
-    branches = _response(params, envelope, notes)
 
     recorder = Recorder(args.out, args.name, params=params, preset=args.preset, solver=settings,
                         config={"command": "run", "preset": args.preset, "config": args.config, "set": args.sets},
                         exaggerate=k)
     check_fits_in_memory(params, settings)  # before the recording's file is created
     # Every check of the sink is made before simulating (a bad --connect fails at once); rerun
-    # itself is imported while the integration runs, which leaves the interpreter free. The
-    # layout follows the logged data (units, ranges), so it is sent after logging.
+    # itself is imported, and the response branches computed, while the integration runs,
+    # which leaves the interpreter free. The layout follows the logged data (units, ranges),
+    # so it is sent after logging.
     plan = None if deferred(args) else plan_sink(args, recorder.name, recordings_dir=args.out)
     sink = None
     try:
         with recorder:
-            with _beside(_preload if plan is not None else None):
+            with _Beside(_prepare_view if plan is not None else None, params, envelope, notes) as beside:
                 result = simulate(params, settings=settings, callback=recorder.on_samples, energy=plan is not None)
             mcap = recorder.finish(result, envelope)
         steady, beat = _report(result, envelope, mcap)
@@ -106,6 +106,7 @@ def execute(args) -> int:
                   f"{mcap}   (rebuilds the viewer file from the recording)")
             print(f"  done in {time.perf_counter() - t_wall:.1f} s")
             return 0
+        branches = beside.result()
         sink = plan.open()
         info = show_run(sink, result, envelope, branches, exaggerate=k, exaggerate_turn=kt, analytic=args.analytic,
                         max_points=max_points, max_transforms=max_transforms, steady=steady, beat=beat,
@@ -124,37 +125,74 @@ def execute(args) -> int:
     return 0
 
 
+#: what showing a run imports, loaded beside the integration (by name: nothing here is
+#: used directly, and an import statement would read as unused)
+PRELOAD = ("rerun", "pyarrow", "gyroviz.core.beat", "gyroviz.core.residual", "gyroviz.core.strobe",
+           "gyroviz.geometry", "gyroviz.geometry.clearance", "gyroviz.viewer.blueprint", "gyroviz.viewer.log",
+           "gyroviz.viewer.response", "gyroviz.viewer.summary")
+
+
 def _preload() -> None:
-    """Import what showing the run needs (rerun above all, about a second): called on a
-    thread while the compiled integrator runs without the interpreter lock."""
+    """Import what showing the run needs (rerun above all, about half a second) and make the
+    first conversions that import more (pyarrow imports pandas on its first list, about a
+    quarter of a second): called on a thread while the compiled integrator runs without the
+    interpreter lock. A failing import is left to be raised where the module is needed."""
+    import importlib
+
+    try:
+        for name in PRELOAD:
+            importlib.import_module(name)
+        import sys
+
+        pa, rr = sys.modules["pyarrow"], sys.modules["rerun"]
+        pa.array([0.0])
+        rr.ViewCoordinates.RIGHT_HAND_Z_UP.as_component_batches()
+        rr.Scalars.columns(scalars=np.zeros(1))
+        rr.Transform3D.columns(quaternion=np.array([[0.0, 0.0, 0.0, 1.0]]))
+        rr.TimeColumn("t", duration=np.zeros(1))
+    except Exception:
+        pass
 
 
+def _prepare_view(params, envelope, notes: list):
+    """Beside the integration: the imports of the viewer, then the response branches."""
+    _preload()
+    return _response(params, envelope, notes)
 
-class _beside:
-    """``with _beside(fn):`` runs `fn` on a daemon thread during the block, joined at its end
-    (an import that fails there is raised again where it is needed; it is not raised here)."""
 
-    def __init__(self, fn) -> None:
+class _Beside:
+    """``with _Beside(fn, *args) as b:`` runs ``fn(*args)`` on a daemon thread during the block;
+    ``b.result()`` waits for it and returns its value or raises its exception. With `fn`
+    None nothing runs and the result is None."""
+
+    def __init__(self, fn, *args) -> None:
         import threading
 
-        self._thread = threading.Thread(target=self._call, args=(fn,), name="gyroviz-preload", daemon=True) \
-            if fn is not None else None
+        self._value = None
+        self._error: BaseException | None = None
+        self._thread = (threading.Thread(target=self._call, args=(fn, args), name="gyroviz-beside", daemon=True)
+                        if fn is not None else None)
 
-    @staticmethod
-    def _call(fn) -> None:
+    def _call(self, fn, args) -> None:
         try:
-            fn()
-        except Exception:
-            pass
+            self._value = fn(*args)
+        except BaseException as exc:  # handed to result(), on the caller's thread
+            self._error = exc
 
-    def __enter__(self) -> _beside:
+    def __enter__(self) -> _Beside:
         if self._thread is not None:
             self._thread.start()
         return self
 
     def __exit__(self, *exc) -> None:
-        if self._thread is not None and exc[0] is None:
+        return None
+
+    def result(self):
+        if self._thread is not None:
             self._thread.join()
+        if self._error is not None:
+            raise self._error
+        return self._value
 
 
 def _slow_flow(params, tau_end: float):
