@@ -200,6 +200,36 @@ def test_the_limit_matches_the_closed_form_tilts():
     assert max_factor(g, [0.0], [1e-3]).factor == pytest.approx(a_plate / 1e-3, rel=2e-3)
 
 
+def test_the_per_body_overlap_test_agrees_with_the_general_box_test():
+    """`_hits` arranges the separating-axis test per body (axes once per pose); the general
+    oriented-box test `_overlap`, pair by pair, gives the same contacts on random poses,
+    many of them touching."""
+    from gyroviz.geometry.clearance import _hits, _overlap, _radial_overlap, _rot_x, _rot_y, body_boxes
+
+    rng = np.random.default_rng(7)
+    phi, theta = rng.uniform(-0.1, 0.1, 400), rng.uniform(-0.1, 0.1, 400)
+    boxes = body_boxes(Geometry().replace(gap=20.0))
+    got = _hits(boxes, phi, theta)
+    r1 = _rot_x(phi)
+    placed = {"frame": r1, "plate": r1 @ _rot_y(theta), "substrate": np.broadcast_to(np.eye(3), (400, 3, 3))}
+    placed["anchors"] = placed["substrate"]
+    want: dict = {}
+    for a, b in (("frame", "substrate"), ("frame", "anchors"), ("plate", "substrate"), ("plate", "frame")):
+        for bi in boxes[a]:
+            for bj in boxes[b]:
+                ca, ea, cb, eb = (np.array([v], float) for v in (bi.center, bi.half, bj.center, bj.half))
+                if not _radial_overlap(ca, ea, cb, eb)[0, 0]:
+                    continue
+                hit = _overlap(placed[a] @ ca[0], placed[a], np.broadcast_to(ea[0], (400, 3)),
+                               placed[b] @ cb[0], placed[b], np.broadcast_to(eb[0], (400, 3)))
+                key = (bi.name, bj.name)
+                want[key] = want.get(key, np.zeros(400, bool)) | hit
+    assert set(got) == set(want)
+    for key in want:
+        assert np.array_equal(got[key], want[key]), key
+    assert 0.1 < np.mean(np.any(list(want.values()), axis=0)) < 0.9  # both outcomes are tested
+
+
 def test_a_requested_factor_that_breaks_the_clearance_is_said(tmp_path):
     run = simulate(get_preset("beating").params, 600.0, samples_per_period=16)
     rec = rr.RecordingStream("gyroviz-test", recording_id="o")

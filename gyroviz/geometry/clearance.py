@@ -155,16 +155,32 @@ def _hits(boxes: dict[str, list[Box]], phi: np.ndarray, theta: np.ndarray) -> di
         if not near.any():
             continue
         ii, jj = np.nonzero(near)
-        ra, rb = placed[a], placed[b]
-        m = len(ii)
-        CA = np.einsum("nij,aj->nai", ra, ca[ii])   # (n, pairs, 3)
-        CB = np.einsum("nij,bj->nbi", rb, cb[jj])
-        hit = _overlap(CA, np.broadcast_to(ra[:, None], (n, m, 3, 3)), np.broadcast_to(ea[ii], (n, m, 3)),
-                       CB, np.broadcast_to(rb[:, None], (n, m, 3, 3)), np.broadcast_to(eb[jj], (n, m, 3)))
+        hit = _body_overlap(placed[a], ca[ii], ea[ii], placed[b], cb[jj], eb[jj])
         for col, (i, j) in enumerate(zip(ii, jj)):
             key = (boxes[a][i].name, boxes[b][j].name)
             out[key] = out.get(key, np.zeros(n, bool)) | hit[:, col]
     return out
+
+
+def _body_overlap(ra, ca, ea, rb, cb, eb) -> np.ndarray:
+    """(n poses, m box pairs): whether box i of body a overlaps box i of body b.
+
+    The test of `_overlap`, arranged for boxes that turn with their body: all boxes of a body
+    share its rotation, so the 15 candidate axes and the boxes' extents along them are
+    computed once per pose, not once per pair.
+
+    ra, rb: (n, 3, 3) body rotations (columns = box axes); ca, ea, cb, eb: (m, 3) box centres
+    and half sizes in their bodies' frames.
+    """
+    axes_a, axes_b = np.swapaxes(ra, -1, -2), np.swapaxes(rb, -1, -2)  # rows = axes
+    cross = np.cross(axes_a[:, :, None, :], axes_b[:, None, :, :]).reshape(len(ra), 9, 3)
+    L = np.concatenate([axes_a, axes_b, cross], axis=1)                 # (n, 15, 3)
+    norm = np.linalg.norm(L, axis=-1)[:, :, None]                        # (n, 15, 1)
+    rA = np.abs(L @ ra) @ ea.T                                           # (n, 15, m)
+    rB = np.abs(L @ rb) @ eb.T
+    d = np.abs(L @ (rb @ cb.T - ra @ ca.T))                              # centre distance along each axis
+    # a cross product of (near-)parallel axes is ~0 and separates nothing; touching is not overlap
+    return ~np.any((d >= rA + rB - 1e-9 * norm) & (norm > 1e-9), axis=1)
 
 
 def pareto_front(phi, theta, points: int = FRONT_POINTS, bins: int = 8192) -> tuple[np.ndarray, np.ndarray]:
