@@ -19,6 +19,7 @@ import signal
 import sys
 import threading
 from collections.abc import Sequence
+from typing import NoReturn
 from importlib import import_module
 from importlib.util import find_spec
 
@@ -125,6 +126,7 @@ def build_parser(argv: Sequence[str] | None = None) -> CommandParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    program = argv is None  # the process itself (the `gyroviz` script, python -m gyroviz), not a caller
     argv = sys.argv[1:] if argv is None else list(argv)
     parser = build_parser(argv)
     args, extra = parser.parse_known_args(argv)
@@ -145,7 +147,7 @@ def main(argv: list[str] | None = None) -> int:
     # SIGTERM (kill, timeout) unwinds like Ctrl-C, so `finally` blocks stop child viewers
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
     try:
-        return int(args.func(args) or 0)
+        code = int(args.func(args) or 0)
     except GyrovizError as exc:
         print(f"gyroviz {args.command}: error: {exc}", file=sys.stderr)
         return exc.exit_code
@@ -161,6 +163,26 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     finally:
         jit_notice.report()
+    if program and getattr(args, "quick_exit", False):
+        quick_exit(code)
+    return code
+
+
+def quick_exit(code: int) -> NoReturn:
+    """End the process at once with `code`: the atexit handlers run and stdout and stderr are
+    flushed, but the interpreter's teardown, which frees every object of every module (about
+    half a second once rerun, pyarrow, pandas and numba are loaded), is skipped. For commands
+    that have closed every file they wrote and leave no thread behind (they opt in with
+    ``set_defaults(quick_exit=True)``)."""
+    import atexit
+
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(code)
 
 
 if __name__ == "__main__":

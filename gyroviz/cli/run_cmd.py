@@ -42,9 +42,9 @@ def register(sub) -> None:
                    help="add a panel with the error of the analytic solution (30)-(31) against the run "
                         "(its maximum over each drive period)")
     g.add_argument("--max-points", type=int, default=None, metavar="N",
-                   help="plotted points per series before min/max decimation (default 400000)")
+                   help="plotted points per series before min/max decimation (default 200000)")
     g.add_argument("--max-transforms", type=int, default=None, metavar="N",
-                   help="3D poses per body before striding (default 1000000)")
+                   help="3D poses per body before striding (default 600000: 8 per drive period of the default run)")
     r = p.add_argument_group("recording")
     r.add_argument("--name", default=None, help="recording name (default: PRESET-YYYYMMDD-HHMMSS)")
     r.add_argument("--out", default="recordings", metavar="DIR",
@@ -52,7 +52,7 @@ def register(sub) -> None:
     from gyroviz.viewer.sink import add_viewer_args
 
     add_viewer_args(p)
-    p.set_defaults(func=execute)
+    p.set_defaults(func=execute, quick_exit=True)  # it closes what it writes: no teardown needed
 
 
 def _positive(name: str, value):

@@ -31,7 +31,7 @@ def register(sub) -> None:
     r.add_argument("--record", action="store_true", help="record the run to OUT/NAME.mcap while it runs")
     r.add_argument("--name", default=None, help="recording name (default: PRESET-YYYYMMDD-HHMMSS)")
     r.add_argument("--out", default="recordings", metavar="DIR", help="folder of the recording (default recordings)")
-    p.set_defaults(func=execute)
+    p.set_defaults(func=execute, quick_exit=True)  # it closes what it writes: no teardown needed
 
 
 def summary(run, periods: int = 200) -> dict:

@@ -34,7 +34,7 @@ from gyroviz.viewer.motion import (  # noqa: F401 (re-exported: the CLI and comp
 )
 from gyroviz.viewer.plots import Scales, choose_scales
 
-MAX_POINTS = 400_000       # per plotted series, before min/max decimation
+MAX_POINTS = 200_000       # per plotted series, before min/max decimation (125 per pixel at 1600 px)
 
 
 @dataclass(frozen=True)

@@ -17,6 +17,7 @@ deeper (`gyroviz.geometry.clearance`), and the label in the view says so.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 from dataclasses import dataclass, field
@@ -28,7 +29,9 @@ from gyroviz.viewer import entities as E
 from gyroviz.viewer.body_meshes import COLORS, BodyMesh, device_meshes, flat
 from gyroviz.viewer.decimate import stride
 
-MAX_TRANSFORMS = 1_000_000  # 3D poses per body on the t timeline, before striding
+# 3D poses per body on the t timeline, before striding: 8 per drive period (enough to follow
+# the carrier when scrubbing) for runs of up to 75,000 periods at 32 samples per period
+MAX_TRANSFORMS = 600_000
 MM = 1e3                   # scene units per metre: the 3D view is in millimetres
 TURN_STEP = 0.005          # rad: the substrate pose is logged about every TURN_STEP of its turn
 
@@ -208,7 +211,8 @@ def log_motion(rr, rec, P, run, *, exaggerate="auto", exaggerate_turn="auto", ma
     exaggerate, exaggerate_turn : float or "auto"
         See `gyroviz.viewer.log_run`.
     max_transforms : int
-        Pose budget per body on the t timeline.
+        Pose budget per body on the t timeline, and on the strobe timeline (one pose per
+        drive period up to that many periods, then every j-th period's).
     scene : bool
         Log the static scene and labels (off for a second run in the same space).
     apparent_hz : float
@@ -227,6 +231,10 @@ def log_motion(rr, rec, P, run, *, exaggerate="auto", exaggerate_turn="auto", ma
     sel = np.arange(0, n, s)
     st = strobe(run.tau, run.phi, run.dphi, run.theta, run.dtheta, drive_period=params.drive_period,
                 omega1=params.omega1, apparent_hz=apparent_hz)
+    js = stride(len(st), max_transforms)  # past max_transforms periods, every js-th period's pose
+    if js > 1:
+        st = dataclasses.replace(st, tau=st.tau[::js], period=st.period[::js], phi=st.phi[::js],
+                                 theta=st.theta[::js])
 
     d = _drawing(run, k, sel, st.phi, st.theta)
     if d is not None and d.overlap and not asked:

@@ -24,8 +24,10 @@ Resolution per panel
 --------------------
 phi and theta are drawn up to `max_points` samples (min/max buckets above, every extreme
 kept); the energies, their parts and the rates change within a drive period only by a ripple,
-so they keep the minimum and maximum of each period-long bucket; residuals and the analytic
-error are per-period maxima from `gyroviz.core.residual`; envelopes one point per period.
+so they keep the minimum and maximum of buckets a whole number of drive periods long (one
+period, or as many as keep a series near `RIPPLE_POINTS`: the band is exact either way);
+residuals and the analytic error are per-period maxima from `gyroviz.core.residual`;
+envelopes one point per period.
 """
 
 from __future__ import annotations
@@ -42,6 +44,7 @@ from gyroviz.viewer.decimate import minmax_indices, stride
 from gyroviz.viewer.motion import TIMELINE_STROBE, time_columns
 
 HEADROOM = 1.05   # the range ends this much above the peak
+RIPPLE_POINTS = 40_000  # per energy or rate series: 25 per pixel of a 1600 px wide plot
 PAD = 1.03        # and the label at the range's end sits this far inside it, so it is not clipped
 MIN_TICKS, MAX_TICKS = 1.0, 5.6  # labelled ticks of a [0, R] panel: a tick of 1/5.6 of ~170 px is 30 px
 ENVELOPE_COLOR = (255, 255, 255)  # over the blue and orange bands, and thick: the paper's Fig. 3 line
@@ -212,11 +215,13 @@ class SeriesLog:
                                                aggregation_policy="MinMax" if minmax else None),
                static=True, recording=self.rec)
 
-    def samples(self, path: str, x: np.ndarray, keep: np.ndarray) -> None:
-        """The run's samples `keep` of `x` (already scaled) on every timeline (t, sample, strobe)."""
+    def samples(self, path: str, x: np.ndarray, keep: np.ndarray, scale: Scale | None = None) -> None:
+        """The run's samples `keep` of `x` (in `scale`'s unit, which is applied to the kept
+        samples alone) on every timeline (t, sample, strobe)."""
         rr = self.rr
+        y = np.asarray(x)[keep]
         rr.send_columns(self.path(path), indexes=time_columns(rr, self.t, keep),
-                        columns=rr.Scalars.columns(scalars=x[keep]), recording=self.rec)
+                        columns=rr.Scalars.columns(scalars=scale(y) if scale is not None else y), recording=self.rec)
         self.points[path] = len(keep)
 
 
@@ -230,27 +235,36 @@ def per_period_budget(n: int, samples_per_period: int) -> int:
     return 2 * math.ceil(n / samples_per_period) + 4
 
 
+def ripple_budget(n: int, samples_per_period: int, cap: int = RIPPLE_POINTS) -> int:
+    """A min/max budget of at most about `cap` points whose buckets are a whole number of
+    drive periods long (one period when that fits)."""
+    periods = math.ceil(n / samples_per_period)
+    m = max(1, math.ceil(2 * periods / max(cap, 2)))  # periods per bucket
+    return 2 * math.ceil(n / (m * samples_per_period)) + 4
+
+
 def log_angles(out: SeriesLog, run, scale: Scale, colors: dict, max_points: int) -> None:
     """phi and theta, in the angle unit, up to `max_points` samples (min/max buckets above)."""
     for path, x, color in ((f"{E.PHI}/phi", run.phi, colors["gimbal"]), (f"{E.THETA}/theta", run.theta, colors["plate"])):
         out.style(path, color, 1.2, E.SERIES[path][0])
-        out.samples(path, scale(x), minmax_indices(np.asarray(x), max_points))
+        out.samples(path, x, minmax_indices(np.asarray(x), max_points), scale)
 
 
 def log_rates(out: SeriesLog, run, scale: Scale, colors: dict, max_points: int) -> None:
-    """dphi/dtau and dtheta/dtau: the min and max of each period-long bucket."""
-    budget = min(max_points, per_period_budget(len(run), run.samples_per_period))
+    """dphi/dtau and dtheta/dtau: the min and max of buckets of whole drive periods."""
+    budget = min(max_points, ripple_budget(len(run), run.samples_per_period))
     for path, x, color in ((f"{E.RATES}/dphi", run.dphi, colors["gimbal"]),
                            (f"{E.RATES}/dtheta", run.dtheta, colors["plate"])):
         out.style(path, color, 1.0, E.SERIES[path][0])
-        out.samples(path, scale(x), minmax_indices(np.asarray(x), budget))
+        out.samples(path, x, minmax_indices(np.asarray(x), budget), scale)
 
 
 def log_energies(out: SeriesLog, run, scale: Scale, colors: dict, max_points: int) -> None:
-    """T1+V1 and T2+V2 (the exchange), and T1, V1, T2, V2 in their tab: min/max per period."""
+    """T1+V1 and T2+V2 (the exchange), and T1, V1, T2, V2 in their tab: min/max of buckets
+    of whole drive periods."""
     e = run.energy
     cd, cs = colors["gimbal"], colors["plate"]
-    budget = min(max_points, per_period_budget(len(run), run.samples_per_period))
+    budget = min(max_points, ripple_budget(len(run), run.samples_per_period))
     series = ((f"{E.ENERGY}/drive", e.kin_drive + e.pot_drive, cd, 2.0),
               (f"{E.ENERGY}/sense", e.kin_sense + e.pot_sense, cs, 2.0),
               (f"{E.ENERGY_PARTS}/kin_drive", e.kin_drive, _rgb(cd, 0.6), 1.0),
@@ -259,7 +273,7 @@ def log_energies(out: SeriesLog, run, scale: Scale, colors: dict, max_points: in
               (f"{E.ENERGY_PARTS}/pot_sense", e.pot_sense, _rgb(cs, 1.4), 1.0))
     for path, x, color, width in series:
         out.style(path, color, width, E.SERIES[path][0])
-        out.samples(path, scale(x), minmax_indices(np.asarray(x), budget))
+        out.samples(path, x, minmax_indices(np.asarray(x), budget), scale)
 
 
 def log_envelopes(out: SeriesLog, tau: np.ndarray, a1: np.ndarray, a2: np.ndarray, label: str, scale: Scale,
