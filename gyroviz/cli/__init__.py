@@ -19,9 +19,9 @@ import signal
 import sys
 import threading
 from collections.abc import Sequence
-from typing import NoReturn
 from importlib import import_module
 from importlib.util import find_spec
+from typing import NoReturn
 
 from gyroviz.errors import GyrovizError
 

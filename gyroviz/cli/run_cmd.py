@@ -80,6 +80,8 @@ def execute(args) -> int:
         vlog.parse_factor(getattr(args, option), 1.0, option.replace("_", "-"))
     print(f"gyroviz run: preset {preset.name} ({preset.description})" if not (args.config or args.sets)
           else f"gyroviz run: preset {preset.name} with overrides")
+    # rerun and the rest of the viewer are imported beside everything up to the logging
+    loading = _Beside(_preload if not deferred(args) else None)
 
     # the slow flow first: it is cheap and it sets the exaggeration before anything is written
     envelope, notes = _slow_flow(params, tau_end)
@@ -89,16 +91,15 @@ def execute(args) -> int:
                         config={"command": "run", "preset": args.preset, "config": args.config, "set": args.sets},
                         exaggerate=k)
     check_fits_in_memory(params, settings)  # before the recording's file is created
-    # Every check of the sink is made before simulating (a bad --connect fails at once); rerun
-    # itself is imported, and the response branches computed, while the integration runs,
-    # which leaves the interpreter free. The layout follows the logged data (units, ranges),
-    # so it is sent after logging.
+    # Every check of the sink is made before simulating (a bad --connect fails at once); the
+    # response branches are computed while the integration runs, which leaves the interpreter
+    # free. The layout follows the logged data (units, ranges), so it is sent after logging.
     plan = None if deferred(args) else plan_sink(args, recorder.name, recordings_dir=args.out)
     sink = None
     try:
         with recorder:
-            with _Beside(_prepare_view if plan is not None else None, params, envelope, notes) as beside:
-                result = simulate(params, settings=settings, callback=recorder.on_samples, energy=plan is not None)
+            response = _Beside(_response if plan is not None else None, params, envelope, notes)
+            result = simulate(params, settings=settings, callback=recorder.on_samples, energy=plan is not None)
             mcap = recorder.finish(result, envelope)
         steady, beat = _report(result, envelope, mcap)
         if plan is None:  # no viewer and no --save: the MCAP is enough, `gyroviz view` rebuilds the .rrd
@@ -106,7 +107,8 @@ def execute(args) -> int:
                   f"{mcap}   (rebuilds the viewer file from the recording)")
             print(f"  done in {time.perf_counter() - t_wall:.1f} s")
             return 0
-        branches = beside.result()
+        branches = response.result()
+        loading.result()
         sink = plan.open()
         info = show_run(sink, result, envelope, branches, exaggerate=k, exaggerate_turn=kt, analytic=args.analytic,
                         max_points=max_points, max_transforms=max_transforms, steady=steady, beat=beat,
@@ -154,16 +156,9 @@ def _preload() -> None:
         pass
 
 
-def _prepare_view(params, envelope, notes: list):
-    """Beside the integration: the imports of the viewer, then the response branches."""
-    _preload()
-    return _response(params, envelope, notes)
-
-
 class _Beside:
-    """``with _Beside(fn, *args) as b:`` runs ``fn(*args)`` on a daemon thread during the block;
-    ``b.result()`` waits for it and returns its value or raises its exception. With `fn`
-    None nothing runs and the result is None."""
+    """``_Beside(fn, *args)`` runs ``fn(*args)`` on a daemon thread from now on; ``result()``
+    waits for it and returns its value or raises its exception (None, at once, for `fn` None)."""
 
     def __init__(self, fn, *args) -> None:
         import threading
@@ -172,20 +167,14 @@ class _Beside:
         self._error: BaseException | None = None
         self._thread = (threading.Thread(target=self._call, args=(fn, args), name="gyroviz-beside", daemon=True)
                         if fn is not None else None)
+        if self._thread is not None:
+            self._thread.start()
 
     def _call(self, fn, args) -> None:
         try:
             self._value = fn(*args)
         except BaseException as exc:  # handed to result(), on the caller's thread
             self._error = exc
-
-    def __enter__(self) -> _Beside:
-        if self._thread is not None:
-            self._thread.start()
-        return self
-
-    def __exit__(self, *exc) -> None:
-        return None
 
     def result(self):
         if self._thread is not None:

@@ -28,6 +28,7 @@ from gyroviz.errors import ParameterError, SimulationError
 # sample); a streamed run (keep=False) holds a fixed window and has no such bound.
 MAX_SAMPLES = 50_000_000
 CHUNK = 8192  # output samples per compiled call: the progress and callback granularity
+SWITCH_INTERVAL = 2e-4  # s: the interpreter's switch interval while integrating (`_prompt_return`)
 
 
 @dataclass(frozen=True)
@@ -288,7 +289,7 @@ def simulate(params: Params, tau_end: float | None = None, *, model: str = "cubi
     elapsed = 0.0
     call = CallbackThread(callback) if callback is not None else None
     try:
-        with call or contextlib.nullcontext():
+        with call or contextlib.nullcontext(), _prompt_return():
             while True:
                 k_stop = min(k_done + CHUNK, n)
                 t0 = time.perf_counter()
@@ -328,6 +329,25 @@ def simulate(params: Params, tau_end: float | None = None, *, model: str = "cubi
     if parts is not None:
         run.__dict__["energy"] = Energies(**parts)  # the cached_property's slot, filled beside the integration
     return run
+
+
+@contextlib.contextmanager
+def _prompt_return():
+    """Hand the interpreter lock back to the integrating thread promptly while it runs.
+
+    Each compiled call fills a block in a few milliseconds without the lock, then needs it
+    for a moment to go on. A thread beside it that computes in Python (the callback, an
+    import) keeps the lock for up to the switch interval before giving it up, 5 ms by
+    default: the integrator would wait about as long as it computes. A short interval while
+    integrating keeps that wait small; the previous one is restored after."""
+    import sys
+
+    before = sys.getswitchinterval()
+    sys.setswitchinterval(min(before, SWITCH_INTERVAL))
+    try:
+        yield
+    finally:
+        sys.setswitchinterval(before)
 
 
 def _with_energies(callback: Callable | None, model: str, params: Params, parts: dict[str, np.ndarray]):
