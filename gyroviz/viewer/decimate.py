@@ -7,8 +7,9 @@ Rules (docs/viewer.md):
   its minimum and its maximum, at their own sample times, in time order. Every extreme of
   the signal survives, so the envelope of an oscillation is exact at the sample level; the
   kept points are real samples, not averages.
-- 3D transforms are thinned by a plain stride s = ceil(n / max_transforms): the pose is exact
-  at the logged samples and held in between.
+- 3D transforms are thinned by a plain stride s = ceil(n / max_transforms), and a run that is
+  thinned at all keeps no more than 8 poses per drive period: the pose is exact at the logged
+  samples and held in between.
 """
 
 from __future__ import annotations
@@ -48,6 +49,14 @@ def bucket_size(n: int, max_points: int) -> int:
     if n <= max_points:
         return 1
     return max(2, math.ceil(2 * n / max(max_points - 4, 2)))
+
+
+def pose_stride(n: int, max_transforms: int, samples_per_period: int, per_period: int = 8) -> int:
+    """Stride of the 3D poses: every pose of a run within `max_transforms`; a longer run,
+    thinned anyway, keeps `per_period` poses per drive period (enough to follow the carrier
+    when scrubbing), or fewer when `max_transforms` asks for it."""
+    s = stride(n, max_transforms)
+    return s if s == 1 else max(s, samples_per_period // max(per_period, 1))
 
 
 def stride(n: int, max_samples: int) -> int:

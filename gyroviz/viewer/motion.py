@@ -27,11 +27,9 @@ import numpy as np
 from gyroviz.core.exaggeration import auto_exaggeration, auto_factors, nice_factor, parse_factor  # noqa: F401 (re-exported)
 from gyroviz.viewer import entities as E
 from gyroviz.viewer.body_meshes import COLORS, BodyMesh, device_meshes, flat
-from gyroviz.viewer.decimate import stride
+from gyroviz.viewer.decimate import pose_stride, stride
 
-# 3D poses per body on the t timeline, before striding: 8 per drive period (enough to follow
-# the carrier when scrubbing) for runs of up to 75,000 periods at 32 samples per period
-MAX_TRANSFORMS = 600_000
+MAX_TRANSFORMS = 1_000_000  # 3D poses per body on the t timeline, before striding (`pose_stride`)
 MM = 1e3                   # scene units per metre: the 3D view is in millimetres
 TURN_STEP = 0.005          # rad: the substrate pose is logged about every TURN_STEP of its turn
 
@@ -227,7 +225,7 @@ def log_motion(rr, rec, P, run, *, exaggerate="auto", exaggerate_turn="auto", ma
     k = parse_factor(exaggerate, k_auto, "exaggerate")
     kt = parse_factor(exaggerate_turn, kt_auto, "exaggerate_turn")
     t = run.tau / params.omega1
-    s = stride(n, max_transforms)
+    s = pose_stride(n, max_transforms, run.samples_per_period)
     sel = np.arange(0, n, s)
     st = strobe(run.tau, run.phi, run.dphi, run.theta, run.dtheta, drive_period=params.drive_period,
                 omega1=params.omega1, apparent_hz=apparent_hz)
