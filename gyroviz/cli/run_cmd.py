@@ -102,8 +102,12 @@ def execute(args) -> int:
             response = _Beside(_response if plan is not None else None, params, envelope, notes)
             result = simulate(params, settings=settings, callback=recorder.on_samples, energy=plan is not None)
             mcap = recorder.finish(result, envelope)
-        steady, beat = _report(result, envelope, mcap)
+        _report_run(result)
+        # the end state and the beat (numpy over the whole run, mostly without the interpreter
+        # lock) are computed beside the logging, which needs them only for the summary, last
+        analysis = _Beside(_analyse, result)
         if plan is None:  # no viewer and no --save: the MCAP is enough, `gyroviz view` rebuilds the .rrd
+            _report_state(result, envelope, mcap, *analysis.result())
             print(f"  viewer: none ({'--headless' if args.headless else 'no display'}); show it with: gyroviz view "
                   f"{mcap}   (rebuilds the viewer file from the recording)")
             print(f"  done in {time.perf_counter() - t_wall:.1f} s")
@@ -112,8 +116,10 @@ def execute(args) -> int:
         loading.result()
         sink = plan.open()
         info = show_run(sink, result, envelope, branches, exaggerate=k, exaggerate_turn=kt, analytic=args.analytic,
-                        max_points=max_points, max_transforms=max_transforms, steady=steady, beat=beat,
+                        max_points=max_points, max_transforms=max_transforms,
+                        steady=lambda: analysis.result()[0], beat=lambda: analysis.result()[1],
                         name=f"{recorder.name} · {preset.name}", notes=[f"recording: {mcap}", *notes])
+        _report_state(result, envelope, mcap, *analysis.result())
     except BaseException:
         if sink is not None:
             sink.abort()
@@ -223,28 +229,35 @@ def _response(params, envelope, notes: list):
         return None
 
 
-def _report(result, envelope, mcap):
-    """Print what was simulated and recorded; returns the end state and the beat (computed
-    once, shown here and in the viewer's summary)."""
+def _analyse(result):
+    """The end state (None for a run shorter than a drive period) and the beat of `result`."""
     from gyroviz.core.beat import run_beat
-    from gyroviz.viewer.summary import seconds
 
+    return result.end_state(), run_beat(result)
+
+
+def _report_run(result) -> None:
+    """Print what was simulated."""
     p = result.params
     s = result.stats
     print(f"  simulated {result.model} equations, tau 0..{result.tau[-1]:.6g} (t = {result.t[-1]:.4g} s at "
           f"omega1 = 2pi*{p.omega1 / (2 * math.pi):.6g} Hz): {len(result):,} samples, {s.steps:,} steps in "
           f"{s.elapsed_s:.1f} s")
-    ss = result.end_state()
+
+
+def _report_state(result, envelope, mcap, ss, b) -> None:
+    """Print the end state `ss`, the beat `b` and what was recorded."""
+    from gyroviz.viewer.summary import seconds
+
+    p = result.params
     if ss is not None:
         settle = max(ss.settle_tau_phi, ss.settle_tau_theta)
         when = ("free decay, f0 = 0" if not p.f0 > 0 else "not settled: run longer" if math.isnan(settle)
                 else f"settles at t = {settle / p.omega1:.3g} s")
         slow = (f"; slow flow {envelope.a1[-1]:.4g}, {envelope.a2[-1]:.4g}" if envelope is not None else "")
         print(f"  end state: a1 = {ss.a1:.4g} rad, a2 = {ss.a2:.4g} rad{slow} ({when})")
-    b = run_beat(result)
     measured = (f"{seconds(b.measured_s)} measured" if math.isfinite(b.measured_tau)
                 else "not measurable (fewer than two envelope maxima)")
     print(f"  beat period: {measured}, {seconds(b.predicted_s)} predicted (2pi/omega_z); "
           f"{b.exchanges} drive->sense exchange{'s' if b.exchanges != 1 else ''} seen")
     print(f"  recorded {mcap} ({mcap.stat().st_size / 1e6:.1f} MB)")
-    return ss, b

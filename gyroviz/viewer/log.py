@@ -125,8 +125,10 @@ def log_run(run, envelope=None, branches=None, *, exaggerate="auto", exaggerate_
         Extra lines for the summary (e.g. the MCAP path).
     scene : bool
         Log the static scene (meshes, axes, labels); off for a second run in the same space.
-    steady : SteadyState, optional
-        ``run.steady_state(...)`` if already computed (it is shown in the summary).
+    steady : SteadyState or callable, optional
+        ``run.steady_state(...)`` if already computed (it is shown in the summary), or a
+        function without arguments that returns it, called when the summary is written, last
+        (e.g. waiting for a thread that computes it beside the logging).
     styles : mapping of str to (rgb, str), optional
         Series path -> colour and legend name, replacing the defaults: `compare` tells its
         runs apart so. Paths are the keys of `gyroviz.viewer.entities.SERIES`, `ERRORS` and
@@ -138,8 +140,9 @@ def log_run(run, envelope=None, branches=None, *, exaggerate="auto", exaggerate_
     check : gyroviz.core.residual.PeriodCheck, optional
         The residuals and errors of (30)-(31) over drive periods; computed from `envelope`
         (`period_check`) when not given.
-    beat : gyroviz.core.beat.Beat, optional
-        The beat period for the summary; measured from the run (`run_beat`) when not given.
+    beat : gyroviz.core.beat.Beat or callable, optional
+        The beat period for the summary; measured from the run (`run_beat`) when not given;
+        a function is called as for `steady`.
 
     Returns
     -------
@@ -191,7 +194,8 @@ def log_run(run, envelope=None, branches=None, *, exaggerate="auto", exaggerate_
 
     from gyroviz.viewer.summary import markdown
 
-    steady = run.end_state() if steady is None else steady
+    steady = run.end_state() if steady is None else steady() if callable(steady) else steady
+    beat = beat() if callable(beat) else beat
     info = LogInfo(k, kt, s, bucket_size(n, max_points), points, 0.0, mesh_source, size, scales,
                    analytic and check is not None, check is not None)
     text = markdown(run, beat_info=run_beat(run) if beat is None else beat, steady=steady, slow=envelope,

@@ -24,7 +24,8 @@ def show_run(sink, run, envelope=None, branches=None, *, exaggerate="auto", exag
     """Log `run` into `sink` (`gyroviz.viewer.open_sink`) and make its layout the active one.
 
     Parameters are those of `log_run`; `sink.rec` is the recording; `steady` and `beat` when
-    the caller has them already. Returns its `LogInfo`.
+    the caller has them already (or functions that return them, as `log_run` takes them).
+    Returns its `LogInfo`.
     """
     from gyroviz.core.beat import run_beat
     from gyroviz.core.residual import period_check
@@ -33,7 +34,7 @@ def show_run(sink, run, envelope=None, branches=None, *, exaggerate="auto", exag
     info = log_run(run, envelope, branches, exaggerate=exaggerate, exaggerate_turn=exaggerate_turn,
                    analytic=analytic, recording=sink.rec, max_points=max_points, max_transforms=max_transforms,
                    name=name, notes=notes, steady=steady, check=check,
-                   beat=run_beat(run) if beat is None else beat)
+                   beat=(lambda: run_beat(run)) if beat is None else beat)
     sink.send_blueprint(blueprint_for(info, run.params, response_plot=branches is not None))
     return info
 
