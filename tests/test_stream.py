@@ -178,7 +178,10 @@ def test_energies_computed_beside_the_integration_equal_the_later_ones(model):
     later = simulate(PARAMS, settings=settings, progress=False).energy
     beside = simulate(PARAMS, settings=settings, progress=False, energy=True)
     assert "energy" in beside.__dict__  # already there, not computed on first use
-    for name in ("kin_drive", "pot_drive", "kin_sense", "pot_sense", "total", "jacobi"):
+    assert {"drive", "sense"} <= set(beside.energy.__dict__)  # the mode sums too
+    for name in ("kin_drive", "pot_drive", "kin_sense", "pot_sense", "total", "jacobi", "drive", "sense"):
         np.testing.assert_array_equal(getattr(beside.energy, name), getattr(later, name))
+    np.testing.assert_array_equal(later.drive, later.kin_drive + later.pot_drive)
+    np.testing.assert_array_equal(later.sense, later.kin_sense + later.pot_sense)
     with pytest.raises(ParameterError, match="energy=True is not allowed with keep=False"):
         simulate(PARAMS, settings=settings, energy=True, keep=False, callback=lambda *a: None)

@@ -49,7 +49,9 @@ class SolverStats:
 
 @dataclass(frozen=True)
 class Energies:
-    """Dimensionless energies (units of I0 omega1^2) per sample; see `equations.energies`."""
+    """Dimensionless energies (units of I0 omega1^2) per sample; see `equations.energies`.
+
+    `drive` and `sense` are the mode energies T1 + V1 and T2 + V2 (computed once)."""
 
     kin_drive: np.ndarray
     pot_drive: np.ndarray
@@ -57,6 +59,14 @@ class Energies:
     pot_sense: np.ndarray
     total: np.ndarray
     jacobi: np.ndarray
+
+    @cached_property
+    def drive(self) -> np.ndarray:
+        return self.kin_drive + self.pot_drive
+
+    @cached_property
+    def sense(self) -> np.ndarray:
+        return self.kin_sense + self.pot_sense
 
 
 @dataclass(frozen=True, eq=False)
@@ -277,7 +287,7 @@ def simulate(params: Params, tau_end: float | None = None, *, model: str = "cubi
         callback = _releasing(callback, window)
     parts = None
     if energy:
-        parts = {name: np.empty(n) for name in Energies.__dataclass_fields__}
+        parts = {name: np.empty(n) for name in (*Energies.__dataclass_fields__, "drive", "sense")}
         callback = _with_energies(callback, model, params, parts)
     stats = np.zeros(3, dtype=np.int64)
     t_end = (n - 1) * dtau
@@ -326,8 +336,10 @@ def simulate(params: Params, tau_end: float | None = None, *, model: str = "cubi
     if window is not None:
         return StreamedRun(params, model, samples_per_period, solver, settings, k_done, (k_done - 1) * dtau, last)
     run = Run(tau, out[0], out[1], out[2], out[3], params, model, samples_per_period, solver, settings, rate)
-    if parts is not None:
-        run.__dict__["energy"] = Energies(**parts)  # the cached_property's slot, filled beside the integration
+    if parts is not None:  # the cached properties' slots, filled beside the integration
+        sums = {name: parts.pop(name) for name in ("drive", "sense")}
+        run.__dict__["energy"] = Energies(**parts)
+        run.energy.__dict__.update(sums)
     return run
 
 
@@ -354,9 +366,11 @@ def _with_energies(callback: Callable | None, model: str, params: Params, parts:
     """`callback` (if any), then the energies of the block into `parts`."""
     def call(start: int, stop: int, tau: np.ndarray, y: np.ndarray):
         mark = callback(start, stop, tau, y) if callback is not None else None
-        for name, values in energies(model, params, y[0, start:stop], y[1, start:stop], y[2, start:stop],
-                                     y[3, start:stop]).items():
+        block = energies(model, params, y[0, start:stop], y[1, start:stop], y[2, start:stop], y[3, start:stop])
+        for name, values in block.items():
             parts[name][start:stop] = values
+        np.add(block["kin_drive"], block["pot_drive"], out=parts["drive"][start:stop])
+        np.add(block["kin_sense"], block["pot_sense"], out=parts["sense"][start:stop])
         return mark
 
     return call

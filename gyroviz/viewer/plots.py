@@ -168,7 +168,7 @@ def choose_scales(runs: Sequence, envelopes: Iterable = (), checks: Iterable = (
     e_peak = 0.0
     for r in runs:
         e = r.energy
-        e_peak = max(e_peak, float(np.max(e.kin_drive + e.pot_drive)), float(np.max(e.kin_sense + e.pot_sense)))
+        e_peak = max(e_peak, float(np.max(e.drive)), float(np.max(e.sense)))
     energy = positive_scale(e_peak, glyphs, "I₀ω₁²")
     checks = [c for c in checks if c is not None and len(c)]
     residual: tuple[float, float] = (-16.0, -8.0)
@@ -265,8 +265,8 @@ def log_energies(out: SeriesLog, run, scale: Scale, colors: dict, max_points: in
     e = run.energy
     cd, cs = colors["gimbal"], colors["plate"]
     budget = min(max_points, ripple_budget(len(run), run.samples_per_period))
-    series = ((f"{E.ENERGY}/drive", e.kin_drive + e.pot_drive, cd, 2.0),
-              (f"{E.ENERGY}/sense", e.kin_sense + e.pot_sense, cs, 2.0),
+    series = ((f"{E.ENERGY}/drive", e.drive, cd, 2.0),
+              (f"{E.ENERGY}/sense", e.sense, cs, 2.0),
               (f"{E.ENERGY_PARTS}/kin_drive", e.kin_drive, _rgb(cd, 0.6), 1.0),
               (f"{E.ENERGY_PARTS}/pot_drive", e.pot_drive, _rgb(cd, 1.4), 1.0),
               (f"{E.ENERGY_PARTS}/kin_sense", e.kin_sense, _rgb(cs, 0.6), 1.0),
