@@ -185,3 +185,48 @@ def test_energies_computed_beside_the_integration_equal_the_later_ones(model):
     np.testing.assert_array_equal(later.sense, later.kin_sense + later.pot_sense)
     with pytest.raises(ParameterError, match="energy=True is not allowed with keep=False"):
         simulate(PARAMS, settings=settings, energy=True, keep=False, callback=lambda *a: None)
+
+
+@pytest.mark.parametrize("tau_end, spp", [(30000.0, 30), (600.0, 32), (3.0, 32)])
+def test_end_state_kept_while_streaming_equals_the_whole_runs(tau_end, spp):
+    """`SteadyStream` in a streamed run's callback gives `Run.end_state()` of the same run
+    kept in memory, field for field: blocks of 8,192 samples that cut drive periods (30
+    samples a period), a run of fewer than 200 periods, one shorter than a period (None)."""
+    from gyroviz.core.streamed_steady import SteadyStream
+
+    settings = SolverSettings(tau_end, samples_per_period=spp)
+    whole = simulate(PARAMS, settings=settings, progress=False)
+    seen = []
+    stream = SteadyStream(PARAMS.p, spp, then=lambda start, stop, tau, y: seen.append(stop) or stop)
+    streamed = simulate(PARAMS, settings=settings, progress=False, callback=stream, keep=False)
+    assert len(streamed) == len(whole) == seen[-1]
+    want, got = whole.end_state(), stream.end_state(PARAMS.drive_period)
+    if want is None:
+        assert got is None and tau_end < PARAMS.drive_period
+        return
+    assert len(seen) > 1 or len(whole) < 8192
+    for name, value in want.__dict__.items():
+        np.testing.assert_array_equal(getattr(got, name), value, err_msg=name)
+    for name in ("tau", "a1", "a2"):
+        np.testing.assert_array_equal(getattr(stream.envelope(), name), getattr(whole.envelope(), name))
+
+
+def test_simulate_record_streams_past_the_in_memory_bound(tmp_path, monkeypatch, capsys):
+    """`simulate --record` streams: a run past the in-memory sample bound is recorded, with the
+    summary of the same run kept in memory; without --record it is refused."""
+    import gyroviz.core.simulate as core
+    from gyroviz.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    args = ["simulate", "--tau-end", "20000", "--json"]
+    whole = json.loads((main(args), capsys.readouterr().out)[1])
+    monkeypatch.setattr(core, "MAX_SAMPLES", 50_000)  # the run has 101,860 samples
+    assert main(args) == 2
+    assert "at most 50000 are allowed in memory" in capsys.readouterr().err
+    assert main([*args, "--record", "--name", "long"]) == 0
+    streamed = json.loads(capsys.readouterr().out)
+    assert streamed.pop("recording").endswith("long.mcap")
+    whole.pop("elapsed_s"), streamed.pop("elapsed_s")
+    assert streamed == whole and whole["samples"] > 50_000
+    back = load(tmp_path / "recordings" / "long.mcap").run
+    assert len(back) == whole["samples"] and back.tau[-1] == whole["tau_end"]

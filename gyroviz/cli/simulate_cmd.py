@@ -13,7 +13,7 @@ from gyroviz.cli.common import (
     print_json,
     tau_end_from_args,
 )
-from gyroviz.core.simulate import check_fits_in_memory, simulate
+from gyroviz.core.simulate import StreamedRun, check_fits_in_memory, simulate
 from gyroviz.errors import GyrovizError
 
 
@@ -34,8 +34,13 @@ def register(sub) -> None:
     p.set_defaults(func=execute, quick_exit=True)  # it closes what it writes: no teardown needed
 
 
-def summary(run, periods: int = 200) -> dict:
-    ss = run.end_state(periods)  # None (JSON null) for a run shorter than one drive period
+def summary(run, periods: int = 200, steady=None) -> dict:
+    """The JSON summary of `run`: a `Run`, or a `StreamedRun` with its end state `steady`
+    (`gyroviz.core.streamed_steady.SteadyStream.end_state`, None for a run shorter than a
+    drive period)."""
+    streamed = isinstance(run, StreamedRun)
+    ss = steady if streamed else run.end_state(periods)  # None (JSON null) for a run shorter than a period
+    tau_end = float(run.tau_last) if streamed else float(run.tau[-1])
     get = lambda name: getattr(ss, name) if ss is not None else None  # noqa: E731
     return {
         "a1": get("a1"), "a2": get("a2"), "phase_lag1": get("Psi1"), "phase_lag2": get("Psi2"),
@@ -44,7 +49,7 @@ def summary(run, periods: int = 200) -> dict:
         "drift_phi": get("drift_phi"), "drift_theta": get("drift_theta"),
         "peak_a1": get("peak_a1"), "peak_a2": get("peak_a2"),
         "fit_periods": get("periods") or 0,
-        "model": run.model, "tau_end": float(run.tau[-1]), "t_end_s": float(run.t[-1]),
+        "model": run.model, "tau_end": tau_end, "t_end_s": tau_end / run.params.omega1,
         "samples": len(run), "samples_per_period": run.samples_per_period,
         "steps": run.stats.steps, "rejected": run.stats.rejected, "nfev": run.stats.nfev,
         "elapsed_s": run.stats.elapsed_s, "rtol": run.stats.rtol, "atol": run.stats.atol,
@@ -64,22 +69,27 @@ def settings_from_args(args, tau_end: float):
 
 
 def _simulate_recorded(args, params, settings):
-    """simulate() with a Recorder as its callback (see gyroviz.recording)."""
+    """simulate() streamed into a Recorder (see gyroviz.recording): a fixed window of samples is
+    held whatever the run's length, and the end state is kept as the blocks pass
+    (`SteadyStream`). The recorder refuses, before any file exists, a run the disk cannot hold.
+    Returns (the `StreamedRun`, its end state, the recording's path)."""
+    from gyroviz.core.streamed_steady import SteadyStream
     from gyroviz.recording import Recorder
 
     recorder = Recorder(args.out, args.name, params=params, preset=args.preset, solver=settings,
                         config={"command": "simulate", "preset": args.preset, "config": args.config, "set": args.sets})
-    check_fits_in_memory(params, settings)  # before the recording's file is created
     with recorder:
-        result = simulate(params, settings=settings, callback=recorder.on_samples)
-        return result, recorder.finish(result, _slow_flow(result))
+        stream = SteadyStream(params.p, settings.samples_per_period, then=recorder.on_samples)
+        result = simulate(params, settings=settings, callback=stream, keep=False)
+        return result, stream.end_state(params.drive_period), recorder.finish(result, _slow_flow(result))
 
 
 def execute(args) -> int:
     params = params_from_args(args)
     settings = settings_from_args(args, tau_end_from_args(args))
+    steady = None
     if getattr(args, "record", False):
-        result, recording = _simulate_recorded(args, params, settings)
+        result, steady, recording = _simulate_recorded(args, params, settings)
     else:
         if args.name is not None:
             from gyroviz.errors import ParameterError
@@ -87,7 +97,7 @@ def execute(args) -> int:
             raise ParameterError(f"--name {args.name!r} is not allowed without --record")
         check_fits_in_memory(params, settings)
         result, recording = simulate(params, settings=settings), None
-    s = summary(result)
+    s = summary(result, steady=steady)
     if recording is not None:
         s["recording"] = str(recording)
     if args.json:
@@ -122,7 +132,7 @@ def _slow_flow(run):
     from gyroviz.core.slowflow import slow_flow
 
     try:
-        return slow_flow(run.params, float(run.tau[-1]))
+        return slow_flow(run.params, float(run.tau_last if isinstance(run, StreamedRun) else run.tau[-1]))
     except GyrovizError as exc:
         print(f"gyroviz simulate: slow flow not recorded: {exc}", file=sys.stderr)
         return None

@@ -1,0 +1,120 @@
+"""The end state of a run computed while it streams: `SteadyStream`.
+
+`Run.end_state` needs the whole run: the per-period harmonic envelope over all of it (for the
+settling time, the drift and the peaks) and the samples of the last drive periods (for the
+fit). Both can be had block by block: the envelope is one row per drive period, each row
+computed from that period's samples alone, and the fit needs only a tail of the samples. A
+`SteadyStream` sits in the callback chain of a streamed `simulate` (``keep=False``), keeps
+the envelope rows and the tail, and gives the same `SteadyState` as the in-memory run, value
+for value (`gyroviz.core.steady` does the arithmetic in both cases).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+
+from gyroviz.core.periods import whole_periods
+from gyroviz.core.steady import HarmonicEnvelope, SteadyState, drift, fit_harmonic, settle_tau
+
+END_PERIODS = 200  # drive periods of the end-state fit (`Run.end_state`)
+
+
+class SteadyStream:
+    """``callback(start, stop, tau, y)`` of a streamed run that keeps what its end state needs.
+
+    Parameters
+    ----------
+    p : float
+        Drive frequency (the grid has `samples_per_period` samples per 2 pi / p).
+    samples_per_period : int
+    periods : int
+        Drive periods of the end-state fit (at most; fewer for a shorter run).
+    then : callable, optional
+        The callback it wraps (a recorder's ``on_samples``): called first, its return value
+        (the release mark of a streamed run) is returned.
+    """
+
+    def __init__(self, p: float, samples_per_period: int, *, periods: int = END_PERIODS,
+                 then: Callable | None = None) -> None:
+        self.p = float(p)
+        self.spp = int(samples_per_period)
+        self.periods = int(periods)
+        self._then = then
+        self._keep = max(self.periods * self.spp, self.spp)  # the fit's tail; a partial period fits in it
+        self._tau = np.empty(0)
+        self._phi = np.empty(0)
+        self._theta = np.empty(0)
+        self._first = 0          # sample index of self._tau[0]
+        self._rows = 0           # drive periods whose envelope row is computed
+        self._a1: list[np.ndarray] = []
+        self._a2: list[np.ndarray] = []
+        self._mid: list[np.ndarray] = []
+        self.samples = 0
+
+    def __call__(self, start: int, stop: int, tau: np.ndarray, y: np.ndarray):
+        mark = self._then(start, stop, tau, y) if self._then is not None else None
+        self._tau = np.concatenate([self._tau, tau[start:stop]])
+        self._phi = np.concatenate([self._phi, y[0, start:stop]])
+        self._theta = np.concatenate([self._theta, y[2, start:stop]])
+        self.samples = stop
+        n = self.spp
+        full = stop // n  # periods whose samples are all here (the closing sample decides later)
+        if full > self._rows:
+            i0 = self._rows * n - self._first
+            sl = slice(i0, i0 + (full - self._rows) * n)
+            # as `harmonic_envelope`, row by row: a row depends on its own period's samples only
+            tb = self._tau[sl].reshape(-1, n)
+            e = np.exp(-1j * self.p * tb)
+            self._a1.append((self._phi[sl].reshape(-1, n) * e).mean(axis=1))
+            self._a2.append((self._theta[sl].reshape(-1, n) * e).mean(axis=1))
+            self._mid.append(tb[:, 0] + 0.5 * (2.0 * math.pi / self.p))
+            self._rows = full
+        drop = max(len(self._tau) - self._keep, 0)
+        drop = min(drop, self._rows * n - self._first)  # never a sample of a period still to be done
+        if drop > 0:
+            self._tau, self._phi, self._theta = self._tau[drop:], self._phi[drop:], self._theta[drop:]
+            self._first += drop
+        return mark
+
+    def envelope(self) -> HarmonicEnvelope:
+        """`Run.envelope()` of the samples seen."""
+        m = whole_periods(self.samples, self.spp)
+        join = lambda parts: np.concatenate(parts)[:m] if parts else np.empty(0)  # noqa: E731
+        A1, A2, mid = join(self._a1), join(self._a2), join(self._mid)
+        return HarmonicEnvelope(mid, 2 * np.abs(A1), 2 * np.abs(A2), -np.angle(A1), -np.angle(A2))
+
+    def end_state(self, drive_period: float, tolerance: float = 0.01) -> SteadyState | None:
+        """`Run.end_state()` of the samples seen: the fit over the last `periods` drive periods
+        (as many whole ones as there are), None for a run shorter than one period."""
+        if self.samples < 1:
+            return None
+        span = float(self._tau[-1]) - 0.0  # a streamed run starts at tau = 0
+        available = int(span / drive_period * (1 + 1e-9))
+        if available < 1:
+            return None
+        periods = min(self.periods, available)
+        count = periods * self.spp
+        if count > len(self._tau):
+            raise RuntimeError(f"{count} tail samples needed, {len(self._tau)} kept")  # a bug, not an input
+        tau, phi, theta = self._tau[-count:], self._phi[-count:], self._theta[-count:]
+        a1, Psi1 = fit_harmonic(tau, phi, self.p)
+        a2, Psi2 = fit_harmonic(tau, theta, self.p)
+        env = self.envelope()
+        i1 = int(np.argmax(env.a1)) if len(env.a1) else 0
+        i2 = int(np.argmax(env.a2)) if len(env.a2) else 0
+        d1, d2 = drift(env.tau, env.a1, a1), drift(env.tau, env.a2, a2)
+        ok1, ok2 = bool(d1 <= tolerance), bool(d2 <= tolerance)
+        return SteadyState(
+            a1=a1, a2=a2, Psi1=Psi1, Psi2=Psi2,
+            settle_tau_phi=settle_tau(env.tau, env.a1, a1, tolerance) if ok1 else math.nan,
+            settle_tau_theta=settle_tau(env.tau, env.a2, a2, tolerance) if ok2 else math.nan,
+            peak_a1=float(env.a1[i1]) if len(env.a1) else math.nan,
+            peak_a2=float(env.a2[i2]) if len(env.a2) else math.nan,
+            peak_tau_phi=float(env.tau[i1]) if len(env.tau) else math.nan,
+            peak_tau_theta=float(env.tau[i2]) if len(env.tau) else math.nan,
+            periods=periods, tolerance=tolerance,
+            settled_phi=ok1, settled_theta=ok2, drift_phi=d1, drift_theta=d2,
+        )
