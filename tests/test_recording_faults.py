@@ -650,8 +650,8 @@ def test_the_web_server_stops_when_gyroviz_is_killed(tmp_path):
 # 14. A run refused for its options leaves no file ----------------------------------------------------------------
 def test_a_run_refused_for_its_options_leaves_no_part_and_the_name_stays_free(tmp_path, capsys):
     argv = ["simulate", "--record", "--name", "big", "--out", str(tmp_path)]
-    assert main([*argv, "--tau-end", "1e9"]) == 2  # more samples than allowed
-    assert "at most" in capsys.readouterr().err
+    assert main([*argv, "--tau-end", "1e12"]) == 1  # a streamed recording larger than any disk
+    assert "GB free" in capsys.readouterr().err
     assert list(tmp_path.iterdir()) == []
     assert main([*argv, "--tau-end", "200"]) == 0
     assert load(tmp_path / "big.mcap").complete
