@@ -254,22 +254,30 @@ def max_factor(geometry: Geometry, phi, theta, *, rtol: float = 1e-3) -> Clearan
         raise ParameterError(f"angles with peak {peak!r} are not allowed: finite numbers")
     boxes = body_boxes(geometry)
 
-    def first_hit(k: float):
-        hit = _hits(boxes, k * fa, k * fb)
-        return next((pair for pair, m in hit.items() if m.any()), None)
+    def hits(k: float, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, tuple[str, str] | None]:
+        """Which of the poses (k a, k b) put a body through another, and the first pair that does."""
+        hit = _hits(boxes, k * a, k * b)
+        first = next((pair for pair, m in hit.items() if m.any()), None)
+        return np.any(list(hit.values()), axis=0) if hit else np.zeros(len(a), bool), first
 
-    if first_hit(0.0) is not None:
+    if hits(0.0, fa, fb)[1] is not None:
         raise ParameterError(f"geometry with gap {gap:g} um is not allowed here: its bodies overlap at rest")
     lo, hi = 0.0, QUARTER_TURN / peak
-    if first_hit(hi) is None:
+    hit, _ = hits(hi, fa, fb)
+    if not hit.any():
         return Clearance(math.inf, ("", ""), gap)
+    # Bisection on K = the smallest factor at which some pose hits. A pose clear at a factor
+    # where another hits has its own limit above K: it is dropped, so the later steps test
+    # only the poses that can still bind.
+    a, b = fa[hit], fb[hit]
     while hi - lo > rtol * hi:
         mid = 0.5 * (lo + hi)
-        if first_hit(mid) is None:
-            lo = mid
+        hit, _ = hits(mid, a, b)
+        if hit.any():
+            hi, a, b = mid, a[hit], b[hit]
         else:
-            hi = mid
-    return Clearance(lo, first_hit(hi) or ("", ""), gap)
+            lo = mid
+    return Clearance(lo, hits(hi, a, b)[1] or ("", ""), gap)
 
 
 @dataclass(frozen=True)

@@ -220,7 +220,8 @@ def log_motion(rr, rec, P, run, *, exaggerate="auto", exaggerate_turn="auto", ma
 
     params = run.params
     n = len(run)
-    k_auto, kt_auto = auto_exaggeration(run)
+    auto = exaggerate in (None, "auto") or exaggerate_turn in (None, "auto")
+    k_auto, kt_auto = auto_exaggeration(run) if auto else (1.0, 1.0)  # a pass over the run: only if used
     asked = exaggerate not in (None, "auto")
     k = parse_factor(exaggerate, k_auto, "exaggerate")
     kt = parse_factor(exaggerate_turn, kt_auto, "exaggerate_turn")
