@@ -240,7 +240,7 @@ def _report_run(result) -> None:
     """Print what was simulated."""
     p = result.params
     s = result.stats
-    print(f"  simulated {result.model} equations, tau 0..{result.tau[-1]:.6g} (t = {result.t[-1]:.4g} s at "
+    print(f"  simulated {result.model} equations, tau 0..{result.tau[-1]:.6g} (t = {result.tau[-1] / p.omega1:.4g} s at "
           f"omega1 = 2pi*{p.omega1 / (2 * math.pi):.6g} Hz): {len(result):,} samples, {s.steps:,} steps in "
           f"{s.elapsed_s:.1f} s")
 
