@@ -42,9 +42,10 @@ def register(sub) -> None:
                    help="add a panel with the error of the analytic solution (30)-(31) against the run "
                         "(its maximum over each drive period)")
     g.add_argument("--max-points", type=int, default=None, metavar="N",
-                   help="plotted points per series before min/max decimation (default 400000)")
+                   help="plotted points per series before min/max decimation (default 200000)")
     g.add_argument("--max-transforms", type=int, default=None, metavar="N",
-                   help="3D poses per body before striding (default 1000000)")
+                   help="3D poses per body before striding (default 1000000; a thinned run keeps at most 8 "
+                        "per drive period)")
     r = p.add_argument_group("recording")
     r.add_argument("--name", default=None, help="recording name (default: PRESET-YYYYMMDD-HHMMSS)")
     r.add_argument("--out", default="recordings", metavar="DIR",
@@ -52,7 +53,7 @@ def register(sub) -> None:
     from gyroviz.viewer.sink import add_viewer_args
 
     add_viewer_args(p)
-    p.set_defaults(func=execute)
+    p.set_defaults(func=execute, quick_exit=True)  # it closes what it writes: no teardown needed
 
 
 def _positive(name: str, value):
@@ -80,36 +81,45 @@ def execute(args) -> int:
         vlog.parse_factor(getattr(args, option), 1.0, option.replace("_", "-"))
     print(f"gyroviz run: preset {preset.name} ({preset.description})" if not (args.config or args.sets)
           else f"gyroviz run: preset {preset.name} with overrides")
+    # rerun and the rest of the viewer are imported beside everything up to the logging
+    loading = _Beside(_preload if not deferred(args) else None)
 
     # the slow flow first: it is cheap and it sets the exaggeration before anything is written
     envelope, notes = _slow_flow(params, tau_end)
     k, kt = _exaggeration(args, params, tau_end, envelope)
-    branches = _response(params, envelope, notes)
 
     recorder = Recorder(args.out, args.name, params=params, preset=args.preset, solver=settings,
                         config={"command": "run", "preset": args.preset, "config": args.config, "set": args.sets},
                         exaggerate=k)
     check_fits_in_memory(params, settings)  # before the recording's file is created
-    # Every check of the sink is made before simulating (a bad --connect fails at once); rerun
-    # itself is imported while the integration runs, which leaves the interpreter free. The
-    # layout follows the logged data (units, ranges), so it is sent after logging.
+    # Every check of the sink is made before simulating (a bad --connect fails at once); the
+    # response branches are computed while the integration runs, which leaves the interpreter
+    # free. The layout follows the logged data (units, ranges), so it is sent after logging.
     plan = None if deferred(args) else plan_sink(args, recorder.name, recordings_dir=args.out)
     sink = None
     try:
         with recorder:
-            with _beside(_preload if plan is not None else None):
-                result = simulate(params, settings=settings, callback=recorder.on_samples, energy=plan is not None)
+            response = _Beside(_response if plan is not None else None, params, envelope, notes)
+            result = simulate(params, settings=settings, callback=recorder.on_samples, energy=plan is not None)
             mcap = recorder.finish(result, envelope)
-        steady, beat = _report(result, envelope, mcap)
+        _report_run(result)
+        # the end state and the beat (numpy over the whole run, mostly without the interpreter
+        # lock) are computed beside the logging, which needs them only for the summary, last
+        analysis = _Beside(_analyse, result)
         if plan is None:  # no viewer and no --save: the MCAP is enough, `gyroviz view` rebuilds the .rrd
+            _report_state(result, envelope, mcap, *analysis.result())
             print(f"  viewer: none ({'--headless' if args.headless else 'no display'}); show it with: gyroviz view "
                   f"{mcap}   (rebuilds the viewer file from the recording)")
             print(f"  done in {time.perf_counter() - t_wall:.1f} s")
             return 0
+        branches = response.result()
+        loading.result()
         sink = plan.open()
         info = show_run(sink, result, envelope, branches, exaggerate=k, exaggerate_turn=kt, analytic=args.analytic,
-                        max_points=max_points, max_transforms=max_transforms, steady=steady, beat=beat,
+                        max_points=max_points, max_transforms=max_transforms,
+                        steady=lambda: analysis.result()[0], beat=lambda: analysis.result()[1],
                         name=f"{recorder.name} · {preset.name}", notes=[f"recording: {mcap}", *notes])
+        _report_state(result, envelope, mcap, *analysis.result())
     except BaseException:
         if sink is not None:
             sink.abort()
@@ -124,37 +134,61 @@ def execute(args) -> int:
     return 0
 
 
+#: what showing a run imports, loaded beside the integration (by name: nothing here is
+#: used directly, and an import statement would read as unused)
+PRELOAD = ("rerun", "pyarrow", "gyroviz.core.beat", "gyroviz.core.residual", "gyroviz.core.strobe",
+           "gyroviz.geometry", "gyroviz.geometry.clearance", "gyroviz.viewer.blueprint", "gyroviz.viewer.log",
+           "gyroviz.viewer.response", "gyroviz.viewer.summary")
+
+
 def _preload() -> None:
-    """Import what showing the run needs (rerun above all, about a second): called on a
-    thread while the compiled integrator runs without the interpreter lock."""
+    """Import what showing the run needs (rerun above all, about half a second) and make the
+    first conversions that import more (pyarrow imports pandas on its first list, about a
+    quarter of a second): called on a thread while the compiled integrator runs without the
+    interpreter lock. A failing import is left to be raised where the module is needed."""
+    import importlib
+
+    try:
+        for name in PRELOAD:
+            importlib.import_module(name)
+        import sys
+
+        pa, rr = sys.modules["pyarrow"], sys.modules["rerun"]
+        pa.array([0.0])
+        rr.ViewCoordinates.RIGHT_HAND_Z_UP.as_component_batches()
+        rr.Scalars.columns(scalars=np.zeros(1))
+        rr.Transform3D.columns(quaternion=np.array([[0.0, 0.0, 0.0, 1.0]]))
+        rr.TimeColumn("t", duration=np.zeros(1))
+    except Exception:
+        pass
 
 
+class _Beside:
+    """``_Beside(fn, *args)`` runs ``fn(*args)`` on a daemon thread from now on; ``result()``
+    waits for it and returns its value or raises its exception (None, at once, for `fn` None)."""
 
-class _beside:
-    """``with _beside(fn):`` runs `fn` on a daemon thread during the block, joined at its end
-    (an import that fails there is raised again where it is needed; it is not raised here)."""
-
-    def __init__(self, fn) -> None:
+    def __init__(self, fn, *args) -> None:
         import threading
 
-        self._thread = threading.Thread(target=self._call, args=(fn,), name="gyroviz-preload", daemon=True) \
-            if fn is not None else None
-
-    @staticmethod
-    def _call(fn) -> None:
-        try:
-            fn()
-        except Exception:
-            pass
-
-    def __enter__(self) -> _beside:
+        self._value = None
+        self._error: BaseException | None = None
+        self._thread = (threading.Thread(target=self._call, args=(fn, args), name="gyroviz-beside", daemon=True)
+                        if fn is not None else None)
         if self._thread is not None:
             self._thread.start()
-        return self
 
-    def __exit__(self, *exc) -> None:
-        if self._thread is not None and exc[0] is None:
+    def _call(self, fn, args) -> None:
+        try:
+            self._value = fn(*args)
+        except BaseException as exc:  # handed to result(), on the caller's thread
+            self._error = exc
+
+    def result(self):
+        if self._thread is not None:
             self._thread.join()
+        if self._error is not None:
+            raise self._error
+        return self._value
 
 
 def _slow_flow(params, tau_end: float):
@@ -195,28 +229,35 @@ def _response(params, envelope, notes: list):
         return None
 
 
-def _report(result, envelope, mcap):
-    """Print what was simulated and recorded; returns the end state and the beat (computed
-    once, shown here and in the viewer's summary)."""
+def _analyse(result):
+    """The end state (None for a run shorter than a drive period) and the beat of `result`."""
     from gyroviz.core.beat import run_beat
+
+    return result.end_state(), run_beat(result)
+
+
+def _report_run(result) -> None:
+    """Print what was simulated."""
+    p = result.params
+    s = result.stats
+    print(f"  simulated {result.model} equations, tau 0..{result.tau[-1]:.6g} (t = {result.tau[-1] / p.omega1:.4g} s at "
+          f"omega1 = 2pi*{p.omega1 / (2 * math.pi):.6g} Hz): {len(result):,} samples, {s.steps:,} steps in "
+          f"{s.elapsed_s:.1f} s")
+
+
+def _report_state(result, envelope, mcap, ss, b) -> None:
+    """Print the end state `ss`, the beat `b` and what was recorded."""
     from gyroviz.viewer.summary import seconds
 
     p = result.params
-    s = result.stats
-    print(f"  simulated {result.model} equations, tau 0..{result.tau[-1]:.6g} (t = {result.t[-1]:.4g} s at "
-          f"omega1 = 2pi*{p.omega1 / (2 * math.pi):.6g} Hz): {len(result):,} samples, {s.steps:,} steps in "
-          f"{s.elapsed_s:.1f} s")
-    ss = result.end_state()
     if ss is not None:
         settle = max(ss.settle_tau_phi, ss.settle_tau_theta)
         when = ("free decay, f0 = 0" if not p.f0 > 0 else "not settled: run longer" if math.isnan(settle)
                 else f"settles at t = {settle / p.omega1:.3g} s")
         slow = (f"; slow flow {envelope.a1[-1]:.4g}, {envelope.a2[-1]:.4g}" if envelope is not None else "")
         print(f"  end state: a1 = {ss.a1:.4g} rad, a2 = {ss.a2:.4g} rad{slow} ({when})")
-    b = run_beat(result)
     measured = (f"{seconds(b.measured_s)} measured" if math.isfinite(b.measured_tau)
                 else "not measurable (fewer than two envelope maxima)")
     print(f"  beat period: {measured}, {seconds(b.predicted_s)} predicted (2pi/omega_z); "
           f"{b.exchanges} drive->sense exchange{'s' if b.exchanges != 1 else ''} seen")
     print(f"  recorded {mcap} ({mcap.stat().st_size / 1e6:.1f} MB)")
-    return ss, b

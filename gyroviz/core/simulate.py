@@ -28,6 +28,7 @@ from gyroviz.errors import ParameterError, SimulationError
 # sample); a streamed run (keep=False) holds a fixed window and has no such bound.
 MAX_SAMPLES = 50_000_000
 CHUNK = 8192  # output samples per compiled call: the progress and callback granularity
+SWITCH_INTERVAL = 2e-4  # s: the interpreter's switch interval while integrating (`_prompt_return`)
 
 
 @dataclass(frozen=True)
@@ -48,7 +49,9 @@ class SolverStats:
 
 @dataclass(frozen=True)
 class Energies:
-    """Dimensionless energies (units of I0 omega1^2) per sample; see `equations.energies`."""
+    """Dimensionless energies (units of I0 omega1^2) per sample; see `equations.energies`.
+
+    `drive` and `sense` are the mode energies T1 + V1 and T2 + V2 (computed once)."""
 
     kin_drive: np.ndarray
     pot_drive: np.ndarray
@@ -56,6 +59,14 @@ class Energies:
     pot_sense: np.ndarray
     total: np.ndarray
     jacobi: np.ndarray
+
+    @cached_property
+    def drive(self) -> np.ndarray:
+        return self.kin_drive + self.pot_drive
+
+    @cached_property
+    def sense(self) -> np.ndarray:
+        return self.kin_sense + self.pot_sense
 
 
 @dataclass(frozen=True, eq=False)
@@ -276,7 +287,7 @@ def simulate(params: Params, tau_end: float | None = None, *, model: str = "cubi
         callback = _releasing(callback, window)
     parts = None
     if energy:
-        parts = {name: np.empty(n) for name in Energies.__dataclass_fields__}
+        parts = {name: np.empty(n) for name in (*Energies.__dataclass_fields__, "drive", "sense")}
         callback = _with_energies(callback, model, params, parts)
     stats = np.zeros(3, dtype=np.int64)
     t_end = (n - 1) * dtau
@@ -288,7 +299,7 @@ def simulate(params: Params, tau_end: float | None = None, *, model: str = "cubi
     elapsed = 0.0
     call = CallbackThread(callback) if callback is not None else None
     try:
-        with call or contextlib.nullcontext():
+        with call or contextlib.nullcontext(), _prompt_return():
             while True:
                 k_stop = min(k_done + CHUNK, n)
                 t0 = time.perf_counter()
@@ -325,18 +336,41 @@ def simulate(params: Params, tau_end: float | None = None, *, model: str = "cubi
     if window is not None:
         return StreamedRun(params, model, samples_per_period, solver, settings, k_done, (k_done - 1) * dtau, last)
     run = Run(tau, out[0], out[1], out[2], out[3], params, model, samples_per_period, solver, settings, rate)
-    if parts is not None:
-        run.__dict__["energy"] = Energies(**parts)  # the cached_property's slot, filled beside the integration
+    if parts is not None:  # the cached properties' slots, filled beside the integration
+        sums = {name: parts.pop(name) for name in ("drive", "sense")}
+        run.__dict__["energy"] = Energies(**parts)
+        run.energy.__dict__.update(sums)
     return run
+
+
+@contextlib.contextmanager
+def _prompt_return():
+    """Hand the interpreter lock back to the integrating thread promptly while it runs.
+
+    Each compiled call fills a block in a few milliseconds without the lock, then needs it
+    for a moment to go on. A thread beside it that computes in Python (the callback, an
+    import) keeps the lock for up to the switch interval before giving it up, 5 ms by
+    default: the integrator would wait about as long as it computes. A short interval while
+    integrating keeps that wait small; the previous one is restored after."""
+    import sys
+
+    before = sys.getswitchinterval()
+    sys.setswitchinterval(min(before, SWITCH_INTERVAL))
+    try:
+        yield
+    finally:
+        sys.setswitchinterval(before)
 
 
 def _with_energies(callback: Callable | None, model: str, params: Params, parts: dict[str, np.ndarray]):
     """`callback` (if any), then the energies of the block into `parts`."""
     def call(start: int, stop: int, tau: np.ndarray, y: np.ndarray):
         mark = callback(start, stop, tau, y) if callback is not None else None
-        for name, values in energies(model, params, y[0, start:stop], y[1, start:stop], y[2, start:stop],
-                                     y[3, start:stop]).items():
+        block = energies(model, params, y[0, start:stop], y[1, start:stop], y[2, start:stop], y[3, start:stop])
+        for name, values in block.items():
             parts[name][start:stop] = values
+        np.add(block["kin_drive"], block["pot_drive"], out=parts["drive"][start:stop])
+        np.add(block["kin_sense"], block["pot_sense"], out=parts["sense"][start:stop])
         return mark
 
     return call

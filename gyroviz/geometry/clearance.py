@@ -155,16 +155,32 @@ def _hits(boxes: dict[str, list[Box]], phi: np.ndarray, theta: np.ndarray) -> di
         if not near.any():
             continue
         ii, jj = np.nonzero(near)
-        ra, rb = placed[a], placed[b]
-        m = len(ii)
-        CA = np.einsum("nij,aj->nai", ra, ca[ii])   # (n, pairs, 3)
-        CB = np.einsum("nij,bj->nbi", rb, cb[jj])
-        hit = _overlap(CA, np.broadcast_to(ra[:, None], (n, m, 3, 3)), np.broadcast_to(ea[ii], (n, m, 3)),
-                       CB, np.broadcast_to(rb[:, None], (n, m, 3, 3)), np.broadcast_to(eb[jj], (n, m, 3)))
+        hit = _body_overlap(placed[a], ca[ii], ea[ii], placed[b], cb[jj], eb[jj])
         for col, (i, j) in enumerate(zip(ii, jj)):
             key = (boxes[a][i].name, boxes[b][j].name)
             out[key] = out.get(key, np.zeros(n, bool)) | hit[:, col]
     return out
+
+
+def _body_overlap(ra, ca, ea, rb, cb, eb) -> np.ndarray:
+    """(n poses, m box pairs): whether box i of body a overlaps box i of body b.
+
+    The test of `_overlap`, arranged for boxes that turn with their body: all boxes of a body
+    share its rotation, so the 15 candidate axes and the boxes' extents along them are
+    computed once per pose, not once per pair.
+
+    ra, rb: (n, 3, 3) body rotations (columns = box axes); ca, ea, cb, eb: (m, 3) box centres
+    and half sizes in their bodies' frames.
+    """
+    axes_a, axes_b = np.swapaxes(ra, -1, -2), np.swapaxes(rb, -1, -2)  # rows = axes
+    cross = np.cross(axes_a[:, :, None, :], axes_b[:, None, :, :]).reshape(len(ra), 9, 3)
+    L = np.concatenate([axes_a, axes_b, cross], axis=1)                 # (n, 15, 3)
+    norm = np.linalg.norm(L, axis=-1)[:, :, None]                        # (n, 15, 1)
+    rA = np.abs(L @ ra) @ ea.T                                           # (n, 15, m)
+    rB = np.abs(L @ rb) @ eb.T
+    d = np.abs(L @ (rb @ cb.T - ra @ ca.T))                              # centre distance along each axis
+    # a cross product of (near-)parallel axes is ~0 and separates nothing; touching is not overlap
+    return ~np.any((d >= rA + rB - 1e-9 * norm) & (norm > 1e-9), axis=1)
 
 
 def pareto_front(phi, theta, points: int = FRONT_POINTS, bins: int = 8192) -> tuple[np.ndarray, np.ndarray]:
@@ -238,22 +254,30 @@ def max_factor(geometry: Geometry, phi, theta, *, rtol: float = 1e-3) -> Clearan
         raise ParameterError(f"angles with peak {peak!r} are not allowed: finite numbers")
     boxes = body_boxes(geometry)
 
-    def first_hit(k: float):
-        hit = _hits(boxes, k * fa, k * fb)
-        return next((pair for pair, m in hit.items() if m.any()), None)
+    def hits(k: float, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, tuple[str, str] | None]:
+        """Which of the poses (k a, k b) put a body through another, and the first pair that does."""
+        hit = _hits(boxes, k * a, k * b)
+        first = next((pair for pair, m in hit.items() if m.any()), None)
+        return np.any(list(hit.values()), axis=0) if hit else np.zeros(len(a), bool), first
 
-    if first_hit(0.0) is not None:
+    if hits(0.0, fa, fb)[1] is not None:
         raise ParameterError(f"geometry with gap {gap:g} um is not allowed here: its bodies overlap at rest")
     lo, hi = 0.0, QUARTER_TURN / peak
-    if first_hit(hi) is None:
+    hit, _ = hits(hi, fa, fb)
+    if not hit.any():
         return Clearance(math.inf, ("", ""), gap)
+    # Bisection on K = the smallest factor at which some pose hits. A pose clear at a factor
+    # where another hits has its own limit above K: it is dropped, so the later steps test
+    # only the poses that can still bind.
+    a, b = fa[hit], fb[hit]
     while hi - lo > rtol * hi:
         mid = 0.5 * (lo + hi)
-        if first_hit(mid) is None:
-            lo = mid
+        hit, _ = hits(mid, a, b)
+        if hit.any():
+            hi, a, b = mid, a[hit], b[hit]
         else:
-            hi = mid
-    return Clearance(lo, first_hit(hi) or ("", ""), gap)
+            lo = mid
+    return Clearance(lo, hits(hi, a, b)[1] or ("", ""), gap)
 
 
 @dataclass(frozen=True)
