@@ -4,9 +4,16 @@ The same points (paper-small-damping, sigma x c, the full cubic model from rest 
 tau_end) are run by: a plain loop of `compute_batch` (the baseline), the study runner without
 Dask (the loop plus the Zarr writes), and Dask local clusters of 1 and 2 threads (one process)
 and 1 and 2 processes (one thread each). The clusters are started and warmed (compiled code
-loaded in every worker) before the timings, which interleave the configurations in ABBA order
-over several rounds; medians are reported. Goal: 2 workers >= 1.8x one, overhead of the
-1-worker cluster against the plain loop <= 5 %. Cluster start-up is reported on its own.
+loaded in every worker) before the timings, which interleave the configurations, forwards and
+backwards in turn, over several rounds; medians are reported. Goals: 2 workers >= 1.8x one,
+and the 1-worker cluster at most 5 % slower than the plain loop. Cluster start-up is reported
+on its own.
+
+Two figures do not depend on what else runs on the machine: the CPU time of a point inside the
+compiled integrator (which runs without the GIL) and outside it (Python and numpy), which
+bound the speed-up of threads by Amdahl's law. The speed-up itself does: while other processes
+use the second core, two workers cannot run twice as fast, so the benchmark measures the CPU
+time other processes took during each configuration's runs and says when the machine was busy.
 
     python benchmarks/bench_study.py [--points N] [--tau-end T] [--rounds R]
 """
@@ -23,10 +30,15 @@ import time
 from pathlib import Path
 
 import numpy as np
+import psutil
 
 import gyroviz
+from gyroviz.core import dop853, steady
 from gyroviz.core.study import Solver, StudySpec, compute_batch, parse_axis
 from gyroviz.study.runner import run_study
+
+SPEEDUP_GOAL, OVERHEAD_GOAL = 1.8, 0.05
+BUSY_CORES = 0.15  # other processes using more than this (cores, on average) make the figures unreliable
 
 
 def make_spec(points: int, tau_end: float) -> StudySpec:
@@ -37,10 +49,70 @@ def make_spec(points: int, tau_end: float) -> StudySpec:
                      ("transient",), Solver(tau_end=tau_end, run_on=0), preset="paper-small-damping")
 
 
+def cpu_split(spec: StudySpec, points: int) -> tuple[float, float]:
+    """Thread CPU seconds per point in all, and inside the compiled code that runs without the
+    GIL (the integrator and the per-period envelope)."""
+    inside = [0.0]
+    patched = [(dop853, "integrate"), (steady, "_per_period")]
+    real = [getattr(m, name) for m, name in patched]
+
+    def timing(fn):
+        def timed(*a, **k):
+            t0 = time.thread_time()
+            try:
+                return fn(*a, **k)
+            finally:
+                inside[0] += time.thread_time() - t0
+        return timed
+
+    for (m, name), fn in zip(patched, real):
+        setattr(m, name, timing(fn))  # their callers look them up in the module
+    try:
+        t0 = time.thread_time()
+        for i in range(points):
+            compute_batch(spec, [i])
+        whole = time.thread_time() - t0
+    finally:
+        for (m, name), fn in zip(patched, real):
+            setattr(m, name, fn)
+    return whole / points, inside[0] / points
+
+
+class Load:
+    """CPU seconds the whole machine spent busy, less those of this process and its children
+    (the Dask worker processes): what other processes took."""
+
+    def __init__(self) -> None:
+        self.me = psutil.Process()
+
+    def ours(self) -> float:
+        total = 0.0
+        for p in [self.me, *self.me.children(recursive=True)]:
+            try:
+                t = p.cpu_times()
+                total += t.user + t.system
+            except psutil.Error:
+                pass
+        return total
+
+    def sample(self) -> tuple[float, float]:
+        t = psutil.cpu_times()
+        busy = t.user + t.nice + t.system + t.irq + t.softirq + getattr(t, "steal", 0.0)
+        return busy, self.ours()
+
+    @staticmethod
+    def others(a: tuple[float, float], b: tuple[float, float]) -> float:
+        return max((b[0] - a[0]) - (b[1] - a[1]), 0.0)
+
+
+def verdict(ok: bool) -> str:
+    return "met" if ok else "NOT met"
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--points", type=int, default=16)
-    ap.add_argument("--tau-end", type=float, default=1e5)
+    ap.add_argument("--points", type=int, default=32)
+    ap.add_argument("--tau-end", type=float, default=2e5)
     ap.add_argument("--rounds", type=int, default=3)
     args = ap.parse_args(argv)
     from distributed import Client, LocalCluster
@@ -50,17 +122,11 @@ def main(argv: list[str] | None = None) -> None:
     n = spec.npoints
     idx = np.arange(n)
     compute_batch(spec, [0])  # compile / load the cache here
-    # the share of a point's time spent in the compiled integrator, which runs without the GIL:
-    # Amdahl's bound for k threads on k free cores, whatever else loads the machine now
-    from gyroviz.core.study import run_length
-    gil_free, whole = 0.0, 0.0
-    for i in idx[: min(n, 4)]:
-        p = spec.params_at(int(i))
-        t0 = time.perf_counter()
-        compute_batch(spec, [int(i)])
-        whole += time.perf_counter() - t0
-        gil_free += gyroviz.simulate(p, run_length(p, spec.solver), samples_per_period=8, progress=False).stats.elapsed_s
-    f = min(gil_free / whole, 1.0)
+    warm = Path(tempfile.mkdtemp(prefix="bench_study-warm-"))
+    run_study(make_spec(2, 2e3), warm / "w.zarr", workers=0, progress=False)  # import xarray and zarr
+    shutil.rmtree(warm, ignore_errors=True)
+    whole, inside = cpu_split(spec, min(n, 6))
+    serial = 1.0 - inside / whole
     tmp = Path(tempfile.mkdtemp(prefix="bench_study-"))
     clients = {}
     startup = {}
@@ -75,30 +141,35 @@ def main(argv: list[str] | None = None) -> None:
         startup[name] = time.perf_counter() - t0
         clients[name] = c
 
+    load = Load()
     runs = 0
 
-    def timed(name):
+    def timed(name: str) -> tuple[float, float]:
         nonlocal runs
         runs += 1
         out = tmp / f"r{runs}.zarr"
+        before = load.sample()
         t0 = time.perf_counter()
         if name == "loop":
             for i in idx:
                 compute_batch(spec, [int(i)])
         elif name == "runner-loop":
-            run_study(spec, out, workers=0, points_per_task=1, progress=False)
+            run_study(spec, out, workers=0, progress=False)
         else:
             run_study(spec, out, client=clients[name], progress=False)
         dt = time.perf_counter() - t0
+        other = Load.others(before, load.sample()) / dt
         shutil.rmtree(out, ignore_errors=True)
-        return dt
+        return dt, other
 
     names = ["loop", "runner-loop", "threads-1", "threads-2", "processes-1", "processes-2"]
     times: dict[str, list[float]] = {k: [] for k in names}
+    others: dict[str, list[float]] = {k: [] for k in names}
     for r in range(args.rounds):
-        order = names if r % 2 == 0 else names[::-1]
-        for name in order:
-            times[name].append(timed(name))
+        for name in (names if r % 2 == 0 else names[::-1]):
+            dt, other = timed(name)
+            times[name].append(dt)
+            others[name].append(other)
     for c in clients.values():
         cl = c.cluster
         c.close()
@@ -106,19 +177,27 @@ def main(argv: list[str] | None = None) -> None:
     shutil.rmtree(tmp, ignore_errors=True)
     med = {k: statistics.median(v) for k, v in times.items()}
     print(f"bench_study: {n} full-model points (cubic, tau_end {args.tau_end:g}, spp 8), {args.rounds} rounds, "
-          f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}")
-    print(f"{'configuration':>14}  {'median s':>9}  {'points/s':>9}  {'vs loop':>8}  runs")
+          f"{os.cpu_count()} cores")
+    print(f"per point (thread CPU time, whatever the load): {1e3 * whole:.1f} ms, of which {1e3 * inside:.1f} ms in "
+          f"compiled code without the GIL (integrator, envelope) and {1e3 * (whole - inside):.2f} ms outside "
+          f"({100 * serial:.1f} %); Amdahl bound for 2 threads: {1 / (serial + (1 - serial) / 2):.2f}x")
+    print(f"{'configuration':>14}  {'median s':>9}  {'points/s':>9}  {'vs loop':>8}  {'others':>7}  runs (s)")
     for k in names:
         print(f"{k:>14}  {med[k]:9.3f}  {n / med[k]:9.3f}  {med['loop'] / med[k]:7.2f}x  "
-              + " ".join(f"{t:.2f}" for t in times[k]))
+              f"{statistics.median(others[k]):6.2f}c  " + " ".join(f"{t:.2f}" for t in times[k]))
+    busy = max(statistics.median(v) for v in others.values())
     for mode in ("threads", "processes"):
         sp = med[f"{mode}-1"] / med[f"{mode}-2"]
+        sp_rounds = statistics.median(a / b for a, b in zip(times[f"{mode}-1"], times[f"{mode}-2"]))
         ov = med[f"{mode}-1"] / med["loop"] - 1
-        print(f"{mode:>10}: speed-up 2 vs 1 worker {sp:.2f}x (goal >= 1.8x), overhead of 1 worker vs the loop "
-              f"{100 * ov:+.1f} % (goal <= 5 %), start-up {startup[mode + '-1']:.2f} s / {startup[mode + '-2']:.2f} s")
+        print(f"{mode:>10}: speed-up 2 vs 1 worker {sp:.2f}x (median of the rounds' ratios {sp_rounds:.2f}x; "
+              f"goal >= {SPEEDUP_GOAL}x: {verdict(sp >= SPEEDUP_GOAL)}), overhead of 1 worker vs the loop "
+              f"{100 * ov:+.1f} % (goal <= {100 * OVERHEAD_GOAL:.0f} %: {verdict(ov <= OVERHEAD_GOAL)}), "
+              f"start-up {startup[mode + '-1']:.2f} s / {startup[mode + '-2']:.2f} s")
     print(f"store (Zarr writes) overhead: {100 * (med['runner-loop'] / med['loop'] - 1):+.1f} %")
-    print(f"GIL-free share of a point (time in the compiled integrator): {100 * f:.1f} %; Amdahl bound for "
-          f"2 threads on 2 free cores: {1 / ((1 - f) + f / 2):.2f}x")
+    print(f"other processes used up to {busy:.2f} cores (median per configuration) during the timings"
+          + (": the machine was busy, so the speed-ups are not this machine's (rerun it on a quiet one)"
+             if busy > BUSY_CORES else ": a quiet machine"))
 
 
 if __name__ == "__main__":

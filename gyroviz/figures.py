@@ -133,28 +133,45 @@ def figure4(plt, tau_end: float = 4.0e5, rtol: float = 1e-10):
 
 
 def figure5(plt, sweep_model: str = "cubic", sweep_points: int = 25,
-            sigma=(-2.5e-4, 1.5e-4), progress: Callable[[str], None] | None = None):
+            sigma=(-2.5e-4, 1.5e-4), progress: Callable[[str], None] | None = None, calls=None):
     """Amplitudes vs detuning for c = 2.2e-5 (grey) and 4.0e-5 (black), with sweeps.
 
     Up- and down-sweeps start from rest at the ends of the range. A stable branch that neither
     reaches (one bounded by Hopf points or folds on both sides, which a sweep from rest meets or
     misses depending on the grid step) is swept as well, both ways from a state on it (squares),
-    so the hysteresis loops the figure shows do not depend on the grid.
+    so the hysteresis loops the figure shows do not depend on the grid. The sweeps are
+    independent tasks on `calls` (a `gyroviz.core.parallel.Calls`: the Dask cluster of the
+    studies; default a local one).
     """
-    from gyroviz.core.parallel import run_threads
+    from gyroviz.core.parallel import Calls
+    from gyroviz.core.sweep import sweep
+    from gyroviz.presets import preset
+
+    grid = np.linspace(sigma[0], sigma[1], 1201)
+    sw_sigma = np.linspace(-2.0e-4, 0.8e-4, sweep_points)
+    cases = [(n, d) for n in ("paper-small-damping", "paper-large-damping") for d in ("up", "down")]
+    own = calls is None
+    calls = Calls(workers=0 if sweep_model == "slowflow" else None) if own else calls
+    if progress:
+        progress(f"{len(cases)} sweeps with the {sweep_model} model")
+    # the four sweeps are independent: on every core at once
+    try:
+        sweeps = dict(zip(cases, calls.run([functools.partial(sweep, preset(n), sw_sigma, d, sweep_model,
+                                                              progress=False) for n, d in cases])))
+        fig = _figure5(plt, sweeps, sweep_model, sw_sigma, grid, sigma, progress, calls)
+    finally:
+        if own:
+            calls.close()
+    return fig
+
+
+def _figure5(plt, sweeps, sweep_model, sw_sigma, grid, sigma, progress, calls):
     from gyroviz.core.response import frequency_response
+    from gyroviz.core.study import MODULATED, SETTLING
     from gyroviz.core.sweep import on_state, sweep, unvisited
     from gyroviz.presets import preset
 
     fig, axes = plt.subplots(1, 2, figsize=(9.0, 3.9), sharex=True)
-    grid = np.linspace(sigma[0], sigma[1], 1201)
-    sw_sigma = np.linspace(-2.0e-4, 0.8e-4, sweep_points)
-    cases = [(n, d) for n in ("paper-small-damping", "paper-large-damping") for d in ("up", "down")]
-    if progress:
-        progress(f"{len(cases)} sweeps with the {sweep_model} model, on threads")
-    # the four sweeps are independent: on every core at once
-    sweeps = dict(zip(cases, run_threads([functools.partial(sweep, preset(n), sw_sigma, d, sweep_model, progress=False)
-                                          for n, d in cases])))
     for name, color in (("paper-small-damping", GREY), ("paper-large-damping", BLACK)):
         params = preset(name)
         b = frequency_response(params, grid)
@@ -178,12 +195,16 @@ def figure5(plt, sweep_model: str = "cubic", sweep_points: int = 25,
                     progress(f"{name}: {direction}-sweep from the branch at sigma = {sig0:.3g}")
                 starts.append(lambda start=start, sig0=sig0, side=side, direction=direction: sweep(
                     start, np.concatenate([[sig0], sw_sigma[side]]), direction, sweep_model, progress=False))
-        runs += [(sw, "s") for sw in run_threads(starts)]
+        runs += [(sw, "s") for sw in calls.run(starts)]
         for sw, marker in runs:
             for ax, a, rng in ((axes[0], sw.a1, sw.a1_range), (axes[1], sw.a2, sw.a2_range)):
                 # a step that never settles because the motion is modulated shows its range
-                mod = ~sw.settled & (rng[:, 1] - rng[:, 0] > 0.02 * a)
+                mod = sw.classes == MODULATED
                 ax.plot(sw.sigma[~mod], a[~mod], marker, color=color, ms=4, mfc="none", mew=0.9)
+                # one still moving when its run-on ended: filled, its value is not yet a steady state
+                cut = sw.classes == SETTLING
+                if cut.any():
+                    ax.plot(sw.sigma[cut], a[cut], marker, color=color, ms=4, mew=0.9)
                 if mod.any():
                     ax.vlines(sw.sigma[mod], rng[mod, 0], rng[mod, 1], color=color, lw=0.9, alpha=0.7)
     h = [plt.Line2D([], [], color=GREY, lw=1.4, label="c = 2.2e-5"),
@@ -194,7 +215,8 @@ def figure5(plt, sweep_model: str = "cubic", sweep_points: int = 25,
          plt.Line2D([], [], ls="", marker="^", mfc="none", color="0.3", label=f"up-sweep ({sweep_model})"),
          plt.Line2D([], [], ls="", marker="v", mfc="none", color="0.3", label=f"down-sweep ({sweep_model})"),
          plt.Line2D([], [], ls="", marker="s", mfc="none", color="0.3", ms=4, label="sweep started on a branch"),
-         plt.Line2D([], [], color="0.3", lw=0.9, label="modulated: amplitude range")]
+         plt.Line2D([], [], color="0.3", lw=0.9, label="modulated: amplitude range"),
+         plt.Line2D([], [], ls="", marker="^", color="0.3", ms=4, label="still settling when the run-on ended")]
     axes[0].set_ylabel(r"$a_1$ (drive, $\varphi$) [rad]")
     axes[1].set_ylabel(r"$a_2$ (sense, $\vartheta$) [rad]")
     for ax in axes:
@@ -210,8 +232,15 @@ def figure5(plt, sweep_model: str = "cubic", sweep_points: int = 25,
 
 
 def make_figures(out: str | Path = "figures", *, formats=FORMATS, which=(3, 4, 5), sweep_model: str = "cubic",
-                 sweep_points: int = 25, progress: Callable[[str], None] | None = None) -> list[Path]:
-    """Write fig3, fig4, fig5 (PNG and SVG) into `out`; returns the paths written."""
+                 sweep_points: int = 25, progress: Callable[[str], None] | None = None,
+                 scheduler: str | None = None, workers: int | None = None) -> list[Path]:
+    """Write fig3, fig4, fig5 (PNG and SVG) into `out`; returns the paths written.
+
+    The sweeps of Fig. 5 run as Dask tasks: on a local cluster of `workers` threads (default: the
+    cores; 0: one after the other, here), or on the cluster at `scheduler`.
+    """
+    from gyroviz.core.parallel import Calls
+
     plt = _pyplot()
     out = Path(out)
     bad = [f for f in formats if f not in FORMATS]
@@ -219,16 +248,21 @@ def make_figures(out: str | Path = "figures", *, formats=FORMATS, which=(3, 4, 5
         raise ParameterError(f"format {bad[0]!r} is not allowed; allowed: {', '.join(FORMATS)}")
     if out.exists() and not out.is_dir():
         raise ParameterError(f"--out {str(out)!r} is not allowed: it exists and is not a directory")
+    bad = [k for k in which if k not in (3, 4, 5)]
+    if bad:
+        raise ParameterError(f"figure {bad[0]!r} is not allowed; allowed: 3, 4, 5")
+    if workers is None and scheduler is None and sweep_model == "slowflow":
+        workers = 0  # milliseconds a step: no cluster to start
+    calls = Calls(scheduler, workers)  # checks workers; connects when the sweeps start
     out.mkdir(parents=True, exist_ok=True)
-    makers = {3: lambda: figure3(plt), 4: lambda: figure4(plt),
-              5: lambda: figure5(plt, sweep_model, sweep_points, progress=progress)}
     paths = []
-    for k in which:
-        if k not in makers:
-            raise ParameterError(f"figure {k!r} is not allowed; allowed: 3, 4, 5")
-        if progress:
-            progress(f"figure {k}")
-        fig = makers[k]()
-        paths += _save(fig, out, f"fig{k}", formats)
-        plt.close(fig)
+    with calls:
+        makers = {3: lambda: figure3(plt), 4: lambda: figure4(plt),
+                  5: lambda: figure5(plt, sweep_model, sweep_points, progress=progress, calls=calls)}
+        for k in which:
+            if progress:
+                progress(f"figure {k}")
+            fig = makers[k]()
+            paths += _save(fig, out, f"fig{k}", formats)
+            plt.close(fig)
     return paths

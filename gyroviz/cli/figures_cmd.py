@@ -18,6 +18,10 @@ def register(sub) -> None:
                    help="model of the Fig. 5 sweep points (default: cubic, the independent check of the "
                         "slow-flow curves, about 2 minutes; slowflow: seconds)")
     p.add_argument("--sweep-points", type=int, default=25, metavar="N", help="sweep points per direction")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="run the Fig. 5 sweeps on this dask scheduler (tcp://host:port)")
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="local Dask cluster size for the Fig. 5 sweeps (default: the cores; 0: one after the "
+                        "other, here)")
     p.add_argument("--format", dest="formats", action="append", choices=("png", "svg"),
                    help="output format (repeatable; default: png and svg)")
     p.set_defaults(func=execute)
@@ -28,7 +32,7 @@ def execute(args) -> int:
 
     paths = make_figures(args.out, formats=tuple(args.formats or ("png", "svg")),
                          which=tuple(args.only or (3, 4, 5)), sweep_model=args.sweep_model,
-                         sweep_points=args.sweep_points,
+                         sweep_points=args.sweep_points, scheduler=args.scheduler, workers=args.workers,
                          progress=lambda msg: print(f"  {msg} ...", file=sys.stderr))
     for path in paths:
         print(path)

@@ -25,7 +25,9 @@ loop, threads, Dask workers on other machines) can run it.
 
 from __future__ import annotations
 
+import json
 import math
+import threading
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from functools import lru_cache
@@ -37,7 +39,7 @@ from gyroviz.core import modulation as mod
 from gyroviz.core.params import PARAM_NAMES, Params, parse_value
 from gyroviz.core.simulate import simulate
 from gyroviz.core.slowflow import integrate_states
-from gyroviz.core.steady import drift, harmonic_envelope, settle_tau
+from gyroviz.core.steady import drift, harmonic_envelope, settle_tau, steady_state
 from gyroviz.errors import GyrovizError, ParameterError
 
 # "c" sets both dampings; omega1 only maps tau to seconds, so it is no study axis
@@ -457,7 +459,9 @@ def transient(p: Params, solver: Solver) -> Transient:
         taus.append(env.tau + offset)
         a1s.append(env.a1)
         a2s.append(env.a2)
-        ss = run.steady_state(min(solver.fit_periods, len(env.tau)), solver.tolerance)
+        # what `run.steady_state` computes, on the envelope already at hand
+        ss = steady_state(run.tau, run.phi, run.theta, p.p, spp, min(solver.fit_periods, len(env.tau)),
+                          solver.tolerance, envelope=env)
         a1, a2, Psi1, Psi2 = ss.a1, ss.a2, ss.Psi1, ss.Psi2
         offset += run.tau[-1]
         tau_e, a1_e, a2_e = np.concatenate(taus), np.concatenate(a1s), np.concatenate(a2s)
@@ -539,6 +543,26 @@ def _basin(spec: StudySpec, index: np.ndarray, out: dict, errors: list) -> None:
         out["basin"][j] = _nearest_stable(p, x, 1e-3 * p.f0 / max(min(p.c1, p.c2), 1e-9), 0.01) if rest else -1
 
 
+_SPECS: dict[str, StudySpec] = {}
+_SPECS_LOCK = threading.Lock()
+
+
+def spec_from_dict(d: dict[str, Any]) -> StudySpec:
+    """`StudySpec.from_dict`, built and checked once per process: a worker receives the study
+    as a plain dict with every batch, and checking every grid point each time (tens of
+    milliseconds for a large grid, under the GIL) would cost more than the batch's work."""
+    key = json.dumps(d, sort_keys=True)
+    with _SPECS_LOCK:
+        spec = _SPECS.get(key)
+    if spec is None:
+        spec = StudySpec.from_dict(d)
+        with _SPECS_LOCK:
+            if len(_SPECS) >= 8:
+                _SPECS.clear()
+            _SPECS[key] = spec
+    return spec
+
+
 def compute_batch(spec: StudySpec | dict, index: Sequence[int] | np.ndarray) -> BatchResult:
     """Every chosen quantity at the flat point indices `index` (ascending).
 
@@ -546,7 +570,7 @@ def compute_batch(spec: StudySpec | dict, index: Sequence[int] | np.ndarray) -> 
     holds the line's first point.
     """
     if isinstance(spec, dict):
-        spec = StudySpec.from_dict(spec)
+        spec = spec_from_dict(spec)
     index = np.asarray(index, dtype=np.int64)
     var = variables(spec)
     L = spec.line_length

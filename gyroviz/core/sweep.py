@@ -30,6 +30,7 @@ from gyroviz.core.results import AmplitudePhase
 from gyroviz.core.simulate import simulate
 from gyroviz.core.slowflow import integrate_states, settle
 from gyroviz.core.steady import fit_harmonic
+from gyroviz.core.study import CLASSES, SETTLED, SETTLING, classify
 from gyroviz.errors import ParameterError
 
 SWEEP_MODELS = ("slowflow", "cubic", "exact")
@@ -58,9 +59,10 @@ class Sweep(AmplitudePhase):
     params : Params
     elapsed_s : float
     classes : ndarray of int
-        Per step 0 settled, 1 still settling (a slow transient the chunk cap cut short: the
-        slow flow from where it stopped comes to rest on a stable state), 2 modulated
-        (it does not: past a Hopf point), as `gyroviz.core.study.classify` decides.
+        Per step 0 settled, 1 still settling (a slow transient: the slow flow from where the
+        step stopped comes to rest on a stable state, but the step had not settled when its
+        run-on ended), 2 modulated (it does not: past a Hopf point), as
+        `gyroviz.core.study.classify` decides at the chunk cap.
 
     `records` (each with the direction), `to_dict` and `plot` (points joined in sweep order)
     come from `gyroviz.core.results.AmplitudePhase`.
@@ -93,8 +95,6 @@ class Sweep(AmplitudePhase):
     def records(self) -> list[dict[str, Any]]:
         """One dict per sigma, in sweep order, with its class (settled, settling, modulated), the
         amplitude ranges of the last chunk and the sweep's direction."""
-        from gyroviz.core.study import CLASSES
-
         cls = self.classes if self.classes is not None else np.where(self.settled, 0, -1)
         return [{**r, "class": CLASSES[k] if k >= 0 else None,
                  "a1_range": [float(r1[0]), float(r1[1])], "a2_range": [float(r2[0]), float(r2[1])],
@@ -154,8 +154,9 @@ def _chunk_tau(params: Params, model: str) -> float:
 
 
 def sweep(params: Params, sigma: ArrayLike, direction: str = "up", model: str = "slowflow", *,
-          chunk_tau: float | None = None, max_chunks: int | None = None, tol: float | None = None, fit_periods: int = 200,
-          samples_per_period: int = 8, rtol: float = 1e-9, atol: float = 1e-14, progress: bool | None = None,
+          chunk_tau: float | None = None, max_chunks: int | None = None, tol: float | None = None, run_on: int = 3,
+          fit_periods: int = 200, samples_per_period: int = 8, rtol: float = 1e-9, atol: float = 1e-14,
+          progress: bool | None = None,
           callback: Callable[[int, float, float, float], None] | None = None) -> Sweep:
     """Sweep sigma quasi-statically over `sigma` in the given direction.
 
@@ -174,6 +175,11 @@ def sweep(params: Params, sigma: ArrayLike, direction: str = "up", model: str = 
         chunk and the changes decay fast enough that the rest is below `tol` too, or after
         `max_chunks` chunks (`settled` is False then). Defaults: tol 1e-3 and 20 chunks for
         the full models, 1e-5 and 60 chunks for the slow flow.
+    run_on : int
+        A step still unsettled after `max_chunks` chunks is classified (`classes`): if it is
+        still settling (the slow flow from where it stopped comes to rest on a stable steady
+        state: a slow transient, typically near a fold) it runs on from where it stopped, up to
+        `run_on` more times `max_chunks` chunks, until it settles; a modulated step does not.
     fit_periods : int
         Full models: drive periods of the harmonic fit at the end of each chunk.
     samples_per_period, rtol, atol
@@ -200,6 +206,8 @@ def sweep(params: Params, sigma: ArrayLike, direction: str = "up", model: str = 
         raise ParameterError(f"tol={tol!r} is not allowed: 0 < tol < 1")
     if not (isinstance(max_chunks, int) and max_chunks >= 1):
         raise ParameterError(f"max_chunks={max_chunks!r} is not allowed: an integer >= 1")
+    if isinstance(run_on, bool) or not (isinstance(run_on, int) and run_on >= 0):
+        raise ParameterError(f"run_on={run_on!r} is not allowed: an integer >= 0")
     s = s if direction == "up" else s[::-1]
     T = _chunk_tau(params, model) if chunk_tau is None else float(chunk_tau)
     if not T > 0:
@@ -210,7 +218,7 @@ def sweep(params: Params, sigma: ArrayLike, direction: str = "up", model: str = 
     state = None
     bar = Progress(f"sweep {direction} ({model})", len(s), enabled=progress)
     for i, sig in enumerate(s):
-        state, row = step(params, sig, state, T, max_chunks, tol, model=model, fit_periods=fit_periods,
+        state, row = step(params, sig, state, T, max_chunks, tol, run_on, model=model, fit_periods=fit_periods,
                           spp=samples_per_period, rtol=rtol, atol=atol)
         out[i] = row
         bar.update(i + 1)
@@ -245,7 +253,7 @@ class _Settling:
         return (len(c) >= 2 and max(c[-2:]) <= self.tol / 3) or (len(c) == 1 and c[0] <= 0.01 * self.tol)
 
 
-def _slow_step(params, sig, state, T, max_chunks, tol, **_):
+def _slow_step(params, sig, state, T, max_chunks, tol, run_on, **_):
     q = mod.coefficients(params, sig)
     if state is None:
         A1, A2 = mod.initial_amplitudes(params.replace(sigma=sig))
@@ -253,48 +261,63 @@ def _slow_step(params, sig, state, T, max_chunks, tol, **_):
     check = _Settling(tol)
     check.update(*map(float, mod.polar(state)[:2]))
     ok = False
-    for k in range(max_chunks):  # noqa: B007  (k, read after the loop, counts the chunks spent)
+    k = 0
+    cls = SETTLING
+    while True:
         last = state
         state = settle(q, state, T)
+        k += 1
         ok = check.update(*map(float, mod.polar(state)[:2]))
         if ok:
             break
+        if k % max_chunks == 0:
+            xs, _states = integrate_states(q, last, np.linspace(0.0, T, 101))
+            a1s, a2s = mod.polar(xs)[:2]
+            cls = _class(params, sig, False, *mod.polar(state), a1s, a2s)
+            if cls != SETTLING or k >= (1 + run_on) * max_chunks:
+                break
     xs, _states = integrate_states(q, last, np.linspace(0.0, T, 101))
     a1s, a2s = mod.polar(xs)[:2]
     a1, a2, P1, P2 = mod.polar(state)
-    cls = _class(params, sig, ok, a1, a2, P1, P2, a1s, a2s)
-    return state, (a1, a2, P1, P2, ok, (k + 1) * T, a1s.min(), a1s.max(), a2s.min(), a2s.max(), cls)
+    return state, (a1, a2, P1, P2, ok, k * T, a1s.min(), a1s.max(), a2s.min(), a2s.max(), SETTLED if ok else cls)
 
 
-def _full_step(params, sig, state, T, max_chunks, tol, *, model, fit_periods, spp, rtol, atol):
+def _full_step(params, sig, state, T, max_chunks, tol, run_on, *, model, fit_periods, spp, rtol, atol):
     p = 1.0 + sig
     period = 2 * math.pi / p
     n_periods = max(math.ceil(T / period), 2 * fit_periods)
     check = _Settling(tol)
     ok = False
     spent = 0.0
-    for _k in range(max_chunks):
+    k = 0
+    cls = SETTLING
+    while True:
         init = params.replace(sigma=sig) if state is None else params.replace(
             sigma=sig, phi0=state[0], dphi0=state[1], theta0=state[2], dtheta0=state[3])
         run = simulate(init, n_periods * period, model=model, samples_per_period=spp, rtol=rtol, atol=atol,
                        progress=False)
         state = np.array([run.phi[-1], run.dphi[-1], run.theta[-1], run.dtheta[-1]])
         spent += run.tau[-1]
+        k += 1
         sel = slice(len(run.tau) - fit_periods * spp, None)   # whole periods: no harmonic leaks into the fit
         a1, P1 = fit_harmonic(run.tau[sel], run.phi[sel], p)
         a2, P2 = fit_harmonic(run.tau[sel], run.theta[sel], p)
         ok = check.update(a1, a2)
         if ok:
             break
+        if k % max_chunks == 0:
+            # the chunk cap: a slow transient runs on from here, a modulated step stops
+            env = run.envelope()
+            cls = _class(params, sig, False, a1, a2, P1, P2, env.a1, env.a2)
+            if cls != SETTLING or k >= (1 + run_on) * max_chunks:
+                break
     env = run.envelope()
-    cls = _class(params, sig, ok, a1, a2, P1, P2, env.a1, env.a2)
-    return state, (a1, a2, P1, P2, ok, spent, env.a1.min(), env.a1.max(), env.a2.min(), env.a2.max(), cls)
+    return state, (a1, a2, P1, P2, ok, spent, env.a1.min(), env.a1.max(), env.a2.min(), env.a2.max(),
+                   SETTLED if ok else cls)
 
 
 def _class(params, sig, ok, a1, a2, P1, P2, env_a1, env_a2) -> int:
     """Settled, or for a step that did not settle: still settling or modulated."""
-    from gyroviz.core.study import SETTLED, SETTLING, classify
-
     if ok:
         return SETTLED
     cls, _ = classify(params.replace(sigma=sig), a1, a2, P1, P2, env_a1, env_a2)

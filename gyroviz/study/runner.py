@@ -3,9 +3,7 @@ in a plain loop, with the results written to the store as each batch arrives."""
 
 from __future__ import annotations
 
-import logging
 import math
-import os
 import sys
 import threading
 import time
@@ -16,18 +14,14 @@ from typing import TextIO
 
 import numpy as np
 
+from gyroviz.core.parallel import DEFAULT_PROCESSES, close, connect  # noqa: F401  (the one local cluster)
 from gyroviz.core.study import StudySpec, compute_batch, cost
-from gyroviz.errors import ParameterError
 from gyroviz.study.store import Store, fmt_duration
 
-# Default local cluster, chosen from benchmarks/bench_study.py: the compiled integrator
-# releases the GIL, so one process with a thread per core serves full-model points as well
-# as one process per core, and it starts in a fraction of the time.
-DEFAULT_PROCESSES = False
 TASK_SECONDS = 2.0  # aimed length of one task: the per-task overhead (~ms) stays well below 1 %
 TASKS_PER_THREAD = 4  # and enough tasks to balance the load at the end
+TAIL_SHARE = 2  # a task holds at most 1/(TAIL_SHARE * threads) of the points left: single points last
 FLUSH_SECONDS = 1.0  # results arriving within this are written together (a write costs ~10 ms)
-CONNECT_TIMEOUT = 5.0
 
 
 @dataclass
@@ -45,9 +39,14 @@ class StudyResult:
     dashboard: str = ""
 
 
-def batches(spec: StudySpec, pending: np.ndarray, points: int) -> list[np.ndarray]:
-    """The pending points cut into runs of `points`; a study of steady states alone is cut
-    into whole sigma lines (one vectorised branch computation each)."""
+def batches(spec: StudySpec, pending: np.ndarray, points: int, threads: int = 1) -> list[np.ndarray]:
+    """The pending points cut into tasks of at most `points`, shrinking towards the end.
+
+    Each task takes at most 1 / (TAIL_SHARE * threads) of the points still left after it
+    (guided self-scheduling), so the last tasks are single points and no thread waits long
+    for another's last batch; Dask runs them in the order given. A study of steady states
+    alone is cut into whole sigma lines (one vectorised branch computation each).
+    """
     if len(pending) == 0:
         return []
     L = spec.line_length
@@ -56,11 +55,16 @@ def batches(spec: StudySpec, pending: np.ndarray, points: int) -> list[np.ndarra
         per_line = np.split(pending, np.flatnonzero(np.diff(lines)) + 1)
         k = max(1, round(points / L))
         return [np.concatenate(per_line[i:i + k]) for i in range(0, len(per_line), k)]
-    return [pending[i:i + points] for i in range(0, len(pending), max(1, points))]
+    out, i, n = [], 0, len(pending)
+    while i < n:
+        size = max(1, min(points, math.ceil((n - i) / (TAIL_SHARE * max(threads, 1)))))
+        out.append(pending[i:i + size])
+        i += size
+    return out
 
 
 def batch_points(spec: StudySpec, n_pending: int, threads: int) -> int:
-    """Points per task: about TASK_SECONDS of work, and at least TASKS_PER_THREAD tasks per thread."""
+    """Largest points per task: about TASK_SECONDS of work, and at least TASKS_PER_THREAD tasks per thread."""
     by_time = max(1, int(TASK_SECONDS / max(cost(spec), 1e-6)))
     by_balance = max(1, math.ceil(n_pending / (TASKS_PER_THREAD * max(threads, 1))))
     return max(1, min(by_time, by_balance))
@@ -120,33 +124,6 @@ class Progress:
                 self.stream.flush()
 
 
-def connect(scheduler: str | None, workers: int | None = None, processes: bool | None = None):
-    """A dask.distributed Client: on `scheduler`, or on a new local cluster of `workers`
-    (default: the machine's cores) threads in one process, or processes."""
-    try:
-        from distributed import Client, LocalCluster
-    except ImportError:
-        raise ParameterError("--scheduler and the local Dask cluster need the 'study' extra "
-                             "(pip install 'gyroviz[study]'); or use --workers 0 for a plain loop") from None
-    if scheduler:
-        try:
-            return Client(scheduler, timeout=CONNECT_TIMEOUT)
-        except (OSError, TimeoutError, ValueError) as exc:
-            reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-            raise ParameterError(f"--scheduler {scheduler!r} cannot be reached within {CONNECT_TIMEOUT:g} s "
-                                 f"({reason}); give the address of a running dask scheduler, "
-                                 "e.g. tcp://host:8786") from None
-    n = workers or os.cpu_count() or 1
-    processes = DEFAULT_PROCESSES if processes is None else processes
-    logging.getLogger("distributed").setLevel(logging.ERROR)
-    dashboard = "127.0.0.1:0"  # a free port (its pages need bokeh; without it none is shown)
-    # threads: one in-process worker (inproc transport); processes: one per core on loopback
-    extra = {"host": "127.0.0.1"} if processes else {}
-    cluster = LocalCluster(n_workers=n if processes else 1, threads_per_worker=1 if processes else n,
-                           processes=processes, dashboard_address=dashboard, silence_logs=logging.ERROR, **extra)
-    return Client(cluster)
-
-
 def run_study(spec: StudySpec, out: str | Path, *, scheduler: str | None = None, workers: int | None = None,
               processes: bool | None = None, client=None, points_per_task: int | None = None,
               progress: bool = True, stream: TextIO | None = None,
@@ -192,7 +169,7 @@ def run_study(spec: StudySpec, out: str | Path, *, scheduler: str | None = None,
         if _has_dashboard(client) and (scheduler or _bokeh()):
             dashboard = getattr(client, "dashboard_link", "") or ""
     bp = points_per_task or batch_points(spec, len(pending), n_threads)
-    work = batches(spec, pending, bp)
+    work = batches(spec, pending, bp, n_threads)
     bar = Progress(total, int(store.done.sum()), stream, enabled=progress)
     if dashboard and progress:
         bar.stream.write(f"study: Dask dashboard at {dashboard}\n")
@@ -214,10 +191,7 @@ def run_study(spec: StudySpec, out: str | Path, *, scheduler: str | None = None,
         sink.flush()  # what has arrived is kept, also on Ctrl-C or a failed batch
         bar.close()
         if own and client is not None:
-            cluster = getattr(client, "cluster", None)
-            client.close()
-            if cluster is not None and scheduler is None:
-                cluster.close()
+            close(client, scheduler)
     return StudyResult(store.path, computed, int(store.done.sum()), total, time.perf_counter() - t0,
                        n_threads, errors, dashboard)
 
