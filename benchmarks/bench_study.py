@@ -27,6 +27,7 @@ import shutil
 import statistics
 import tempfile
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -144,6 +145,13 @@ def main(argv: list[str] | None = None) -> None:
     load = Load()
     runs = 0
 
+    cpu: dict[str, list[float]] = {"loop": [], "pool-2": []}
+
+    def point(name: str, i: int) -> None:
+        t0 = time.thread_time()
+        compute_batch(spec, [i])
+        cpu[name].append(time.thread_time() - t0)  # list.append is atomic
+
     def timed(name: str) -> tuple[float, float]:
         nonlocal runs
         runs += 1
@@ -152,7 +160,10 @@ def main(argv: list[str] | None = None) -> None:
         t0 = time.perf_counter()
         if name == "loop":
             for i in idx:
-                compute_batch(spec, [int(i)])
+                point(name, int(i))
+        elif name == "pool-2":  # no Dask, no store: the best any executor can do on these cores
+            with ThreadPoolExecutor(2) as pool:
+                list(pool.map(lambda i: point(name, int(i)), idx))
         elif name == "runner-loop":
             run_study(spec, out, workers=0, progress=False)
         else:
@@ -162,7 +173,7 @@ def main(argv: list[str] | None = None) -> None:
         shutil.rmtree(out, ignore_errors=True)
         return dt, other
 
-    names = ["loop", "runner-loop", "threads-1", "threads-2", "processes-1", "processes-2"]
+    names = ["loop", "pool-2", "runner-loop", "threads-1", "threads-2", "processes-1", "processes-2"]
     times: dict[str, list[float]] = {k: [] for k in names}
     others: dict[str, list[float]] = {k: [] for k in names}
     for r in range(args.rounds):
@@ -194,6 +205,11 @@ def main(argv: list[str] | None = None) -> None:
               f"goal >= {SPEEDUP_GOAL}x: {verdict(sp >= SPEEDUP_GOAL)}), overhead of 1 worker vs the loop "
               f"{100 * ov:+.1f} % (goal <= {100 * OVERHEAD_GOAL:.0f} %: {verdict(ov <= OVERHEAD_GOAL)}), "
               f"start-up {startup[mode + '-1']:.2f} s / {startup[mode + '-2']:.2f} s")
+    alone, both = statistics.median(cpu["loop"]), statistics.median(cpu["pool-2"])
+    print(f"CPU time per point alone {1e3 * alone:.1f} ms, two at once (pool-2) {1e3 * both:.1f} ms "
+          f"({100 * (both / alone - 1):+.1f} %): the cores slow each other down by that much, which bounds any "
+          f"2-worker speed-up here by {2 * alone / both:.2f}x; pool-2 (plain threads, no Dask) reached "
+          f"{med['loop'] / med['pool-2']:.2f}x")
     print(f"store (Zarr writes) overhead: {100 * (med['runner-loop'] / med['loop'] - 1):+.1f} %")
     print(f"other processes used up to {busy:.2f} cores (median per configuration) during the timings"
           + (": the machine was busy, so the speed-ups are not this machine's (rerun it on a quiet one)"

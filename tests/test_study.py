@@ -274,3 +274,36 @@ def test_critical_damping_and_intervals_on_a_made_up_map():
     assert critical_damping(ds) == 4.0  # folds at c = 3 though no grid sigma caught them
     assert critical_damping(ds.drop_vars("n_folds")) == 3.0
     assert critical_damping(ds.assign(n_folds=("c", np.array([4, 2, 2, 2])))) is None
+
+
+def test_per_period_envelope_against_the_direct_projection():
+    from gyroviz.core.steady import harmonic_envelope
+
+    p, n, m = 1.0 - 7.3e-5, 8, 500
+    tau = np.arange(m * n + 1) * (2 * np.pi / p / n) + 1234.5   # simulate's grid, shifted
+    # a constant first harmonic: the closed form
+    a, Psi = 3.2e-3, 2.9
+    phi = a * np.cos(p * tau - Psi) + 1e-4 * np.cos(3 * p * tau) + 2e-5
+    rng = np.random.default_rng(7)
+    theta = rng.standard_normal(len(tau))
+    env = harmonic_envelope(tau, phi, theta, p, n)
+    assert len(env.a1) == m
+    np.testing.assert_allclose(env.a1, a, rtol=1e-11)
+    np.testing.assert_allclose(np.angle(np.exp(1j * (env.Psi1 - Psi))), 0.0, atol=1e-10)
+    # any signal: the mean of x e^{-i p tau} over each period, sample by sample
+    blocks = theta[: m * n].reshape(m, n) * np.exp(-1j * p * tau[: m * n].reshape(m, n))
+    A = blocks.mean(axis=1)
+    np.testing.assert_allclose(env.a2, 2 * np.abs(A), rtol=1e-10)
+    np.testing.assert_allclose(np.angle(np.exp(1j * (env.Psi2 + np.angle(A)))), 0.0, atol=1e-9)
+    np.testing.assert_allclose(env.tau, tau[: m * n: n] + np.pi / p, rtol=1e-15)
+
+
+def test_guided_batches_cover_every_point_once_and_end_small():
+    from gyroviz.study.runner import batches
+
+    spec = StudySpec(SMALL, (parse_axis("sigma=-1e-4:1e-4:50"), parse_axis("c=3e-5:5e-5:2")), ("transient",))
+    pending = np.arange(3, 100)
+    work = batches(spec, pending, 10, threads=2)
+    np.testing.assert_array_equal(np.concatenate(work), pending)
+    sizes = [len(w) for w in work]
+    assert max(sizes) == 10 and sizes == sorted(sizes, reverse=True) and sizes[-4:] == [1, 1, 1, 1]

@@ -115,3 +115,92 @@ def test_on_state_starts_the_full_model_on_the_steady_state():
     ss = run.steady_state(periods=200)
     assert ss.a1 == pytest.approx(b.a1[0], rel=2e-3) and ss.a2 == pytest.approx(b.a2[0], rel=2e-3)
     assert run.envelope().a1[0] == pytest.approx(b.a1[0], rel=2e-3)   # no transient from rest
+
+
+@pytest.mark.slow
+def test_a_slow_transient_runs_on_and_a_modulation_does_not():
+    # sigma = -6e-5 (between the Hopf points, no stable state): modulated whatever the run-on;
+    # the next two steps start from that modulated motion and creep to their one stable state
+    # slower than the chunk cap allows: still settling when cut, settled on the branch when run on
+    p = preset("paper-small-damping")
+    sigma = np.array([-6e-5, -4.5e-5, -3e-5])
+    b = frequency_response(p, sigma, backbone=False)
+    assert not b.stable[b.sigma == sigma[0]].any()
+    assert all(b.stable[b.sigma == s].sum() == 1 for s in sigma[1:])
+    cut = sweep(p, sigma, "up", "cubic", run_on=0)
+    assert [r["class"] for r in cut.records()] == ["modulated", "settling", "settling"]
+    on = sweep(p, sigma, "up", "cubic", run_on=3)
+    rec = on.records()
+    assert [r["class"] for r in rec] == ["modulated", "settled", "settled"]
+    assert on.settled.tolist() == [False, True, True] and np.all(on.tau[1:] > cut.tau[1:])
+    # the first step is the same motion in both (a modulation is not run on)
+    assert on.a1[0] == cut.a1[0] and on.tau[0] == cut.tau[0]
+    # run on, the steps end on the branches' stable state (the slow flow, an independent model)
+    for r in rec[1:]:
+        k, d = _which(b, r["sigma"], r["a1"], r["a2"])
+        assert b.stable[k] and d < 2e-3, (r, d)
+    # the modulated step's amplitude range over the last chunk is wide, the settled ones' narrow
+    assert rec[0]["a1_range"][1] - rec[0]["a1_range"][0] > 0.1 * rec[0]["a1"]
+    assert all(r["a1_range"][1] - r["a1_range"][0] < 2e-3 * r["a1"] for r in rec[1:])
+
+
+def test_sweep_json_and_csv_carry_the_class_and_the_ranges(tmp_path, capsys):
+    import csv
+    import json
+
+    from gyroviz.cli import main
+
+    csv_path = tmp_path / "s.csv"
+    assert main(["sweep", "--preset", "paper-small-damping", "--points", "11", "--direction", "up", "--json",
+                 "--csv", str(csv_path)]) == 0
+    out = json.loads(capsys.readouterr().out)
+    pts = out["points"]
+    b = frequency_response(preset("paper-small-damping"), np.array([q["sigma"] for q in pts]), backbone=False)
+    for q in pts:
+        assert q["class"] in ("settled", "settling", "modulated")
+        assert q["a1_range"][0] <= q["a1"] * (1 + 1e-9) and q["a1"] <= q["a1_range"][1] * (1 + 1e-9)
+        if not b.stable[b.sigma == q["sigma"]].any():  # nothing stable to settle on
+            assert q["class"] == "modulated"
+    assert any(q["class"] == "modulated" for q in pts)
+    rows = list(csv.DictReader(csv_path.open()))
+    assert [r["class"] for r in rows] == [q["class"] for q in pts]
+    assert [float(r["a1_max"]) for r in rows] == [q["a1_range"][1] for q in pts]
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--run-on", "-1"], "--run-on -1 is not allowed"),
+    (["--workers", "-2", "--model", "cubic"], "--workers -2 is not allowed"),
+])
+def test_bad_sweep_options_get_one_line(argv, message, capsys):
+    from gyroviz.cli import main
+
+    code = main(["sweep", "--points", "3", *argv])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and message in err[0], err
+
+
+@pytest.mark.slow
+def test_the_default_cubic_sweep_tells_modulation_from_slow_transients():
+    # `gyroviz sweep --preset paper-small-damping --model cubic` (41 sigma, both ways): each class
+    # against the slow flow's branches at the state the full model reached: modulated exactly
+    # where the nearest steady state is unstable (past a Hopf point) or there is none nearby;
+    # every other step settles on a stable state, the slow ones after running on past the cap
+    from gyroviz.core.parallel import run_threads
+
+    p = preset("paper-small-damping")
+    sigma = np.linspace(-3e-4, 3e-4, 41)
+    b = frequency_response(p, sigma, backbone=False)
+    sweeps = run_threads([lambda d=d: sweep(p, sigma, d, "cubic", progress=False) for d in ("up", "down")])
+    cap = 20 * (1 / 2.2e-5)
+    classes, ran_on = [], 0
+    for sw in sweeps:
+        for r in sw.records():
+            k, d = _which(b, r["sigma"], r["a1"], r["a2"])
+            classes.append(r["class"])
+            if r["class"] == "modulated":
+                assert not (b.stable[k] and d < 1e-2), (r, d)
+                assert r["a1_range"][1] - r["a1_range"][0] > 0.02 * r["a1"]
+            else:
+                assert r["class"] == "settled" and b.stable[k] and d < 2e-3, (r, d)
+                ran_on += r["tau"] > cap * 1.01
+    assert classes.count("modulated") == 3 and ran_on == 8
