@@ -93,7 +93,7 @@ class Calls:
         if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 0):
             raise ParameterError(f"--workers {workers!r} is not allowed: 0 (here, one after another) or more")
         self.scheduler, self.workers, self.processes = scheduler, workers, processes
-        self.client = None
+        self.client: Any = None
 
     def __enter__(self) -> Calls:
         return self

@@ -150,7 +150,8 @@ def settling_map(ds, path: Path, dpi: int = 110) -> Path:
     for code, marker, colour in ((1, "o", "#ff7f0e"), (2, "x", "#d62728"), (3, "s", "k")):
         sel = cls == code
         if sel.any():
-            ax.scatter(X[sel], Y[sel], marker=marker, s=22, color=colour, label=f"{CLASSES[code]} ({int(sel.sum())})")
+            name = "still settling when the run-on ended" if code == 1 else CLASSES[code]
+            ax.scatter(X[sel], Y[sel], marker=marker, s=22, color=colour, label=f"{name} ({int(sel.sum())})")
     if (cls > 0).any():
         ax.legend(loc="upper right", fontsize=8, framealpha=0.9)
     ax.set_title(_title(ds, "Settling time of the full model from rest"), fontsize=10)
