@@ -152,7 +152,7 @@ def main(argv: list[str] | None = None) -> None:
         compute_batch(spec, [i])
         cpu[name].append(time.thread_time() - t0)  # list.append is atomic
 
-    def timed(name: str) -> tuple[float, float]:
+    def timed(name: str) -> tuple[float, float, float]:
         nonlocal runs
         runs += 1
         out = tmp / f"r{runs}.zarr"
@@ -169,18 +169,20 @@ def main(argv: list[str] | None = None) -> None:
         else:
             run_study(spec, out, client=clients[name], progress=False)
         dt = time.perf_counter() - t0
-        other = Load.others(before, load.sample()) / dt
+        after = load.sample()
         shutil.rmtree(out, ignore_errors=True)
-        return dt, other
+        return dt, Load.others(before, after) / dt, after[1] - before[1]
 
     names = ["loop", "pool-2", "runner-loop", "threads-1", "threads-2", "processes-1", "processes-2"]
     times: dict[str, list[float]] = {k: [] for k in names}
     others: dict[str, list[float]] = {k: [] for k in names}
+    ours: dict[str, list[float]] = {k: [] for k in names}
     for r in range(args.rounds):
         for name in (names if r % 2 == 0 else names[::-1]):
-            dt, other = timed(name)
+            dt, other, mine = timed(name)
             times[name].append(dt)
             others[name].append(other)
+            ours[name].append(mine)
     for c in clients.values():
         cl = c.cluster
         c.close()
@@ -192,19 +194,29 @@ def main(argv: list[str] | None = None) -> None:
     print(f"per point (thread CPU time, whatever the load): {1e3 * whole:.1f} ms, of which {1e3 * inside:.1f} ms in "
           f"compiled code without the GIL (integrator, envelope) and {1e3 * (whole - inside):.2f} ms outside "
           f"({100 * serial:.1f} %); Amdahl bound for 2 threads: {1 / (serial + (1 - serial) / 2):.2f}x")
-    print(f"{'configuration':>14}  {'median s':>9}  {'points/s':>9}  {'vs loop':>8}  {'others':>7}  runs (s)")
+    cpu_med = {k: statistics.median(v) for k, v in ours.items()}
+    print(f"{'configuration':>14}  {'median s':>9}  {'points/s':>9}  {'vs loop':>8}  {'CPU s':>6}  {'others':>7}  runs (s)")
     for k in names:
-        print(f"{k:>14}  {med[k]:9.3f}  {n / med[k]:9.3f}  {med['loop'] / med[k]:7.2f}x  "
+        print(f"{k:>14}  {med[k]:9.3f}  {n / med[k]:9.3f}  {med['loop'] / med[k]:7.2f}x  {cpu_med[k]:6.2f}  "
               f"{statistics.median(others[k]):6.2f}c  " + " ".join(f"{t:.2f}" for t in times[k]))
+    print("(CPU s: CPU time of this process and its workers, whatever the load; others: cores other "
+          "processes used meanwhile)")
     busy = max(statistics.median(v) for v in others.values())
     for mode in ("threads", "processes"):
         sp = med[f"{mode}-1"] / med[f"{mode}-2"]
         sp_rounds = statistics.median(a / b for a, b in zip(times[f"{mode}-1"], times[f"{mode}-2"]))
+        # the round in which other processes took least from this pair
+        busy_r = [max(a, b) for a, b in zip(others[f"{mode}-1"], others[f"{mode}-2"])]
+        q = int(np.argmin(busy_r))
+        sp_quiet = times[f"{mode}-1"][q] / times[f"{mode}-2"][q]
         ov = med[f"{mode}-1"] / med["loop"] - 1
-        print(f"{mode:>10}: speed-up 2 vs 1 worker {sp:.2f}x (median of the rounds' ratios {sp_rounds:.2f}x; "
+        print(f"{mode:>10}: speed-up 2 vs 1 worker {sp:.2f}x (median of the rounds' ratios {sp_rounds:.2f}x, "
+              f"{sp_quiet:.2f}x in the quietest round, others {busy_r[q]:.2f} cores; "
               f"goal >= {SPEEDUP_GOAL}x: {verdict(sp >= SPEEDUP_GOAL)}), overhead of 1 worker vs the loop "
               f"{100 * ov:+.1f} % (goal <= {100 * OVERHEAD_GOAL:.0f} %: {verdict(ov <= OVERHEAD_GOAL)}), "
-              f"start-up {startup[mode + '-1']:.2f} s / {startup[mode + '-2']:.2f} s")
+              f"start-up {startup[mode + '-1']:.2f} s / {startup[mode + '-2']:.2f} s; CPU time against the loop "
+              f"{100 * (cpu_med[mode + '-1'] / cpu_med['loop'] - 1):+.1f} % (1 worker), "
+              f"{100 * (cpu_med[mode + '-2'] / cpu_med['loop'] - 1):+.1f} % (2)")
     alone, both = statistics.median(cpu["loop"]), statistics.median(cpu["pool-2"])
     print(f"CPU time per point alone {1e3 * alone:.1f} ms, two at once (pool-2) {1e3 * both:.1f} ms "
           f"({100 * (both / alone - 1):+.1f} %): the cores slow each other down by that much, which bounds any "
