@@ -35,6 +35,7 @@ import psutil
 
 import gyroviz
 from gyroviz.core import dop853, steady
+from gyroviz.core.parallel import connect
 from gyroviz.core.study import Solver, StudySpec, compute_batch, parse_axis
 from gyroviz.study.runner import run_study
 
@@ -116,8 +117,6 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--tau-end", type=float, default=2e5)
     ap.add_argument("--rounds", type=int, default=3)
     args = ap.parse_args(argv)
-    from distributed import Client, LocalCluster
-
     logging.getLogger("distributed").setLevel(logging.ERROR)
     spec = make_spec(args.points, args.tau_end)
     n = spec.npoints
@@ -134,10 +133,7 @@ def main(argv: list[str] | None = None) -> None:
     for name, procs, k in (("threads-1", False, 1), ("threads-2", False, 2), ("processes-1", True, 1),
                            ("processes-2", True, 2)):
         t0 = time.perf_counter()
-        extra = {"host": "127.0.0.1"} if procs else {}
-        cl = LocalCluster(n_workers=k if procs else 1, threads_per_worker=1 if procs else k, processes=procs,
-                          dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR, **extra)
-        c = Client(cl)
+        c = connect(None, k, procs)  # the local cluster `gyroviz study` starts
         c.run(lambda: compute_batch(spec.to_dict(), [0]) and None)  # warm every worker
         startup[name] = time.perf_counter() - t0
         clients[name] = c

@@ -65,8 +65,14 @@ def connect(scheduler: str | None, workers: int | None = None, processes: bool |
     dashboard = "127.0.0.1:0"  # a free port (its pages need bokeh; without it none is shown)
     # threads: one in-process worker (inproc transport); processes: one per core on loopback
     extra = {"host": "127.0.0.1"} if processes else {}
-    cluster = LocalCluster(n_workers=n if processes else 1, threads_per_worker=1 if processes else n,
-                           processes=processes, dashboard_address=dashboard, silence_logs=logging.ERROR, **extra)
+    import dask
+
+    # no statistical profiler in the workers: it samples every thread's stack every 10 ms under
+    # the GIL, for a dashboard page few look at (measured: a third of an idle cluster's CPU)
+    with dask.config.set({"distributed.worker.profile.enabled": False}):
+        cluster = LocalCluster(n_workers=n if processes else 1, threads_per_worker=1 if processes else n,
+                               processes=processes, dashboard_address=dashboard, silence_logs=logging.ERROR,
+                               **extra)
     return Client(cluster)
 
 
