@@ -117,3 +117,27 @@ def test_a_worker_killed_mid_study(cluster, tmp_path):
     ref = compute_batch(spec, np.arange(spec.npoints))
     for k in QUANTITIES:
         np.testing.assert_array_equal(ds[k].values.ravel(), ref.point[k])
+
+
+def test_a_sweep_through_scheduler(cluster):
+    # both directions of a full-model sweep as tasks on the cluster: the same numbers as here
+    from distributed import Client
+
+    from gyroviz.core.sweep import sweep
+
+    address, _ = cluster
+    p = gyroviz.preset("paper-small-damping")
+    args = [sys.executable, "-m", "gyroviz", "sweep", "--preset", "paper-small-damping", "--model", "cubic",
+            "--sigma-min", "1e-4", "--sigma-max", "2e-4", "--points", "2", "--max-chunks", "2", "--run-on", "0",
+            "--scheduler", address, "--json"]
+    r = subprocess.run(args, env={**os.environ, "PYTHONPATH": str(ROOT)}, capture_output=True, text=True,
+                       timeout=600)
+    assert r.returncode == 0, r.stderr
+    got = json.loads(r.stdout)["points"]
+    want = [rec for d in ("up", "down")
+            for rec in sweep(p, np.array([1e-4, 2e-4]), d, "cubic", max_chunks=2, run_on=0, rtol=1e-9).records()]
+    assert [(q["direction"], q["sigma"], q["a1"], q["a2"], q["class"]) for q in got] == \
+        [(q["direction"], q["sigma"], q["a1"], q["a2"], q["class"]) for q in want]
+    with Client(address, timeout=30) as c:  # the scheduler did run them
+        prefixes = c.run_on_scheduler(lambda dask_scheduler: list(dask_scheduler.task_prefixes))
+    assert any("partial" in k or "sweep" in k for k in prefixes), prefixes

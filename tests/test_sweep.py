@@ -64,7 +64,7 @@ def test_full_model_steps_carry_the_state_with_a_continuous_drive():
     # two sweep steps at one sigma must equal one run twice as long
     p = preset("paper").replace(sigma=3e-5)
     n = 2000
-    sw = sweep(p, [p.sigma, p.sigma], "up", "cubic", chunk_tau=n * p.drive_period, max_chunks=1,
+    sw = sweep(p, [p.sigma, p.sigma], "up", "cubic", chunk_tau=n * p.drive_period, max_chunks=1, run_on=0,
                rtol=1e-10, samples_per_period=16)
     run = simulate(p, 2 * n * p.drive_period, rtol=1e-10, samples_per_period=16)
     sel = slice(len(run.tau) - 200 * 16, None)   # whole periods, as the sweep fits

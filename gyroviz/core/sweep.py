@@ -172,9 +172,9 @@ def sweep(params: Params, sigma: ArrayLike, direction: str = "up", model: str = 
     chunk_tau : float, optional
         Settling is checked every `chunk_tau` (default 1/min(c1, c2), 4/min(c1, c2) for the
         slow flow); a step ends when a1 and a2 change by less than `tol` (relative) over a
-        chunk and the changes decay fast enough that the rest is below `tol` too, or after
-        `max_chunks` chunks (`settled` is False then). Defaults: tol 1e-3 and 20 chunks for
-        the full models, 1e-5 and 60 chunks for the slow flow.
+        chunk and the changes decay fast enough that the rest is below `tol` too (`settled`),
+        or at the cap of `max_chunks` chunks unless it runs on (see `run_on`). Defaults: tol
+        1e-3 and 20 chunks for the full models, 1e-5 and 60 chunks for the slow flow.
     run_on : int
         A step still unsettled after `max_chunks` chunks is classified (`classes`): if it is
         still settling (the slow flow from where it stopped comes to rest on a stable steady
