@@ -34,7 +34,7 @@ import numpy as np
 import psutil
 
 import gyroviz
-from gyroviz.core import dop853, steady
+from gyroviz.core import dop853, period_projection
 from gyroviz.core.parallel import connect
 from gyroviz.core.study import Solver, StudySpec, compute_batch, parse_axis
 from gyroviz.study.runner import run_study
@@ -55,7 +55,7 @@ def cpu_split(spec: StudySpec, points: int) -> tuple[float, float]:
     """Thread CPU seconds per point in all, and inside the compiled code that runs without the
     GIL (the integrator and the per-period envelope)."""
     inside = [0.0]
-    patched = [(dop853, "integrate"), (steady, "_per_period")]
+    patched = [(dop853, "integrate"), (period_projection, "project")]
     real = [getattr(m, name) for m, name in patched]
 
     def timing(fn):

@@ -17,7 +17,6 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
-from numba import njit
 
 from gyroviz.core.checks import is_whole
 from gyroviz.core.periods import whole_periods
@@ -113,40 +112,6 @@ def fit_harmonic(tau: np.ndarray, x: np.ndarray, p: float) -> tuple[float, float
     return float(math.hypot(ca, sa)), float(math.atan2(sa, ca))
 
 
-@njit(cache=True, nogil=True)
-def _per_period(tau, phi, theta, p, n, m, out):  # pragma: no cover  (compiled)
-    """out[0..3] = a1, a2, Psi1, Psi2 of each of the m whole periods of n samples.
-
-    The phase factor e^{-i p tau} is split as e^{-i p tau_0} e^{-i p (tau - tau_0)}: on the
-    uniform grid the second repeats from period to period, so only one sine and cosine per
-    period are evaluated, not one per sample. Compiled without the GIL, so study points
-    post-process on every thread at once.
-    """
-    c = np.empty(n)
-    s = np.empty(n)
-    for j in range(n):
-        d = p * (tau[j] - tau[0])
-        c[j] = math.cos(d)
-        s[j] = math.sin(d)
-    for k in range(m):
-        b = k * n
-        r1 = i1 = r2 = i2 = 0.0
-        for j in range(n):
-            r1 += phi[b + j] * c[j]
-            i1 -= phi[b + j] * s[j]
-            r2 += theta[b + j] * c[j]
-            i2 -= theta[b + j] * s[j]
-        t0 = p * tau[b]
-        ct, st = math.cos(t0), -math.sin(t0)
-        # A = (r + i im) (ct + i st) / n, the mean of x e^{-i p tau} over the period
-        a_re, a_im = (r1 * ct - i1 * st) / n, (r1 * st + i1 * ct) / n
-        out[0, k] = 2.0 * math.hypot(a_re, a_im)
-        out[2, k] = -math.atan2(a_im, a_re)
-        a_re, a_im = (r2 * ct - i2 * st) / n, (r2 * st + i2 * ct) / n
-        out[1, k] = 2.0 * math.hypot(a_re, a_im)
-        out[3, k] = -math.atan2(a_im, a_re)
-
-
 def harmonic_envelope(tau: np.ndarray, phi: np.ndarray, theta: np.ndarray, p: float,
                       samples_per_period: int) -> HarmonicEnvelope:
     """Per-period first-harmonic amplitudes of phi and theta on a grid of `samples_per_period`
@@ -157,8 +122,10 @@ def harmonic_envelope(tau: np.ndarray, phi: np.ndarray, theta: np.ndarray, p: fl
         empty = np.empty(0)
         return HarmonicEnvelope(empty, empty, empty, empty, empty)
     # exactly one period per block, so the bin-1 projection is an exact harmonic fit
+    from gyroviz.core import period_projection  # numba: not on `import gyroviz`
+
     out = np.empty((4, m))
-    _per_period(np.ascontiguousarray(tau, dtype=np.float64), np.ascontiguousarray(phi, dtype=np.float64),
+    period_projection.project(np.ascontiguousarray(tau, dtype=np.float64), np.ascontiguousarray(phi, dtype=np.float64),
                 np.ascontiguousarray(theta, dtype=np.float64), float(p), int(n), int(m), out)
     mid = np.asarray(tau)[: m * n: n] + 0.5 * (2.0 * math.pi / p)
     return HarmonicEnvelope(mid, out[0], out[1], out[2], out[3])
