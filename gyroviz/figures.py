@@ -172,6 +172,7 @@ def _figure5(plt, sweeps, sweep_model, sw_sigma, grid, sigma, progress, calls):
     from gyroviz.presets import preset
 
     fig, axes = plt.subplots(1, 2, figsize=(9.0, 3.9), sharex=True)
+    any_cut = False
     for name, color in (("paper-small-damping", GREY), ("paper-large-damping", BLACK)):
         params = preset(name)
         b = frequency_response(params, grid)
@@ -205,6 +206,7 @@ def _figure5(plt, sweeps, sweep_model, sw_sigma, grid, sigma, progress, calls):
                 cut = sw.classes == SETTLING
                 if cut.any():
                     ax.plot(sw.sigma[cut], a[cut], marker, color=color, ms=4, mew=0.9)
+                    any_cut = True
                 if mod.any():
                     ax.vlines(sw.sigma[mod], rng[mod, 0], rng[mod, 1], color=color, lw=0.9, alpha=0.7)
     h = [plt.Line2D([], [], color=GREY, lw=1.4, label="c = 2.2e-5"),
@@ -215,8 +217,9 @@ def _figure5(plt, sweeps, sweep_model, sw_sigma, grid, sigma, progress, calls):
          plt.Line2D([], [], ls="", marker="^", mfc="none", color="0.3", label=f"up-sweep ({sweep_model})"),
          plt.Line2D([], [], ls="", marker="v", mfc="none", color="0.3", label=f"down-sweep ({sweep_model})"),
          plt.Line2D([], [], ls="", marker="s", mfc="none", color="0.3", ms=4, label="sweep started on a branch"),
-         plt.Line2D([], [], color="0.3", lw=0.9, label="modulated: amplitude range"),
-         plt.Line2D([], [], ls="", marker="^", color="0.3", ms=4, label="still settling when the run-on ended")]
+         plt.Line2D([], [], color="0.3", lw=0.9, label="modulated: amplitude range")]
+    if any_cut:
+        h.append(plt.Line2D([], [], ls="", marker="^", color="0.3", ms=4, label="still settling when the run-on ended"))
     axes[0].set_ylabel(r"$a_1$ (drive, $\varphi$) [rad]")
     axes[1].set_ylabel(r"$a_2$ (sense, $\vartheta$) [rad]")
     for ax in axes:

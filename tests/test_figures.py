@@ -44,3 +44,13 @@ def test_core_imports_no_heavy_layers():
             "print(bad); sys.exit(1 if bad else 0)")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert r.returncode == 0, r.stdout + r.stderr
+
+
+def test_bad_workers_get_one_line_and_write_nothing(tmp_path, capsys):
+    from gyroviz.cli import main
+
+    out = tmp_path / "figs"
+    assert main(["figures", "--workers", "-1", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--workers -1 is not allowed" in err[0], err
+    assert not out.exists()
