@@ -3,9 +3,10 @@
 The same points (paper-small-damping, sigma x c, the full cubic model from rest to a fixed
 tau_end) are run by: a plain loop of `compute_batch` (the baseline), the study runner without
 Dask (the loop plus the Zarr writes), and Dask local clusters of 1 and 2 threads (one process)
-and 1 and 2 processes (one thread each). The clusters are started and warmed (compiled code
-loaded in every worker) before the timings, which interleave the configurations, forwards and
-backwards in turn, over several rounds; medians are reported. Goals: 2 workers >= 1.8x one,
+and 1 and 2 processes (one thread each). Each cluster is started and warmed (compiled code
+loaded in every worker) before its timing and closed after it, so no idle cluster takes CPU
+from the one being timed; the timings interleave the configurations, forwards and backwards in
+turn, over several rounds, and medians are reported. Goals: 2 workers >= 1.8x one,
 and the 1-worker cluster at most 5 % slower than the plain loop. Cluster start-up is reported
 on its own.
 
@@ -35,7 +36,7 @@ import psutil
 
 import gyroviz
 from gyroviz.core import dop853, period_projection
-from gyroviz.core.parallel import connect
+from gyroviz.core.parallel import close, connect
 from gyroviz.core.study import Solver, StudySpec, compute_batch, parse_axis
 from gyroviz.study.runner import run_study
 
@@ -128,15 +129,18 @@ def main(argv: list[str] | None = None) -> None:
     whole, inside = cpu_split(spec, min(n, 6))
     serial = 1.0 - inside / whole
     tmp = Path(tempfile.mkdtemp(prefix="bench_study-"))
-    clients = {}
-    startup = {}
-    for name, procs, k in (("threads-1", False, 1), ("threads-2", False, 2), ("processes-1", True, 1),
-                           ("processes-2", True, 2)):
+    clusters = {"threads-1": (False, 1), "threads-2": (False, 2), "processes-1": (True, 1), "processes-2": (True, 2)}
+    startup: dict[str, list[float]] = {k: [] for k in clusters}
+
+    def start(name: str):
+        # one cluster at a time: an idle one still spends CPU (event loops, heartbeats) that
+        # the one being timed would lose
+        procs, k = clusters[name]
         t0 = time.perf_counter()
         c = connect(None, k, procs)  # the local cluster `gyroviz study` starts
         c.run(lambda: compute_batch(spec.to_dict(), [0]) and None)  # warm every worker
-        startup[name] = time.perf_counter() - t0
-        clients[name] = c
+        startup[name].append(time.perf_counter() - t0)
+        return c
 
     load = Load()
     runs = 0
@@ -152,6 +156,7 @@ def main(argv: list[str] | None = None) -> None:
         nonlocal runs
         runs += 1
         out = tmp / f"r{runs}.zarr"
+        client = start(name) if name in clusters else None
         before = load.sample()
         t0 = time.perf_counter()
         if name == "loop":
@@ -163,9 +168,11 @@ def main(argv: list[str] | None = None) -> None:
         elif name == "runner-loop":
             run_study(spec, out, workers=0, progress=False)
         else:
-            run_study(spec, out, client=clients[name], progress=False)
+            run_study(spec, out, client=client, progress=False)
         dt = time.perf_counter() - t0
         after = load.sample()
+        if client is not None:
+            close(client)
         shutil.rmtree(out, ignore_errors=True)
         return dt, Load.others(before, after) / dt, after[1] - before[1]
 
@@ -179,10 +186,6 @@ def main(argv: list[str] | None = None) -> None:
             times[name].append(dt)
             others[name].append(other)
             ours[name].append(mine)
-    for c in clients.values():
-        cl = c.cluster
-        c.close()
-        cl.close()
     shutil.rmtree(tmp, ignore_errors=True)
     med = {k: statistics.median(v) for k, v in times.items()}
     print(f"bench_study: {n} full-model points (cubic, tau_end {args.tau_end:g}, spp 8), {args.rounds} rounds, "
@@ -210,7 +213,8 @@ def main(argv: list[str] | None = None) -> None:
               f"{sp_quiet:.2f}x in the quietest round, others {busy_r[q]:.2f} cores; "
               f"goal >= {SPEEDUP_GOAL}x: {verdict(sp >= SPEEDUP_GOAL)}), overhead of 1 worker vs the loop "
               f"{100 * ov:+.1f} % (goal <= {100 * OVERHEAD_GOAL:.0f} %: {verdict(ov <= OVERHEAD_GOAL)}), "
-              f"start-up {startup[mode + '-1']:.2f} s / {startup[mode + '-2']:.2f} s; CPU time against the loop "
+              f"start-up {statistics.median(startup[mode + '-1']):.2f} s / "
+              f"{statistics.median(startup[mode + '-2']):.2f} s; CPU time against the loop "
               f"{100 * (cpu_med[mode + '-1'] / cpu_med['loop'] - 1):+.1f} % (1 worker), "
               f"{100 * (cpu_med[mode + '-2'] / cpu_med['loop'] - 1):+.1f} % (2)")
     alone, both = statistics.median(cpu["loop"]), statistics.median(cpu["pool-2"])
