@@ -67,9 +67,13 @@ def connect(scheduler: str | None, workers: int | None = None, processes: bool |
     extra = {"host": "127.0.0.1"} if processes else {}
     import dask
 
-    # no statistical profiler in the workers: it samples every thread's stack every 10 ms under
-    # the GIL, for a dashboard page few look at (measured: a third of an idle cluster's CPU)
-    with dask.config.set({"distributed.worker.profile.enabled": False}):
+    # An idle local cluster's event loops take 2-3 % of a core, which the busy threads lose:
+    # no statistical profiler in the workers (it samples every thread's stack every 10 ms under
+    # the GIL, for a dashboard page few look at), the system monitor every 5 s rather than
+    # 0.5 s, the event-loop tick every 200 ms rather than 20 ms (measured: 3.0 % -> 1.2 %)
+    quiet = {"distributed.worker.profile.enabled": False, "distributed.admin.system-monitor.interval": "5s",
+             "distributed.admin.tick.interval": "200ms"}
+    with dask.config.set(quiet):
         cluster = LocalCluster(n_workers=n if processes else 1, threads_per_worker=1 if processes else n,
                                processes=processes, dashboard_address=dashboard, silence_logs=logging.ERROR,
                                **extra)
