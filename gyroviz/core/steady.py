@@ -19,7 +19,7 @@ from typing import ClassVar
 import numpy as np
 
 from gyroviz.core.checks import is_whole
-from gyroviz.core.periods import by_period, whole_periods
+from gyroviz.core.periods import whole_periods
 from gyroviz.core.reprs import short_repr
 from gyroviz.core.results import AmplitudePhase
 from gyroviz.errors import ParameterError
@@ -122,12 +122,13 @@ def harmonic_envelope(tau: np.ndarray, phi: np.ndarray, theta: np.ndarray, p: fl
         empty = np.empty(0)
         return HarmonicEnvelope(empty, empty, empty, empty, empty)
     # exactly one period per block, so the bin-1 projection is an exact harmonic fit
-    tb = by_period(tau, n, m)
-    e = np.exp(-1j * p * tb)
-    A1 = (by_period(phi, n, m) * e).mean(axis=1)
-    A2 = (by_period(theta, n, m) * e).mean(axis=1)
-    mid = tb[:, 0] + 0.5 * (2.0 * math.pi / p)
-    return HarmonicEnvelope(mid, 2 * np.abs(A1), 2 * np.abs(A2), -np.angle(A1), -np.angle(A2))
+    from gyroviz.core import period_projection  # numba: not on `import gyroviz`
+
+    out = np.empty((4, m))
+    period_projection.project(np.ascontiguousarray(tau, dtype=np.float64), np.ascontiguousarray(phi, dtype=np.float64),
+                np.ascontiguousarray(theta, dtype=np.float64), float(p), int(n), int(m), out)
+    mid = np.asarray(tau)[: m * n: n] + 0.5 * (2.0 * math.pi / p)
+    return HarmonicEnvelope(mid, out[0], out[1], out[2], out[3])
 
 
 def settle_tau(tau: np.ndarray, a: np.ndarray, final: float, tolerance: float) -> float:
@@ -150,7 +151,7 @@ def drift(tau: np.ndarray, a: np.ndarray, final: float, fraction: float = SETTLE
 
 
 def steady_state(tau: np.ndarray, phi: np.ndarray, theta: np.ndarray, p: float, samples_per_period: int, periods: int = 200,
-                 tolerance: float = 0.01) -> SteadyState:
+                 tolerance: float = 0.01, envelope: HarmonicEnvelope | None = None) -> SteadyState:
     """First-harmonic fit over the last `periods` drive periods, and whether it is steady.
 
     Parameters
@@ -165,6 +166,9 @@ def steady_state(tau: np.ndarray, phi: np.ndarray, theta: np.ndarray, p: float, 
         Drive periods of the fit (the last ones).
     tolerance : float
         Relative band of the settling decision (see `SteadyState`).
+    envelope : HarmonicEnvelope, optional
+        ``harmonic_envelope(tau, phi, theta, p, samples_per_period)`` if the caller has it
+        already (it is the bulk of the work).
 
     Returns
     -------
@@ -182,7 +186,7 @@ def steady_state(tau: np.ndarray, phi: np.ndarray, theta: np.ndarray, p: float, 
     sel = slice(max(len(tau) - periods * samples_per_period, 0), None)
     a1, Psi1 = fit_harmonic(tau[sel], phi[sel], p)
     a2, Psi2 = fit_harmonic(tau[sel], theta[sel], p)
-    env = harmonic_envelope(tau, phi, theta, p, samples_per_period)
+    env = harmonic_envelope(tau, phi, theta, p, samples_per_period) if envelope is None else envelope
     i1 = int(np.argmax(env.a1)) if len(env.a1) else 0
     i2 = int(np.argmax(env.a2)) if len(env.a2) else 0
     d1, d2 = drift(env.tau, env.a1, a1), drift(env.tau, env.a2, a2)
