@@ -1,7 +1,13 @@
 """The per-period first-harmonic projection behind every envelope, compiled without the GIL.
 
 A module of its own so that importing `gyroviz.core.steady` (and with it `gyroviz`) does not
-import numba; the function compiles (or loads from numba's cache) on first use.
+import numba; the functions compile (or load from numba's cache) on first use.
+
+The phase factor e^{-i p tau} is split as e^{-i p tau_b} e^{-i p (tau - tau_b)}, tau_b the
+start of each period: on the uniform grid the second factor repeats from period to period,
+so it is tabulated once (`phase_table`, from the run's first period) and only one sine and
+cosine per period are evaluated, not one per sample. A streamed run passes the same table
+with every block, so its envelope equals the whole run's bit for bit.
 """
 
 from __future__ import annotations
@@ -13,20 +19,22 @@ from numba import njit
 
 
 @njit(cache=True, nogil=True)
-def project(tau, phi, theta, p, n, m, out):
-    """out[0..3] = a1, a2, Psi1, Psi2 of each of the m whole periods of n samples.
-
-    The phase factor e^{-i p tau} is split as e^{-i p tau_0} e^{-i p (tau - tau_0)}: on the
-    uniform grid the second repeats from period to period, so only one sine and cosine per
-    period are evaluated, not one per sample. Compiled without the GIL, so study points
-    post-process on every thread at once.
-    """
+def phase_table(tau, p, n):
+    """(cos, sin) of p (tau_j - tau_0) over the first `n` samples of `tau`."""
     c = np.empty(n)
     s = np.empty(n)
     for j in range(n):
         d = p * (tau[j] - tau[0])
         c[j] = math.cos(d)
         s[j] = math.sin(d)
+    return c, s
+
+
+@njit(cache=True, nogil=True)
+def project(tau, phi, theta, p, c, s, m, out):
+    """out[0..3, k] = a1, a2, Psi1, Psi2 of the k-th of the m whole periods of len(c) samples
+    that start at the first sample of `tau`, `phi`, `theta`."""
+    n = len(c)
     for k in range(m):
         b = k * n
         r1 = i1 = r2 = i2 = 0.0

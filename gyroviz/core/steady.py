@@ -124,9 +124,10 @@ def harmonic_envelope(tau: np.ndarray, phi: np.ndarray, theta: np.ndarray, p: fl
     # exactly one period per block, so the bin-1 projection is an exact harmonic fit
     from gyroviz.core import period_projection  # numba: not on `import gyroviz`
 
+    tau, phi, theta = (np.ascontiguousarray(x, dtype=np.float64) for x in (tau, phi, theta))
+    c, s = period_projection.phase_table(tau, float(p), int(n))
     out = np.empty((4, m))
-    period_projection.project(np.ascontiguousarray(tau, dtype=np.float64), np.ascontiguousarray(phi, dtype=np.float64),
-                np.ascontiguousarray(theta, dtype=np.float64), float(p), int(n), int(m), out)
+    period_projection.project(tau, phi, theta, float(p), c, s, int(m), out)
     mid = np.asarray(tau)[: m * n: n] + 0.5 * (2.0 * math.pi / p)
     return HarmonicEnvelope(mid, out[0], out[1], out[2], out[3])
 

@@ -6,7 +6,8 @@ fit). Both can be had block by block: the envelope is one row per drive period, 
 computed from that period's samples alone, and the fit needs only a tail of the samples. A
 `SteadyStream` sits in the callback chain of a streamed `simulate` (``keep=False``), keeps
 the envelope rows and the tail, and gives the same `SteadyState` as the in-memory run, value
-for value (`gyroviz.core.steady` does the arithmetic in both cases).
+for value (`gyroviz.core.period_projection` does the arithmetic in both cases, from one phase
+table of the run's first period).
 """
 
 from __future__ import annotations
@@ -49,8 +50,8 @@ class SteadyStream:
         self._theta = np.empty(0)
         self._first = 0          # sample index of self._tau[0]
         self._rows = 0           # drive periods whose envelope row is computed
-        self._a1: list[np.ndarray] = []
-        self._a2: list[np.ndarray] = []
+        self._table: tuple[np.ndarray, np.ndarray] | None = None  # `period_projection.phase_table`
+        self._rows_out: list[np.ndarray] = []  # a1, a2, Psi1, Psi2 per period
         self._mid: list[np.ndarray] = []
         self.samples = 0
 
@@ -63,14 +64,16 @@ class SteadyStream:
         n = self.spp
         full = stop // n  # periods whose samples are all here (the closing sample decides later)
         if full > self._rows:
+            from gyroviz.core import period_projection  # numba: not on `import gyroviz`
+
             i0 = self._rows * n - self._first
-            sl = slice(i0, i0 + (full - self._rows) * n)
-            # as `harmonic_envelope`, row by row: a row depends on its own period's samples only
-            tb = self._tau[sl].reshape(-1, n)
-            e = np.exp(-1j * self.p * tb)
-            self._a1.append((self._phi[sl].reshape(-1, n) * e).mean(axis=1))
-            self._a2.append((self._theta[sl].reshape(-1, n) * e).mean(axis=1))
-            self._mid.append(tb[:, 0] + 0.5 * (2.0 * math.pi / self.p))
+            if self._table is None:  # the run's first period, as `harmonic_envelope` takes it
+                self._table = period_projection.phase_table(self._tau, self.p, n)
+            rows = np.empty((4, full - self._rows))
+            period_projection.project(self._tau[i0:], self._phi[i0:], self._theta[i0:], self.p, *self._table,
+                                      full - self._rows, rows)
+            self._rows_out.append(rows)
+            self._mid.append(self._tau[i0:i0 + (full - self._rows) * n:n] + 0.5 * (2.0 * math.pi / self.p))
             self._rows = full
         drop = max(len(self._tau) - self._keep, 0)
         drop = min(drop, self._rows * n - self._first)  # never a sample of a period still to be done
@@ -82,9 +85,9 @@ class SteadyStream:
     def envelope(self) -> HarmonicEnvelope:
         """`Run.envelope()` of the samples seen."""
         m = whole_periods(self.samples, self.spp)
-        join = lambda parts: np.concatenate(parts)[:m] if parts else np.empty(0)  # noqa: E731
-        A1, A2, mid = join(self._a1), join(self._a2), join(self._mid)
-        return HarmonicEnvelope(mid, 2 * np.abs(A1), 2 * np.abs(A2), -np.angle(A1), -np.angle(A2))
+        rows = np.concatenate(self._rows_out, axis=1)[:, :m] if self._rows_out else np.empty((4, 0))
+        mid = np.concatenate(self._mid)[:m] if self._mid else np.empty(0)
+        return HarmonicEnvelope(mid, rows[0], rows[1], rows[2], rows[3])
 
     def end_state(self, drive_period: float, tolerance: float = 0.01) -> SteadyState | None:
         """`Run.end_state()` of the samples seen: the fit over the last `periods` drive periods
