@@ -72,6 +72,13 @@ def test_view_rebuilds_the_sensor_view_from_the_recording(capsys, tmp_path):
     np.testing.assert_array_equal(measured, [by_index[i] for i in idx_d])
     _, err = _scalars(chunks["/sensor/error/error"])
     np.testing.assert_allclose(err, measured - true, atol=1e-9)
+    # theta in the angle unit in which its peak reads 1 ... 1000: the run's theta times a power of ten
+    idx_t, theta = _scalars(chunks["/sensor/theta/carrier"])
+    i = int(np.argmax(np.abs(theta)))
+    factor = theta[i] / rec.run.theta[idx_t[i]]
+    assert factor == pytest.approx(10.0 ** round(math.log10(factor)), rel=1e-12) and factor >= 1e3
+    assert 1 <= np.abs(theta).max() < 1000
+    np.testing.assert_allclose(theta, rec.run.theta[idx_t] * factor, rtol=1e-12)
     # the substrate turns by psi(t) times one factor: the ramp of a step, not omega_z t (0 here)
     sub = next(c for c in chunks["/world/substrate"] if "sample" in c.to_record_batch().schema.names
            and c.to_record_batch().num_rows > 100).to_record_batch()

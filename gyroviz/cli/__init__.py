@@ -146,9 +146,11 @@ def main(argv: list[str] | None = None) -> int:
     _prepare_integrator(args)
     # SIGTERM (kill, timeout) unwinds like Ctrl-C, so `finally` blocks stop child viewers
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
+    failed = False
     try:
         code = int(args.func(args) or 0)
     except GyrovizError as exc:
+        failed = True  # bad input is one line: no compile report after it
         print(f"gyroviz {args.command}: error: {exc}", file=sys.stderr)
         return exc.exit_code
     except KeyboardInterrupt:
@@ -162,7 +164,8 @@ def main(argv: list[str] | None = None) -> int:
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
     finally:
-        jit_notice.report()
+        if not failed:
+            jit_notice.report()
     if program and getattr(args, "quick_exit", False):
         quick_exit(code)
     return code

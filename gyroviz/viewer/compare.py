@@ -324,15 +324,16 @@ def compare_blueprint(labels: Sequence[str], cmp, logged: dict):
 
     narrow, wide = device_eye(size, 1.15), device_eye(size, 0.9)
 
-    def view3d(lab: str, name: str, eye=narrow):
+    def view3d(lab: str, name: str, eye=narrow, where: str = ""):
         world = E.join(f"{RUNS}/{lab}", E.WORLD)
-        return rrb.Spatial3DView(origin=world, name=f"{name} · device 3D ×{info.exaggerate:g}",
+        return rrb.Spatial3DView(origin=world, name=f"{name} · device 3D ×{info.exaggerate:g}{where}",
                                  contents=[f"+ {world}/**", f"- {E.join(f'{RUNS}/{lab}', E.LABEL)}",
                                            f"- {E.join(f'{RUNS}/{lab}', STROBE_LABEL)}"],
                                  background=(22, 24, 30), eye_controls=eye, line_grid=rrb.LineGrid3D(visible=False))
 
-    def views3d_of(labs, eye=narrow):
-        return [view3d(lab, name, eye) for lab, name in zip(labels, logged["names"]) if lab in labs]
+    def views3d_of(labs, eye=narrow, where: str = ""):
+        # `where` tells a view of the same device in another tab apart (`snapshot --view` picks by name)
+        return [view3d(lab, name, eye, where) for lab, name in zip(labels, logged["names"]) if lab in labs]
 
     def column3d(labs):
         # one 3D view per tab at the column's full height: stacked, each would be a strip
@@ -370,7 +371,7 @@ def compare_blueprint(labels: Sequence[str], cmp, logged: dict):
     side = rrb.Tabs(rrb.TextDocumentView(name="differences", origin=f"/{SUMMARY}"), *texts)
     runs_tab = rrb.Horizontal(column3d(labels), overlay, side, column_shares=[4, 5, 3], name="runs")
     # every device at once, side by side in a row
-    devices_tab = rrb.Horizontal(*views3d_of(labels, wide if len(labels) <= 2 else narrow),
+    devices_tab = rrb.Horizontal(*views3d_of(labels, wide if len(labels) <= 2 else narrow, " · side by side"),
                                  name="devices side by side")
 
     ref = labels[0]

@@ -195,7 +195,7 @@ def _drawing(run, k: float, sel: np.ndarray, strobe_phi: np.ndarray, strobe_thet
 
 
 def log_motion(rr, rec, P, run, *, exaggerate="auto", exaggerate_turn="auto", max_transforms: int = MAX_TRANSFORMS,
-               scene: bool = True, apparent_hz: float = APPARENT_HZ) -> Motion:
+               scene: bool = True, apparent_hz: float = APPARENT_HZ, turn: str = "Ω_z·t") -> Motion:
     """Log the 3D device of `run`: the scene (if `scene`), the poses on t/sample and on strobe.
 
     Parameters
@@ -215,6 +215,8 @@ def log_motion(rr, rec, P, run, *, exaggerate="auto", exaggerate_turn="auto", ma
         Log the static scene and labels (off for a second run in the same space).
     apparent_hz : float
         Carrier rate on the strobe timeline (Hz of true time).
+    turn : str
+        How the label names the substrate's turn (the sensor view turns it by "ψ(t)").
     """
     from gyroviz.core.strobe import strobe
 
@@ -245,7 +247,7 @@ def log_motion(rr, rec, P, run, *, exaggerate="auto", exaggerate_turn="auto", ma
     colors = {"gimbal": COLORS["gimbal"], "plate": COLORS["plate"], **{b: m.color for b, m in meshes.items()}}
     size = scene_size()
 
-    label = f"φ, θ ×{k:g} · Ω_z·t ×{kt:g} (1 = true scale)"
+    label = f"φ, θ ×{k:g} · {turn} ×{kt:g} (1 = true scale)"
     notes: list[str] = []
     if d is not None:
         if d.deepened:

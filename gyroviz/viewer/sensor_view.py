@@ -19,13 +19,14 @@ import numpy as np
 
 from gyroviz.viewer import entities as E
 from gyroviz.viewer.decimate import minmax_indices
+from gyroviz.viewer.plots import HEADROOM, PAD, angle_scale, symmetric_range
 
 SENSOR = "sensor"
 PANELS = {
     f"{SENSOR}/rate": "rate: true white, demodulated blue",
     f"{SENSOR}/error": "error of the demodulated rate",
     f"{SENSOR}/quadrature": "quadrature channel",
-    f"{SENSOR}/theta": "θ orange · ±|Z₂| white · ±a₂ slow flow violet (rad)",
+    f"{SENSOR}/theta": "θ orange · ±|Z₂| white · ±a₂ slow flow violet",
 }
 MAX_POINTS = 20_000
 COLORS = {"true": (230, 230, 230), "demodulated": (66, 165, 245), "error": (239, 83, 80),
@@ -55,19 +56,25 @@ def describe(profile, omega1: float, unit: str) -> str:
             f"{hz(v['nu1']):.4g} Hz over {v['duration'] / omega1:.4g} s{start}")
 
 
-def blueprint(unit: str, size: float = 1.4):
+def blueprint(unit: str, size: float = 1.4, axes: dict | None = None):
     """The sensor layout: the device (camera placed for a device of `size` scene units) beside
-    the four plots on one time axis and the profile text."""
+    the four plots on one time axis and the profile text. `axes` (panel path -> (unit, y
+    range), from `log_sensor_view`) fixes each panel's range so that its ticks carry numbers."""
     import rerun.blueprint as rrb
 
     from gyroviz.viewer.blueprint import device_eye
     from gyroviz.viewer.motion import PLAYBACK_SPEED, TIMELINE_STROBE
 
-    def plot(path: str, title: str):
-        # no legend box over the data: the titles name the colours (the hover label names every series)
-        return rrb.TimeSeriesView(name=title, origin=path, plot_legend=rrb.PlotLegend(visible=False))
+    axes = axes or {}
 
-    plots = rrb.Vertical(*(plot(p, t if p.endswith("theta") else f"{t} ({unit})") for p, t in PANELS.items()))
+    def plot(path: str, title: str):
+        panel_unit, r = axes.get(path, ("rad" if path.endswith("theta") else unit, None))
+        # no legend box over the data: the titles name the colours (the hover label names every series)
+        return rrb.TimeSeriesView(name=f"{title} ({panel_unit})", origin=path,
+                                  axis_y=rrb.ScalarAxis(range=r, zoom_lock=False) if r is not None else None,
+                                  plot_legend=rrb.PlotLegend(visible=False))
+
+    plots = rrb.Vertical(*(plot(p, t) for p, t in PANELS.items()))
     return rrb.Blueprint(
         rrb.Horizontal(rrb.Spatial3DView(origin=E.WORLD, name="device: substrate turned by ψ(t)",
                                          background=(22, 24, 30), eye_controls=device_eye(size),
@@ -91,8 +98,8 @@ def save_sensor_view(path: str, run, trace, *, unit: str, slow_flow_a2=None, max
 
     rec = rr.RecordingStream("gyroviz-sensor", recording_id=f"sensor-{run.rate.kind}")
     rec.save(path)
-    motion = log_sensor_view(rec, run, trace, unit=unit, slow_flow_a2=slow_flow_a2, max_points=max_points)
-    rec.send_blueprint(blueprint(unit, motion.size), make_active=True, make_default=True)
+    motion, axes = log_sensor_view(rec, run, trace, unit=unit, slow_flow_a2=slow_flow_a2, max_points=max_points)
+    rec.send_blueprint(blueprint(unit, motion.size, axes), make_active=True, make_default=True)
     rec.flush(timeout_sec=30.0)
     rec.disconnect()
 
@@ -112,14 +119,16 @@ def show_sensor(sink, recording, *, unit: str = "deg/s", max_points: int = MAX_P
         trace = sensor.sensor_trace(dem, cal, run.samples_per_period)
     env = recording.envelope
     a2 = np.interp(trace.tau, env.tau, env.a2) if env is not None and hasattr(env, "phase1") else None
-    motion = log_sensor_view(sink.rec, run, trace, unit=unit, slow_flow_a2=a2, max_points=max_points)
-    sink.send_blueprint(blueprint(unit, motion.size))
+    motion, axes = log_sensor_view(sink.rec, run, trace, unit=unit, slow_flow_a2=a2, max_points=max_points)
+    sink.send_blueprint(blueprint(unit, motion.size, axes))
     return motion
 
 
 def log_sensor_view(rec, run, trace, *, unit: str, slow_flow_a2=None, max_points: int = MAX_POINTS):
     """Log the sensor view of `run` into the recording stream `rec` (see `save_sensor_view`);
-    returns the `Motion` of its 3D device (`gyroviz.viewer.motion.log_motion`)."""
+    returns the `Motion` of its 3D device (`gyroviz.viewer.motion.log_motion`) and the panels'
+    axes for `blueprint`: panel path -> (unit, y range). Rates read in `unit`, θ in the angle
+    unit in which its peak reads 1 ... 1000 (as in the run view)."""
     import rerun as rr
 
     from gyroviz.core.exaggeration import auto_factors
@@ -152,20 +161,25 @@ def log_sensor_view(rec, run, trace, *, unit: str, slow_flow_a2=None, max_points
     send(f"{SENSOR}/error/error", slow, measured - true, ["error"], [COLORS["error"]])
     send(f"{SENSOR}/quadrature/quadrature", slow, quad, ["quadrature"], [COLORS["quadrature"]])
     fast = minmax_indices(run.theta, max_points)
-    send(f"{SENSOR}/theta/carrier", fast, run.theta[fast], ["θ"], [COLORS["theta"]], minmax=True)
     env = trace.envelope[pick]
-    send(f"{SENSOR}/theta/envelope", slow, np.column_stack([env, -env]), ["±|Z₂|", "±|Z₂|"],
+    a2 = np.asarray(slow_flow_a2)[pick] if slow_flow_a2 is not None else None
+    theta = angle_scale(max(_peak(run.theta[fast]), _peak(env), _peak(a2)))
+    send(f"{SENSOR}/theta/carrier", fast, theta(run.theta[fast]), ["θ"], [COLORS["theta"]], minmax=True)
+    send(f"{SENSOR}/theta/envelope", slow, theta(np.column_stack([env, -env])), ["±|Z₂|", "±|Z₂|"],
          [COLORS["envelope"]] * 2)
-    if slow_flow_a2 is not None:
-        a2 = np.asarray(slow_flow_a2)[pick]
-        send(f"{SENSOR}/theta/slowflow", slow, np.column_stack([a2, -a2]),
+    if a2 is not None:
+        send(f"{SENSOR}/theta/slowflow", slow, theta(np.column_stack([a2, -a2])),
              ["±a₂ slow flow", "±a₂ slow flow"], [COLORS["slowflow"]] * 2)
+    axes = {f"{SENSOR}/rate": (unit, _symmetric(true, measured)),
+            f"{SENSOR}/error": (unit, _symmetric(measured - true)),
+            f"{SENSOR}/quadrature": (unit, _symmetric(quad)),
+            f"{SENSOR}/theta": (theta.unit, theta.range)}
 
     # 3D: the device as `gyroviz run` draws it, with the substrate's pose replaced by psi(t)
     psi = run.rate.psi(run.tau)
     _, kt = auto_factors(1.0, float(np.max(np.abs(psi))) or 1.0)
     still = dataclasses.replace(run, params=run.params.replace(omega_z=0.0), rate=None)
-    motion = log_motion(rr, rec, lambda q: q, still, exaggerate_turn=kt)
+    motion = log_motion(rr, rec, lambda q: q, still, exaggerate_turn=kt, turn="ψ(t)")
     sub = np.unique(np.linspace(0, n - 1, min(n, 4000)).astype(np.int64))
 
     def yaw(a):
@@ -183,4 +197,25 @@ def log_sensor_view(rec, run, trace, *, unit: str, slow_flow_a2=None, max_points
             f"per {unit} · demodulation phase {trace.chi:.3f} rad · 3D: φ, θ ×{motion.exaggerate:g}, "
             f"ψ(t) ×{kt:g}")
     rr.log(f"{SENSOR}/profile", rr.TextDocument(text, media_type="text/markdown"), static=True, recording=rec)
-    return motion
+    return motion, axes
+
+
+def _peak(*values) -> float:
+    """The largest finite |value| of the arrays given (None is skipped; 0 if there is none)."""
+    peaks = [float(np.max(np.abs(v[np.isfinite(v)]), initial=0.0)) for v in map(np.asarray, values)
+             if v is not None and v.size]
+    return max(peaks, default=0.0)
+
+
+def _symmetric(*values) -> tuple[float, float] | None:
+    """A y range up to +-R around the values whose power-of-ten ticks are labelled (see
+    `gyroviz.viewer.plots.symmetric_range`): one-sided, [0, R], for values of one sign (a step
+    up); None (the viewer's own) for all-zero values."""
+    peak = _peak(*values)
+    if not (peak > 0 and math.isfinite(peak)):
+        return None
+    r = symmetric_range(HEADROOM * peak)
+    finite = [v[np.isfinite(v)] for v in map(np.asarray, values) if v.size]
+    lo, hi = min(float(v.min(initial=0.0)) for v in finite), max(float(v.max(initial=0.0)) for v in finite)
+    margin = 0.05 * r  # a flat line at 0 stays in view
+    return (-margin if lo >= -1e-3 * peak else -PAD * r, margin if hi <= 1e-3 * peak else PAD * r)
