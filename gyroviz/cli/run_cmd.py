@@ -81,9 +81,6 @@ def execute(args) -> int:
         vlog.parse_factor(getattr(args, option), 1.0, option.replace("_", "-"))
     print(f"gyroviz run: preset {preset.name} ({preset.description})" if not (args.config or args.sets)
           else f"gyroviz run: preset {preset.name} with overrides")
-    # rerun and the rest of the viewer are imported beside everything up to the logging
-    loading = _Beside(_preload if not deferred(args) else None)
-
     # the slow flow first: it is cheap and it sets the exaggeration before anything is written
     envelope, notes = _slow_flow(params, tau_end)
     k, kt = _exaggeration(args, params, tau_end, envelope)
@@ -92,13 +89,16 @@ def execute(args) -> int:
                         config={"command": "run", "preset": args.preset, "config": args.config, "set": args.sets},
                         exaggerate=k)
     check_fits_in_memory(params, settings)  # before the recording's file is created
-    # Every check of the sink is made before simulating (a bad --connect fails at once); the
-    # response branches are computed while the integration runs, which leaves the interpreter
-    # free. The layout follows the logged data (units, ranges), so it is sent after logging.
+    # Every check of the sink is made before simulating (a bad --connect fails at once). rerun
+    # and the rest of the viewer are imported, and the response branches computed, while the
+    # integration runs, which leaves the interpreter free: started earlier, the imports would
+    # hold up the slow flow's first call (numba loading its cache needs the interpreter too).
+    # The layout follows the logged data (units, ranges), so it is sent after logging.
     plan = None if deferred(args) else plan_sink(args, recorder.name, recordings_dir=args.out)
     sink = None
     try:
         with recorder:
+            loading = _Beside(_preload if plan is not None else None)
             response = _Beside(_response if plan is not None else None, params, envelope, notes)
             result = simulate(params, settings=settings, callback=recorder.on_samples, energy=plan is not None)
             mcap = recorder.finish(result, envelope)
