@@ -171,3 +171,39 @@ def test_a_constant_rate_recording_has_no_rate_channel(tmp_path):
     assert not rec.path.exists()
     with pytest.raises(ParameterError, match="rate='step' is not allowed"):
         Recorder(tmp_path, "bad2", params=params, solver=solver, rate="step")
+
+
+def test_list_names_the_profile_instead_of_a_constant_rate(tmp_path, capsys):
+    """`gyroviz list` shows a profile run's kind where a constant-rate run shows omega_z."""
+    from gyroviz.cli import main
+    from gyroviz.recording import list_recordings
+
+    path, *_ = _record(tmp_path, "sine")
+    params = get_preset("sensor").params
+    solver = {"tau_end": 2000.0, "samples_per_period": 32, "rtol": 1e-10, "atol": 1e-14}
+    with Recorder(tmp_path, "plain", params=params, solver=solver) as rec:
+        rec.finish(simulate(params, 2000.0, callback=rec.on_samples))
+    infos = {i.name: i for i in list_recordings(tmp_path)}
+    assert infos["sine"].rate == load(path).rate.kind == "sine" and infos["plain"].rate == ""
+    assert infos["sine"].to_dict()["rate"] == "sine"
+    assert main(["list", str(tmp_path)]) == 0
+    rows = {line.split()[0]: line for line in capsys.readouterr().out.splitlines() if ".mcap" in line}
+    assert "sine profile" in rows["sine.mcap"] and "profile" not in rows["plain.mcap"]
+    assert f"{params.omega_z:g}" in rows["plain.mcap"].split()
+
+
+def test_export_carries_the_rate_columns(recorded, tmp_path):
+    """A profile run's export has omega_z, its derivative and psi beside the samples: the
+    profile evaluated here, independently of the recording."""
+    from gyroviz.cli import main
+
+    path, run, _, profile = recorded
+    src = tmp_path / "s.mcap"
+    src.write_bytes(path.read_bytes())
+    assert main(["export", str(src), "--format", "npz"]) == 0
+    z = np.load(tmp_path / "s.npz")
+    np.testing.assert_array_equal(bits(z["phi"]), bits(run.phi))
+    w, dw = profile.evaluate(run.tau)
+    np.testing.assert_allclose(z["omega_z"], w, rtol=0, atol=1e-15 * np.max(np.abs(w)))
+    np.testing.assert_allclose(z["domega_z"], dw, rtol=0, atol=1e-15 * np.max(np.abs(dw)))
+    np.testing.assert_allclose(z["psi"], profile.psi(run.tau), rtol=1e-12)

@@ -40,7 +40,8 @@ def table(infos) -> list[str]:
     for i in infos:
         rrd = i.kind == "rrd"
         rows.append((i.path.name, i.created.strftime("%Y-%m-%d %H:%M:%S") if i.created else "-", i.preset or "-",
-                     i.model or "-", *(_g(i.params.get(k, math.nan)) for k in ("sigma", "f0", "c1", "c2", "omega_z")),
+                     i.model or "-", *(_g(i.params.get(k, math.nan)) for k in ("sigma", "f0", "c1", "c2")),
+                     f"{i.rate} profile" if i.rate else _g(i.params.get("omega_z", math.nan)),
                      "-" if not math.isfinite(i.duration_s) else f"{i.duration_s:.4g} s",
                      "-" if rrd else f"{i.samples:,}", megabytes(i.size), state_of(i)))
     widths = [max(len(r[c]) for r in rows) for c in range(len(head))]

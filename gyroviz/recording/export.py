@@ -2,7 +2,8 @@
 
 Every sample goes out exactly: CSV with the shortest decimal that reads back to the same
 double (Arrow's writer), Parquet and ``.npz`` as raw float64. Columns: ``tau, t, phi, dphi,
-theta, dtheta``. Parquet and ``.npz`` also carry the recording's metadata (parameters as
+theta, dtheta``, and for a run under a rate profile ``omega_z, domega_z, psi`` (the input rate,
+its derivative and the substrate's turn, as recorded). Parquet and ``.npz`` also carry the recording's metadata (parameters as
 exact reprs, solver settings) and closing status as JSON.
 """
 
@@ -49,6 +50,9 @@ def export(path: str | os.PathLike, fmt: str, out: str | os.PathLike | None = No
     run = recording.run
     columns: dict[str, Any] = {"tau": run.tau, "t": run.t, "phi": run.phi, "dphi": run.dphi, "theta": run.theta,
                "dtheta": run.dtheta}
+    rate = recording.rate_columns
+    if rate is not None:  # a run under a rate profile: its input rate and the substrate's turn, as recorded
+        columns.update(omega_z=rate.omega_z, domega_z=rate.domega_z, psi=rate.psi)
     info = {"metadata": recording.metadata, "status": recording.status}
     part = final.with_name(final.name + ".part")
     try:

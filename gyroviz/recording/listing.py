@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import datetime as _dt
+import json
 import math
 import os
 from dataclasses import dataclass, field
@@ -46,6 +47,9 @@ class RecordingInfo:
         Bytes on disk.
     pid : int or None
         The writer of a live file, if known.
+    rate : str
+        The kind of the run's input-rate profile ("step", "sine", ...), "" for a constant rate
+        (``params["omega_z"]``).
     """
 
     path: Path
@@ -62,6 +66,7 @@ class RecordingInfo:
     kind: str = "mcap"
     size: int = 0
     pid: int | None = None
+    rate: str = ""
 
     @property
     def complete(self) -> bool:
@@ -80,7 +85,7 @@ class RecordingInfo:
                 "created": self.created.isoformat() if self.created else None, "params": self.params,
                 "samples": self.samples, "tau_end": self.tau_end, "duration_s": self.duration_s,
                 "status": self.status, "complete": self.complete, "message": self.message,
-                "kind": self.kind, "size": self.size, "pid": self.pid}
+                "kind": self.kind, "size": self.size, "pid": self.pid, "rate": self.rate}
 
 
 def list_recordings(folder: str | os.PathLike = "recordings") -> list[RecordingInfo]:
@@ -189,4 +194,17 @@ def _info(path: Path) -> RecordingInfo:
     state = status.get("status", "killed")
     return RecordingInfo(path, meta.get("name", stem(path)), meta.get("preset", ""),
                          meta.get("model", ""), created, params, samples, tau_end, tau_end / omega1,
-                         state, "" if state == "complete" else status.get("message", ""))
+                         state, "" if state == "complete" else status.get("message", ""),
+                         rate=_rate_kind(meta.get("rate.profile")))
+
+
+def _rate_kind(text: str | None) -> str:
+    """The profile kind of a recorded ``rate.profile`` (JSON), "" for none; "profile" when it
+    cannot be read here (loading the recording says why)."""
+    if not text:
+        return ""
+    try:
+        kind = json.loads(text).get("kind")
+    except (ValueError, AttributeError):
+        return "profile"
+    return kind if isinstance(kind, str) and kind else "profile"
