@@ -36,6 +36,28 @@ def test_run_without_arguments_records_and_explains(tmp_path):
     assert not list((tmp_path / "recordings").glob("*.part"))
 
 
+def test_run_saved_by_the_process_itself_is_whole(tmp_path):
+    """`gyroviz run --save` as its own process, which ends without the interpreter's teardown:
+    the .rrd and the MCAP are complete (no .part left), the .rrd reads back with the run's
+    every sample index covered, and the MCAP loads with every sample."""
+    from rerun.chunk import RrdReader
+
+    from gyroviz.recording import load
+
+    rrd = tmp_path / "x.rrd"
+    p = _run(["run", "--headless", "--save", str(rrd), "--tau-end", "3000", "--out", str(tmp_path)], tmp_path)
+    assert p.returncode == 0, p.stderr
+    assert not list(tmp_path.glob("*.part")) and rrd.is_file()
+    (mcap,) = tmp_path.glob("*.mcap")
+    run = load(mcap).run
+    samples = set()
+    for chunk in RrdReader(str(rrd)).store().stream().to_chunks():
+        rb = chunk.to_record_batch()
+        if str(chunk.entity_path) == "/plots/phi/phi" and "sample" in rb.schema.names:
+            samples.update(rb.column("sample").to_pylist())
+    assert samples and min(samples) == 0 and max(samples) == len(run) - 1
+
+
 @pytest.fixture
 def no_display(monkeypatch, tmp_path):
     monkeypatch.delenv("DISPLAY", raising=False)
@@ -165,7 +187,6 @@ rr.log("label", rr.Points3D([[0.0, 0.0, 0.0]], radii=0.0, labels=["a"], show_lab
 rr.send_columns("pose", indexes=[rr.TimeColumn("t", duration=np.zeros(2))],
                 columns=rr.Transform3D.columns(quaternion=np.tile([0.0, 0.0, 0.0, 1.0], (2, 1))), recording=rec)
 new = sorted(m for m in set(sys.modules) - before if not m.startswith("gyroviz"))
-print(new)
 assert not new, new
 """
     p = subprocess.run([sys.executable, "-c", code], env=_no_display_env(), capture_output=True, text=True,

@@ -105,3 +105,16 @@ def test_the_sensor_view_recording_carries_the_true_rate_and_the_substrate_turn(
     k = float(np.median(np.unwrap(yaw)[psi > 0.01] / psi[psi > 0.01]))
     assert k == pytest.approx(2.0, rel=1e-6)
     np.testing.assert_allclose(np.unwrap(yaw), k * psi, atol=1e-6)
+
+
+def test_amplitude_loop_from_the_command_line_raises_the_drive_and_records_no_open_loop_flow(tmp_path, capsys):
+    """`--agc-time`: a rate drains the open-loop drive, so the loop raises f0; the recording keeps
+    the loop's time constant and no slow flow (the slow flow would hold f0 fixed)."""
+    from gyroviz.recording import load
+
+    assert main(["sensor", "--rate", "step:w1=300,rise=0.01,t0=0.01", "--agc-time", "0.02", "--duration", "0.1",
+                 "--record", "--name", "agc", "--out", str(tmp_path), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["agc_time_s"] == 0.02 and out["f0_end"] > out["f0_start"] * (1 + 1e-3)
+    rec = load(out["recording"])
+    assert rec.config["config"]["agc_time_s"] == 0.02 and rec.envelope is None and rec.sensor is not None

@@ -110,9 +110,64 @@ def test_compare_of_sensor_runs_overlays_their_channels(capsys, tmp_path):
     # a wider sense line responds faster: B's reading leads A's in the rise
     _, rate_a = _scalars(chunks["/vs/sensor/A/rate"])
     assert rate_b[len(rate_b) // 2] > rate_a[len(rate_a) // 2]
+    # on the strobe timeline (Play's) the substrate turns by psi at the very instants the run's
+    # own poses (at Omega_z t = 0 here) were logged, so psi's poses replace them
+    import pyarrow as pa
+
+    strobe = {}
+    for c in chunks["/runs/B/world/substrate"]:
+        rb = c.to_record_batch()
+        if "strobe" in rb.schema.names and "sample" not in rb.schema.names and rb.num_rows > 1:
+            q = np.array([v[0] for v in rb.column("Transform3D:quaternion").to_pylist()])
+            yaw = 2 * np.arctan2(q[:, 2], q[:, 3])
+            ns = rb.column("strobe").cast(pa.int64()).to_numpy()  # to_pylist would round to microseconds
+            strobe["psi" if np.any(yaw != 0) else "zero"] = (ns, yaw)
+    assert set(strobe) == {"psi", "zero"}
+    np.testing.assert_array_equal(strobe["psi"][0], strobe["zero"][0])
+    t_s = strobe["psi"][0] / 1e9
+    psi = rec_b.rate.psi(t_s * rec_b.params.omega1)
+    factor = strobe["psi"][1][psi > 1e-3 * psi.max()] / psi[psi > 1e-3 * psi.max()]
+    np.testing.assert_allclose(factor, factor[0], rtol=1e-5)
 
 
 def test_name_without_record_is_one_line(capsys):
     assert main(["sensor", "--rate", RATE, "--name", "x"]) != 0
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--name 'x' is not allowed without --record" in err[0], err
+
+
+def test_replay_of_a_sensor_recording_takes_the_3d_factors_and_refuses_analytic(capsys, tmp_path):
+    """`replay --exaggerate K` draws the sensor view's device at K (the scene label says so);
+    --analytic, which the sensor view has no panel for, is one line and writes nothing."""
+    path = _record(capsys, tmp_path, "k")
+    rrd = tmp_path / "k7.rrd"
+    assert main(["replay", path, "--exaggerate", "7", "--exaggerate-turn", "3", "--save", str(rrd)]) == 0
+    capsys.readouterr()
+    label = _chunks(rrd)["/world/label"][0].to_record_batch()
+    text = str(label.column("Points3D:labels").to_pylist())
+    assert "×7" in text and "ψ(t) ×3" in text
+    bad = tmp_path / "bad.rrd"
+    assert main(["replay", path, "--analytic", "--save", str(bad)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--analytic is not allowed for a recording under a rate profile" in err[0]
+    assert not bad.exists()
+
+
+def test_sensor_view_without_a_slow_flow(tmp_path):
+    """A recording without its slow flow (recovered, or run with the amplitude loop) still
+    gets the sensor view: theta and its demodulated envelope, no slow-flow series."""
+    from gyroviz.core import sensor
+    from gyroviz.core.demod import demodulate
+    from gyroviz.presets import get_preset
+    from gyroviz.core.simulate import simulate
+    from gyroviz.viewer.sensor_view import save_sensor_view
+
+    p = get_preset("sensor").params
+    profile = RateProfile.physical("step", p.omega1, w1=100, rise=0.02, t0=0.02)
+    run = simulate(p, 0.08 * p.omega1, rate=profile, progress=False)
+    cal = sensor.calibrate(p)
+    trace = sensor.sensor_trace(demodulate(run.tau, run.phi, run.theta, p.p, chi=cal.chi), cal, 32)
+    save_sensor_view(str(tmp_path / "s.rrd"), run, trace, unit="deg/s", slow_flow_a2=None)
+    chunks = _chunks(tmp_path / "s.rrd")
+    assert "/sensor/theta/carrier" in chunks and "/sensor/theta/envelope" in chunks
+    assert "/sensor/theta/slowflow" not in chunks

@@ -64,8 +64,11 @@ def execute(args) -> int:
 
 def _replay_sensor(args, recording) -> int:
     """A run under a rate profile: the sensor view, as `gyroviz sensor` draws it."""
+    from gyroviz.errors import ParameterError
     from gyroviz.viewer import open_sink
+    from gyroviz.viewer.log import parse_factor
     from gyroviz.viewer.sensor_view import describe, show_sensor
+    from gyroviz.viewer.show import recorded_exaggeration
 
     run_ = recording.run
     state = "complete" if recording.complete else f"INCOMPLETE ({recording.state}: {recording.status.get('message', '')})"
@@ -74,8 +77,14 @@ def _replay_sensor(args, recording) -> int:
     print(f"gyroviz replay: {Path(args.file).name}: preset {recording.preset or '-'}, model {run_.model}, "
           f"{len(run_):,} samples, t = 0..{run_.t[-1]:.4g} s, rate profile "
           f"{describe(recording.rate, run_.params.omega1, unit)}, {state}")
+    if args.analytic:
+        raise ParameterError("--analytic is not allowed for a recording under a rate profile: its sensor view "
+                             "has no panel for the analytic solution (a constant-rate recording has)")
+    for option in ("exaggerate", "exaggerate_turn"):  # refuse a bad factor before any work
+        parse_factor(getattr(args, option), 1.0, "--" + option.replace("_", "-"))
     with open_sink(args, f"{recording.name}-replay", recordings_dir=args.out) as sink:
-        show_sensor(sink, recording, unit=unit)
+        show_sensor(sink, recording, unit=unit, exaggerate=recorded_exaggeration(recording.metadata, args.exaggerate),
+                    exaggerate_turn=args.exaggerate_turn)
         print("  viewer: the sensor view (true and demodulated rate, error, quadrature, θ; "
               f"substrate turned by ψ(t)){'' if recording.sensor is not None else ', demodulated from the samples'}")
     return 0

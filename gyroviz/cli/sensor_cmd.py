@@ -13,7 +13,7 @@ from gyroviz.cli.common import (
     params_source,
     print_json,
 )
-from gyroviz.errors import ParameterError, SimulationError
+from gyroviz.errors import GyrovizError, ParameterError, SimulationError
 
 UNITS = {"deg/s": math.pi / 180.0, "rad/s": 1.0}
 
@@ -149,8 +149,8 @@ def run_sensor(args) -> int:
             run, recording = (simulate(params, settings=settings, rate=profile) if loop is None else loop.run), None
     except SimulationError as exc:
         found = re.search(r"tau=([-+0-9.eE]+)", str(exc))
-        if "escaped" not in str(exc) or not found:
-            raise
+        if "escaped" not in str(exc) or not found or args.agc_time is not None:
+            raise  # with the loop its own message says what to change
         tau = float(found.group(1))
         raise SimulationError(
             f"the rate {float(profile(tau)) * params.omega1 / UNITS[args.unit]:.4g} {args.unit} at "
@@ -188,9 +188,10 @@ def run_sensor(args) -> int:
         from gyroviz.viewer.sensor_view import save_sensor_view
 
         trace = sensor_trace(dem, cal, run.samples_per_period)
-        envelope = slow_flow(params, tau=trace.tau, rate=profile)
+        envelope = _open_loop_flow(lambda: slow_flow(params, tau=trace.tau, rate=profile), loop)
         with replacing(args.rrd) as part:
-            save_sensor_view(str(part), run, trace, unit=args.unit, slow_flow_a2=envelope.a2)
+            save_sensor_view(str(part), run, trace, unit=args.unit,
+                             slow_flow_a2=envelope.a2 if envelope is not None else None)
     if args.json:
         print_json(summary)
         return 0
@@ -233,9 +234,20 @@ def _simulate_recorded(args, params, settings, profile, cal, loop=None):
         dem = demodulate(run.tau, run.phi, run.theta, params.p, chi=cal.chi)
         trace = sensor_trace(dem, cal, run.samples_per_period)
         # on the slow flow's own grid, as `simulate --record` stores it (the viewer's checks expect that)
-        envelope = slow_flow(params, float(run.tau[-1]), rate=profile)
+        envelope = _open_loop_flow(lambda: slow_flow(params, float(run.tau[-1]), rate=profile), loop)
         path = recorder.finish(run, envelope, sensor=trace)
     return run, (path, dem)
+
+
+def _open_loop_flow(flow, loop):
+    """The slow flow beside the run, or None: with the amplitude loop (the slow flow here holds
+    f0 fixed, so it would not be the run's), or when it cannot be integrated (the run is kept)."""
+    if loop is not None:
+        return None
+    try:
+        return flow()
+    except GyrovizError:
+        return None
 
 
 def _figure_sensor(path, run, true, measured, quad, dem, unit) -> None:

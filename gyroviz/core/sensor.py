@@ -475,7 +475,7 @@ def check_rate(params: Params, profile: RateProfile, *, steps: int = 24) -> None
             x = pt.x
 
 
-MAX_TRACE = 20_000  # points of a recorded sensor output (it is low-passed: a few per drive period suffice)
+MAX_TRACE = 20_000  # about this many points of a recorded sensor output (low-passed: a few a period suffice)
 
 
 @dataclass(frozen=True, eq=False)
@@ -517,9 +517,10 @@ class SensorTrace:
 
 
 def trace_stride(n: int, samples_per_period: int, max_points: int = MAX_TRACE) -> int:
-    """Every how many samples a run of `n` samples keeps its sensor output: at most
-    `max_points` points, and at least one a drive period."""
-    return max(1, min(int(samples_per_period), n // max_points))
+    """Every how many samples a run of `n` samples keeps its sensor output: at most about
+    `max_points` points, but at least one a drive period (which wins for a run longer than
+    `max_points` drive periods)."""
+    return max(1, min(int(samples_per_period), -(-n // max_points)))
 
 
 def sensor_trace(dem, calibration: Calibration | None, samples_per_period: int,

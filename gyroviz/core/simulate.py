@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -351,15 +352,25 @@ def _prompt_return():
     for a moment to go on. A thread beside it that computes in Python (the callback, an
     import) keeps the lock for up to the switch interval before giving it up, 5 ms by
     default: the integrator would wait about as long as it computes. A short interval while
-    integrating keeps that wait small; the previous one is restored after."""
+    integrating keeps that wait small; the previous one is restored after the last of the
+    runs integrating at once (a study runs several on threads) has ended."""
     import sys
 
-    before = sys.getswitchinterval()
-    sys.setswitchinterval(min(before, SWITCH_INTERVAL))
+    with _SWITCH["lock"]:
+        if _SWITCH["runs"] == 0:
+            _SWITCH["before"] = sys.getswitchinterval()
+            sys.setswitchinterval(min(_SWITCH["before"], SWITCH_INTERVAL))
+        _SWITCH["runs"] += 1
     try:
         yield
     finally:
-        sys.setswitchinterval(before)
+        with _SWITCH["lock"]:
+            _SWITCH["runs"] -= 1
+            if _SWITCH["runs"] == 0:
+                sys.setswitchinterval(_SWITCH["before"])
+
+
+_SWITCH: dict[str, Any] = {"lock": threading.Lock(), "runs": 0, "before": 0.005}
 
 
 def _with_energies(callback: Callable | None, model: str, params: Params, parts: dict[str, np.ndarray]):

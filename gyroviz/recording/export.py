@@ -3,8 +3,8 @@
 Every sample goes out exactly: CSV with the shortest decimal that reads back to the same
 double (Arrow's writer), Parquet and ``.npz`` as raw float64. Columns: ``tau, t, phi, dphi,
 theta, dtheta``, and for a run under a rate profile ``omega_z, domega_z, psi`` (the input rate,
-its derivative and the substrate's turn, as recorded). Parquet and ``.npz`` also carry the recording's metadata (parameters as
-exact reprs, solver settings) and closing status as JSON.
+its derivative and the substrate's turn, as recorded). Parquet and ``.npz`` also carry the
+recording's metadata (parameters as exact reprs, solver settings) and closing status as JSON.
 """
 
 from __future__ import annotations

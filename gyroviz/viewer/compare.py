@@ -227,7 +227,9 @@ def _log_sensor(rec, recordings, labels, colors, names, infos) -> list[str]:
     import rerun as rr
 
     from gyroviz.core.exaggeration import auto_factors
+    from gyroviz.core.strobe import advance_for, strobe_instants
     from gyroviz.viewer.log import MAX_POINTS
+    from gyroviz.viewer.motion import APPARENT_HZ
 
     traces = [sensor_trace_of(r) for r in recordings]
     done = [label for label, t in zip(labels, traces) if t is not None]
@@ -267,9 +269,14 @@ def _log_sensor(rec, recordings, labels, colors, names, infos) -> list[str]:
 
         tsub = run.tau[sub] / p.omega1
         rr.send_columns(path, indexes=[rr.TimeColumn(E.TIMELINE_T, duration=tsub),
-                                       rr.TimeColumn(E.TIMELINE_SAMPLE, sequence=sub),
-                                       rr.TimeColumn(TIMELINE_STROBE, duration=tsub)],
+                                       rr.TimeColumn(E.TIMELINE_SAMPLE, sequence=sub)],
                         columns=rr.Transform3D.columns(quaternion=yaw(kt * psi[sub])), recording=rec)
+        # on the strobe timeline at the very instants log_run posed it (at Omega_z t), so these
+        # poses replace those rather than fall between them
+        at, _ = strobe_instants(float(run.tau[0]), float(run.tau[-1]), p.drive_period,
+                                advance_for(APPARENT_HZ, p.omega1 / p.drive_period))
+        rr.send_columns(path, indexes=[rr.TimeColumn(TIMELINE_STROBE, duration=at / p.omega1)],
+                        columns=rr.Transform3D.columns(quaternion=yaw(kt * run.rate.psi(at))), recording=rec)
     return done
 
 
@@ -335,9 +342,9 @@ def compare_blueprint(labels: Sequence[str], cmp, logged: dict):
         # `where` tells a view of the same device in another tab apart (`snapshot --view` picks by name)
         return [view3d(lab, name, eye, where) for lab, name in zip(labels, logged["names"]) if lab in labs]
 
-    def column3d(labs):
+    def column3d(labs, where: str = ""):
         # one 3D view per tab at the column's full height: stacked, each would be a strip
-        views = views3d_of(labs)
+        views = views3d_of(labs, where=where)
         return views[0] if len(views) == 1 else rrb.Tabs(*views)
 
     scales = logged["scales"]
@@ -416,7 +423,7 @@ def compare_blueprint(labels: Sequence[str], cmp, logged: dict):
                  legend=False),
             plot(f"error of the demodulated rate (deg/s) · {skey}", sensor_paths("error"), legend=False),
             plot(f"quadrature channel (deg/s) · {skey}", sensor_paths("quadrature"), legend=False))
-        tabs.insert(1, rrb.Horizontal(column3d(sensed), sensor_plots, column_shares=[2, 3], name="sensor"))
+        tabs.insert(1, rrb.Horizontal(column3d(sensed, " · sensor"), sensor_plots, column_shares=[2, 3], name="sensor"))
     return rrb.Blueprint(
         rrb.Tabs(*tabs),
         rrb.TimePanel(timeline=TIMELINE_STROBE, playback_speed=PLAYBACK_SPEED, play_state="paused", state="collapsed"),

@@ -8,7 +8,7 @@ Rules (docs/viewer.md):
   the signal survives, so the envelope of an oscillation is exact at the sample level; the
   kept points are real samples, not averages.
 - 3D transforms are thinned by a plain stride s = ceil(n / max_transforms), and a run that is
-  thinned at all keeps no more than 8 poses per drive period: the pose is exact at the logged
+  thinned at all keeps about 8 poses per drive period: the pose is exact at the logged
   samples and held in between.
 """
 

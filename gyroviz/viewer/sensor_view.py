@@ -104,10 +104,12 @@ def save_sensor_view(path: str, run, trace, *, unit: str, slow_flow_a2=None, max
     rec.disconnect()
 
 
-def show_sensor(sink, recording, *, unit: str = "deg/s", max_points: int = MAX_POINTS):
+def show_sensor(sink, recording, *, unit: str = "deg/s", max_points: int = MAX_POINTS, exaggerate="auto",
+                exaggerate_turn="auto"):
     """Log a recording made under a rate profile into `sink` with the sensor layout (`gyroviz
     replay`, `gyroviz view`): its recorded demodulated output (demodulated again from the
-    samples if it has none) and its recorded slow flow. Returns the 3D device's `Motion`."""
+    samples if it has none) and its recorded slow flow; `exaggerate`, `exaggerate_turn` as
+    `log_sensor_view` takes them. Returns the 3D device's `Motion`."""
     from gyroviz.core import sensor
     from gyroviz.core.demod import demodulate
 
@@ -119,21 +121,24 @@ def show_sensor(sink, recording, *, unit: str = "deg/s", max_points: int = MAX_P
         trace = sensor.sensor_trace(dem, cal, run.samples_per_period)
     env = recording.envelope
     a2 = np.interp(trace.tau, env.tau, env.a2) if env is not None and hasattr(env, "phase1") else None
-    motion, axes = log_sensor_view(sink.rec, run, trace, unit=unit, slow_flow_a2=a2, max_points=max_points)
+    motion, axes = log_sensor_view(sink.rec, run, trace, unit=unit, slow_flow_a2=a2, max_points=max_points,
+                                   exaggerate=exaggerate, exaggerate_turn=exaggerate_turn)
     sink.send_blueprint(blueprint(unit, motion.size, axes))
     return motion
 
 
-def log_sensor_view(rec, run, trace, *, unit: str, slow_flow_a2=None, max_points: int = MAX_POINTS):
+def log_sensor_view(rec, run, trace, *, unit: str, slow_flow_a2=None, max_points: int = MAX_POINTS,
+                    exaggerate="auto", exaggerate_turn="auto"):
     """Log the sensor view of `run` into the recording stream `rec` (see `save_sensor_view`);
     returns the `Motion` of its 3D device (`gyroviz.viewer.motion.log_motion`) and the panels'
     axes for `blueprint`: panel path -> (unit, y range). Rates read in `unit`, θ in the angle
-    unit in which its peak reads 1 ... 1000 (as in the run view)."""
+    unit in which its peak reads 1 ... 1000 (as in the run view). `exaggerate` is the 3D factor
+    on phi and theta, `exaggerate_turn` the one on psi ("auto": as `gyroviz run` picks them)."""
     import rerun as rr
 
     from gyroviz.core.exaggeration import auto_factors
     from gyroviz.core.strobe import strobe
-    from gyroviz.viewer.motion import TIMELINE_STROBE, log_motion
+    from gyroviz.viewer.motion import TIMELINE_STROBE, log_motion, parse_factor
 
     t = run.t
     n = len(run)
@@ -177,9 +182,9 @@ def log_sensor_view(rec, run, trace, *, unit: str, slow_flow_a2=None, max_points
 
     # 3D: the device as `gyroviz run` draws it, with the substrate's pose replaced by psi(t)
     psi = run.rate.psi(run.tau)
-    _, kt = auto_factors(1.0, float(np.max(np.abs(psi))) or 1.0)
+    kt = parse_factor(exaggerate_turn, auto_factors(1.0, float(np.max(np.abs(psi))) or 1.0)[1], "exaggerate_turn")
     still = dataclasses.replace(run, params=run.params.replace(omega_z=0.0), rate=None)
-    motion = log_motion(rr, rec, lambda q: q, still, exaggerate_turn=kt, turn="ψ(t)")
+    motion = log_motion(rr, rec, lambda q: q, still, exaggerate=exaggerate, exaggerate_turn=kt, turn="ψ(t)")
     sub = np.unique(np.linspace(0, n - 1, min(n, 4000)).astype(np.int64))
 
     def yaw(a):
@@ -202,8 +207,8 @@ def log_sensor_view(rec, run, trace, *, unit: str, slow_flow_a2=None, max_points
 
 def _peak(*values) -> float:
     """The largest finite |value| of the arrays given (None is skipped; 0 if there is none)."""
-    peaks = [float(np.max(np.abs(v[np.isfinite(v)]), initial=0.0)) for v in map(np.asarray, values)
-             if v is not None and v.size]
+    arrays = [np.asarray(v, dtype=float) for v in values if v is not None]
+    peaks = [float(np.max(np.abs(v[np.isfinite(v)]), initial=0.0)) for v in arrays if v.size]
     return max(peaks, default=0.0)
 
 
@@ -214,8 +219,14 @@ def _symmetric(*values) -> tuple[float, float] | None:
     peak = _peak(*values)
     if not (peak > 0 and math.isfinite(peak)):
         return None
-    r = symmetric_range(HEADROOM * peak)
-    finite = [v[np.isfinite(v)] for v in map(np.asarray, values) if v.size]
+    finite = [v[np.isfinite(v)] for v in (np.asarray(x, dtype=float) for x in values if x is not None) if v.size]
     lo, hi = min(float(v.min(initial=0.0)) for v in finite), max(float(v.max(initial=0.0)) for v in finite)
+    if lo < -1e-3 * peak and hi > 1e-3 * peak:
+        r = symmetric_range(HEADROOM * peak)
+        return (-PAD * r, PAD * r)
+    # one-sided: [0, R] spans half of what [-R, R] does, so R may reach 6 powers of ten
+    v = HEADROOM * peak
+    k = math.floor(math.log10(v))
+    r = next(m * 10.0 ** k for m in (1, 1.5, 2, 2.5, 3, 4, 5, 6, 10) if m * 10.0 ** k >= v * (1 - 1e-12))
     margin = 0.05 * r  # a flat line at 0 stays in view
-    return (-margin if lo >= -1e-3 * peak else -PAD * r, margin if hi <= 1e-3 * peak else PAD * r)
+    return (-margin, PAD * r) if hi >= -lo else (-PAD * r, margin)
