@@ -158,8 +158,8 @@ def test_sensor_view_without_a_slow_flow(tmp_path):
     gets the sensor view: theta and its demodulated envelope, no slow-flow series."""
     from gyroviz.core import sensor
     from gyroviz.core.demod import demodulate
-    from gyroviz.presets import get_preset
     from gyroviz.core.simulate import simulate
+    from gyroviz.presets import get_preset
     from gyroviz.viewer.sensor_view import save_sensor_view
 
     p = get_preset("sensor").params
