@@ -69,8 +69,9 @@ class SteadyStream:
             i0 = self._rows * n - self._first
             if self._table is None:  # the run's first period, as `harmonic_envelope` takes it
                 self._table = period_projection.phase_table(self._tau, self.p, n)
+            c, s = self._table
             rows = np.empty((4, full - self._rows))
-            period_projection.project(self._tau[i0:], self._phi[i0:], self._theta[i0:], self.p, *self._table,
+            period_projection.project(self._tau[i0:], self._phi[i0:], self._theta[i0:], self.p, c, s,
                                       full - self._rows, rows)
             self._rows_out.append(rows)
             self._mid.append(self._tau[i0:i0 + (full - self._rows) * n:n] + 0.5 * (2.0 * math.pi / self.p))
