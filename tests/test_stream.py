@@ -230,3 +230,33 @@ def test_simulate_record_streams_past_the_in_memory_bound(tmp_path, monkeypatch,
     assert streamed == whole and whole["samples"] > 50_000
     back = load(tmp_path / "recordings" / "long.mcap").run
     assert len(back) == whole["samples"] and back.tau[-1] == whole["tau_end"]
+
+
+def test_concurrent_runs_restore_the_switch_interval():
+    """Runs integrating at once on threads (a study's) shorten the interpreter's switch interval
+    while any of them integrates, and the last to end restores the one from before: here a
+    long run starts while a short one integrates and ends after it."""
+    import sys
+    import threading
+
+    before = sys.getswitchinterval()
+    long_started, short_done = threading.Event(), threading.Event()
+    after_short: list[float] = []
+
+    def long_cb(*a):
+        long_started.set()
+        if short_done.is_set():
+            after_short.append(sys.getswitchinterval())
+
+    long_run = threading.Thread(target=lambda: simulate(PARAMS, 60000.0, progress=False, callback=long_cb))
+
+    def short_cb(*a):
+        if not long_run.is_alive() and not long_started.is_set():
+            long_run.start()
+            assert long_started.wait(60)
+
+    simulate(PARAMS, 30000.0, progress=False, callback=short_cb)  # long enough to be integrating still
+    short_done.set()
+    long_run.join()
+    assert after_short and after_short[0] < before  # still shortened while the long run integrates
+    assert sys.getswitchinterval() == before
