@@ -171,3 +171,18 @@ def test_sensor_view_without_a_slow_flow(tmp_path):
     chunks = _chunks(tmp_path / "s.rrd")
     assert "/sensor/theta/carrier" in chunks and "/sensor/theta/envelope" in chunks
     assert "/sensor/theta/slowflow" not in chunks
+
+
+def test_replay_draws_the_sensor_device_at_the_factor_sensor_picks(capsys, tmp_path):
+    """Without --exaggerate, replay draws the device at the factor `gyroviz sensor --rrd` picks
+    for the same run (not at the true scale: the sensor recording keeps no factor)."""
+    path = _record(capsys, tmp_path, "f")
+    replayed, direct = tmp_path / "r.rrd", tmp_path / "d.rrd"
+    assert main(["replay", path, "--save", str(replayed)]) == 0
+    assert main(["sensor", "--rate", RATE, "--duration", "0.12", "--rrd", str(direct)]) == 0
+    capsys.readouterr()
+
+    def label(rrd):
+        return _chunks(rrd)["/world/label"][0].to_record_batch().column("Points3D:labels").to_pylist()[0][0]
+
+    assert label(replayed) == label(direct) and "×1 " not in label(replayed).split("·")[0]

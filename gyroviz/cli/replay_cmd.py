@@ -68,7 +68,6 @@ def _replay_sensor(args, recording) -> int:
     from gyroviz.viewer import open_sink
     from gyroviz.viewer.log import parse_factor
     from gyroviz.viewer.sensor_view import describe, show_sensor
-    from gyroviz.viewer.show import recorded_exaggeration
 
     run_ = recording.run
     state = "complete" if recording.complete else f"INCOMPLETE ({recording.state}: {recording.status.get('message', '')})"
@@ -83,8 +82,8 @@ def _replay_sensor(args, recording) -> int:
     for option in ("exaggerate", "exaggerate_turn"):  # refuse a bad factor before any work
         parse_factor(getattr(args, option), 1.0, "--" + option.replace("_", "-"))
     with open_sink(args, f"{recording.name}-replay", recordings_dir=args.out) as sink:
-        show_sensor(sink, recording, unit=unit, exaggerate=recorded_exaggeration(recording.metadata, args.exaggerate),
-                    exaggerate_turn=args.exaggerate_turn)
+        # `gyroviz sensor` picks its 3D factors when it draws (its recording keeps none): so does replay
+        show_sensor(sink, recording, unit=unit, exaggerate=args.exaggerate, exaggerate_turn=args.exaggerate_turn)
         print("  viewer: the sensor view (true and demodulated rate, error, quadrature, θ; "
               f"substrate turned by ψ(t)){'' if recording.sensor is not None else ', demodulated from the samples'}")
     return 0

@@ -175,9 +175,9 @@ def log_sensor_view(rec, run, trace, *, unit: str, slow_flow_a2=None, max_points
     if a2 is not None:
         send(f"{SENSOR}/theta/slowflow", slow, theta(np.column_stack([a2, -a2])),
              ["±a₂ slow flow", "±a₂ slow flow"], [COLORS["slowflow"]] * 2)
-    axes = {f"{SENSOR}/rate": (unit, _symmetric(true, measured)),
-            f"{SENSOR}/error": (unit, _symmetric(measured - true)),
-            f"{SENSOR}/quadrature": (unit, _symmetric(quad)),
+    axes = {f"{SENSOR}/rate": (unit, _panel_range(true, measured)),
+            f"{SENSOR}/error": (unit, _panel_range(measured - true)),
+            f"{SENSOR}/quadrature": (unit, _panel_range(quad)),
             f"{SENSOR}/theta": (theta.unit, theta.range)}
 
     # 3D: the device as `gyroviz run` draws it, with the substrate's pose replaced by psi(t)
@@ -212,7 +212,7 @@ def _peak(*values) -> float:
     return max(peaks, default=0.0)
 
 
-def _symmetric(*values) -> tuple[float, float] | None:
+def _panel_range(*values) -> tuple[float, float] | None:
     """A y range up to +-R around the values whose power-of-ten ticks are labelled (see
     `gyroviz.viewer.plots.symmetric_range`): one-sided, [0, R], for values of one sign (a step
     up); None (the viewer's own) for all-zero values."""
