@@ -185,9 +185,17 @@ def steady_state(tau: np.ndarray, phi: np.ndarray, theta: np.ndarray, p: float, 
     # exactly periods * samples_per_period samples: a whole number of periods of the grid, on
     # which the constant and every harmonic of p are orthogonal to cos p tau and sin p tau
     sel = slice(max(len(tau) - periods * samples_per_period, 0), None)
-    a1, Psi1 = fit_harmonic(tau[sel], phi[sel], p)
-    a2, Psi2 = fit_harmonic(tau[sel], theta[sel], p)
     env = harmonic_envelope(tau, phi, theta, p, samples_per_period) if envelope is None else envelope
+    return state_from(tau[sel], phi[sel], theta[sel], p, env, periods, tolerance)
+
+
+def state_from(tau: np.ndarray, phi: np.ndarray, theta: np.ndarray, p: float, env: HarmonicEnvelope,
+               periods: int, tolerance: float) -> SteadyState:
+    """The `SteadyState` of a fit over the samples `tau`, `phi`, `theta` (the last `periods`
+    whole drive periods of a run) and the run's whole harmonic envelope `env`: what
+    `steady_state` and a streamed run's `SteadyStream` both compute."""
+    a1, Psi1 = fit_harmonic(tau, phi, p)
+    a2, Psi2 = fit_harmonic(tau, theta, p)
     i1 = int(np.argmax(env.a1)) if len(env.a1) else 0
     i2 = int(np.argmax(env.a2)) if len(env.a2) else 0
     d1, d2 = drift(env.tau, env.a1, a1), drift(env.tau, env.a2, a2)

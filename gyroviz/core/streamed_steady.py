@@ -18,7 +18,7 @@ from collections.abc import Callable
 import numpy as np
 
 from gyroviz.core.periods import whole_periods
-from gyroviz.core.steady import HarmonicEnvelope, SteadyState, drift, fit_harmonic, settle_tau
+from gyroviz.core.steady import HarmonicEnvelope, SteadyState, state_from
 
 END_PERIODS = 200  # drive periods of the end-state fit (`Run.end_state`)
 
@@ -103,22 +103,5 @@ class SteadyStream:
         count = periods * self.spp
         if count > len(self._tau):
             raise RuntimeError(f"{count} tail samples needed, {len(self._tau)} kept")  # a bug, not an input
-        tau, phi, theta = self._tau[-count:], self._phi[-count:], self._theta[-count:]
-        a1, Psi1 = fit_harmonic(tau, phi, self.p)
-        a2, Psi2 = fit_harmonic(tau, theta, self.p)
-        env = self.envelope()
-        i1 = int(np.argmax(env.a1)) if len(env.a1) else 0
-        i2 = int(np.argmax(env.a2)) if len(env.a2) else 0
-        d1, d2 = drift(env.tau, env.a1, a1), drift(env.tau, env.a2, a2)
-        ok1, ok2 = bool(d1 <= tolerance), bool(d2 <= tolerance)
-        return SteadyState(
-            a1=a1, a2=a2, Psi1=Psi1, Psi2=Psi2,
-            settle_tau_phi=settle_tau(env.tau, env.a1, a1, tolerance) if ok1 else math.nan,
-            settle_tau_theta=settle_tau(env.tau, env.a2, a2, tolerance) if ok2 else math.nan,
-            peak_a1=float(env.a1[i1]) if len(env.a1) else math.nan,
-            peak_a2=float(env.a2[i2]) if len(env.a2) else math.nan,
-            peak_tau_phi=float(env.tau[i1]) if len(env.tau) else math.nan,
-            peak_tau_theta=float(env.tau[i2]) if len(env.tau) else math.nan,
-            periods=periods, tolerance=tolerance,
-            settled_phi=ok1, settled_theta=ok2, drift_phi=d1, drift_theta=d2,
-        )
+        return state_from(self._tau[-count:], self._phi[-count:], self._theta[-count:], self.p, self.envelope(),
+                          periods, tolerance)
