@@ -116,6 +116,61 @@ def test_a_varying_rate_run_matches_scipy_on_the_same_equations():
     assert np.abs(run.theta).max() > 1e-3
 
 
+@pytest.mark.parametrize("nu", [0.02, 0.9])  # series within a step, and the library's sine
+def test_a_sine_rate_run_matches_scipy_with_the_librarys_sine(nu):
+    from scipy.integrate import solve_ivp
+
+    from gyroviz.core.equations import rhs_python
+
+    p = Params(omega_z=0.0, phi0=0.1, c1=1e-3, c2=2e-3, f0=1e-3, j1=0.3, j2=-0.8, j3=0.8, j4=0.4)
+    rate = RateProfile.sine(0.05, nu, w0=0.01, tau0=7.0)
+    run = simulate(p, 150.0, model="cubic", progress=False, rate=rate, rtol=1e-12, atol=1e-15)
+    ref = solve_ivp(rhs_python("cubic", p, rate), (0, run.tau[-1]), p.y0, method="DOP853", t_eval=run.tau,
+                    rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(run.theta, ref.y[2], atol=2e-10)
+    np.testing.assert_allclose(run.phi, ref.y[0], atol=2e-10)
+    assert np.abs(run.theta).max() > 1e-3
+
+
+def test_the_stage_series_of_a_sine_are_the_librarys_sine_and_cosine():
+    from numba import njit
+
+    from gyroviz.core.rate import SERIES_MAX, SINE, rate_at, rate_at_stage, step_phase
+
+    @njit
+    def stages(t, h, c, r):
+        step = step_phase(SINE, t, h, r)
+        w, dw = np.empty(c.size), np.empty(c.size)
+        for i in range(c.size):
+            w[i], dw[i] = rate_at_stage(SINE, t + c[i] * h, r, step)
+        return step[0], w, dw
+
+    import mpmath
+
+    a, nu, w0, tau0 = 0.3, 1.7e-3, 0.1, 2.0
+    rate = RateProfile.sine(a, nu, w0=w0, tau0=tau0)
+    r = tuple(rate.packed)
+    rng = np.random.default_rng(3)
+    c = np.linspace(0.0, 1.0, 17)
+    eps = np.finfo(float).eps
+    with mpmath.workdps(40):
+        for t in rng.uniform(2.0, 5e4, 100):
+            h = SERIES_MAX / nu * rng.uniform(0.1, 1.0)
+            used, w, dw = stages(t, h, c, r)
+            assert used == 1.0
+            for tau, wi, dwi in zip(t + c * h, w, dw):
+                phase = mpmath.mpf(nu) * (mpmath.mpf(tau) - tau0)
+                # the rounding of a phase of size |phase| bounds what any float evaluation can do
+                bound = 4 * eps * (1 + float(phase))
+                assert abs(wi - float(w0 + a * mpmath.sin(phase))) <= a * bound
+                assert abs(dwi - float(a * nu * mpmath.cos(phase))) <= a * nu * bound
+            lib = np.array([rate_at(tau, rate.packed) for tau in t + c * h])
+            np.testing.assert_allclose(w, lib[:, 0], rtol=0, atol=8 * a * eps * (1 + nu * t))
+    # a step longer than SERIES_MAX of phase, or one beginning before tau0, takes the library's sine
+    assert stages(10.0, 2 * SERIES_MAX / 1.7e-3, c, r)[0] == 0.0
+    assert stages(1.9, 1.0, c, r)[0] == 0.0
+
+
 def test_profile_derivatives_are_the_derivatives_of_the_profiles():
     profiles = [RateProfile.step(0.1, -0.2, rise=3.0, tau0=1.0), RateProfile.ramp(0.0, 1.0, 4.0, tau0=2.0),
                 RateProfile.sine(0.5, 2.0, w0=0.1, tau0=0.5),

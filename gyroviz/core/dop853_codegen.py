@@ -43,7 +43,16 @@ def _stage(s: int, indent: str) -> list[str]:
     args = [f"y_{i} + h * {_sum(row, range(s), i)}" for i in LANES]
     lines = [f"{indent}{_lanes(f'k{s}')} = rhs_scalar(", f"{indent}    model, {when},"]
     lines += [f"{indent}    {a}," for a in args]
-    lines.append(f"{indent}    q, r)")
+    lines.append(f"{indent}    q, w{s})")
+    return lines
+
+
+def _stage_rates(stages, indent: str) -> list[str]:
+    """The input rate at each stage, before the first stage (`rate.rate_at_stage`)."""
+    lines = [f"{indent}kind = (model - VARYING) // 2"]
+    for s in stages:
+        when = "t + h" if dc.C[s] == 1.0 else f"t + {float(dc.C[s])!r} * h"
+        lines.append(f"{indent}w{s} = rate_at_stage(kind, {when}, r, step)")
     return lines
 
 
@@ -56,30 +65,32 @@ def source() -> str:
     # compile time here; LLVM inlines these calls by itself.
     out += [
         "@njit(cache=True)",
-        "def _step(model, q, r, t, h, y, f):",
+        "def _step(model, q, r, step, t, h, y, f):",
         "    \"\"\"One DOP853 step of size h from (t, y) with f = f(t, y): the 8th-order solution,",
         "    the 5th- and 3rd-order error estimates (scipy's E5, E3) and the 13 stages K_0..K_12",
-        "    (K_12 = f(t + h, y_new)).\"\"\"",
+        "    (K_12 = f(t + h, y_new)); `step` is the rate profile's `step_phase`.\"\"\"",
         f"    {_lanes('y')} = y",
         f"    {_lanes('k0')} = f",
     ]
+    out += _stage_rates(range(1, n + 1), "    ")
     for s in range(1, n):
         out += _stage(s, "    ")
     b = dc.B
     for i in LANES:
         out.append(f"    n_{i} = y_{i} + h * {_sum(b, range(n), i)}")
-    out.append(f"    {_lanes(f'k{n}')} = rhs_scalar(model, t + h, {_lanes('n')}, q, r)")
+    out.append(f"    {_lanes(f'k{n}')} = rhs_scalar(model, t + h, {_lanes('n')}, q, w{n})")
     for name, row in (("e5", dc.E5), ("e3", dc.E3)):
         out.append(f"    {name} = (" + ", ".join(_sum(row, range(n + 1), i) for i in LANES) + ")")
     out.append(f"    return ({_lanes('n')}), e5, e3, ({ks})")
     out += ["", "", "@njit(cache=True)",
-            "def _dense(model, q, r, t, h, y, ks):",
+            "def _dense(model, q, r, step, t, h, y, ks):",
             "    \"\"\"The three extra stages K_13..K_15 and the dense-output coefficients F_3..F_6",
             "    of the step whose stages are `ks`.\"\"\"",
             f"    {_lanes('y')} = y"]
     used = sorted({j for s in range(n + 1, dc.N_STAGES_EXTENDED) for j in range(s) if dc.A[s, j] != 0.0}
                   | {j for j in range(dc.N_STAGES_EXTENDED) if dc.D[:, j].any()})
     out += [f"    {_lanes(f'k{j}')} = ks[{j}]" for j in used if j <= n]
+    out += _stage_rates(range(n + 1, dc.N_STAGES_EXTENDED), "    ")
     for s in range(n + 1, dc.N_STAGES_EXTENDED):
         out += _stage(s, "    ")
     rows = []

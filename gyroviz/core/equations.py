@@ -18,7 +18,7 @@ from collections.abc import Callable
 import numpy as np
 from numba import njit
 
-from gyroviz.core.rate import KINDS, rate_of
+from gyroviz.core.rate import KINDS, NO_STEP, rate_at_stage
 
 EXACT, CUBIC = 0, 1
 # Codes >= VARYING: omega_z follows a profile, code = model + VARYING + 2 * kind (kinds of
@@ -32,16 +32,17 @@ OMEGA_Z, F0, C1, C2, ALPHA1, ALPHA2, J1, J2, J3, J4, W, P = range(12)
 
 
 @njit(cache=True)
-def rhs_scalar(model: int, tau: float, phi: float, dphi: float, th: float, dth: float, q, r):
+def rhs_scalar(model: int, tau: float, phi: float, dphi: float, th: float, dth: float, q, rate):
     """(phi', phi'', theta', theta'') of the `model` at state (phi, dphi, th, dth).
 
-    `q` is the packed parameter vector or a tuple of its values; `r` the packed rate profile,
-    read only by the codes of `rate_code` (which then ignore q[OMEGA_Z]). Scalars in and out,
-    so that inlined into the integrator the whole state stays in registers.
+    `q` is the packed parameter vector or a tuple of its values; `rate` the input rate and its
+    derivative (omega_z, d omega_z / d tau) at tau (`rate.rate_at_stage`), read only by the
+    codes of `rate_code` (which then ignore q[OMEGA_Z]). Scalars in and out, so that inlined
+    into the integrator the whole state stays in registers.
     """
     varying = model >= VARYING
     if varying:
-        wz, dwz = rate_of((model - VARYING) // 2, tau, r)
+        wz, dwz = rate
         model = model % 2
     else:
         wz, dwz = q[OMEGA_Z], 0.0
@@ -85,13 +86,14 @@ def rate_code(model: str, rate) -> int:
 @njit(cache=True)
 def rhs(model: int, tau: float, y: np.ndarray, q: np.ndarray, out: np.ndarray) -> None:
     """dy/dtau of the `model` (EXACT or CUBIC) into `out`."""
-    out[0], out[1], out[2], out[3] = rhs_scalar(model, tau, y[0], y[1], y[2], y[3], q, NO_RATE)
+    out[0], out[1], out[2], out[3] = rhs_scalar(model, tau, y[0], y[1], y[2], y[3], q, (0.0, 0.0))
 
 
 @njit(cache=True)
 def rhs_rate(model: int, tau: float, y: np.ndarray, q: np.ndarray, r: np.ndarray, out: np.ndarray) -> None:
     """dy/dtau of the `model` (any code; from `rate_code` with the packed profile `r`) into `out`."""
-    out[0], out[1], out[2], out[3] = rhs_scalar(model, tau, y[0], y[1], y[2], y[3], q, r)
+    rate = rate_at_stage((model - VARYING) // 2, tau, r, NO_STEP)
+    out[0], out[1], out[2], out[3] = rhs_scalar(model, tau, y[0], y[1], y[2], y[3], q, rate)
 
 
 def rhs_python(model: str, params, rate=None) -> Callable[[float, np.ndarray], np.ndarray]:

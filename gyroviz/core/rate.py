@@ -40,6 +40,10 @@ MAX_TABLE = 100_000
 MAX_TABLE_BYTES = 16 << 20
 PACKED = 8  # the length of every packed profile but a table's
 DEG = math.pi / 180.0
+# The largest phase nu h of one integrator step for which `rate_at_stage` evaluates a sine by
+# series: the first terms it leaves out are then below 1e-20.
+SERIES_MAX = 0.005
+NO_STEP = (0.0, 0.0, 0.0, 0.0)  # a `step_phase` that prepares nothing
 
 
 @njit(cache=True)
@@ -107,6 +111,38 @@ def rate_of(kind, tau, r):
     v0, v1 = r[2 + n + lo], r[2 + n + hi]
     slope = (v1 - v0) / (t1 - t0)
     return v0 + slope * (tau - t0), slope
+
+
+@njit(inline="always")
+def step_phase(kind, t, h, r):
+    """What the stages of an integrator's step over [t, t + h] share: for a sine whose phase
+    changes by at most `SERIES_MAX` over the step, (1, t, sine, cosine) of its phase at t;
+    otherwise `NO_STEP`."""
+    if kind == SINE and t >= r[4] and abs(r[3] * h) <= SERIES_MAX:
+        phase = r[3] * (t - r[4])
+        return 1.0, t, math.sin(phase), math.cos(phase)
+    return NO_STEP
+
+
+@njit(inline="always")
+def rate_at_stage(kind, tau, r, step):
+    """(omega_z, d omega_z / d tau) at `tau`, a stage of the step whose `step_phase` is `step`;
+    (0, 0) for a constant-rate model (kind < 0), which reads none.
+
+    The integrator evaluates this for all the stages of a step before the first: the values
+    depend on no stage's state, so their arithmetic overlaps with the stages' own instead of
+    lengthening each stage's chain of dependent operations. A sine is then summed from the
+    phase at the step's start and the series of the phase since, without the library's sine
+    and cosine (their values agree to a few units in the last place)."""
+    if kind < 0:
+        return 0.0, 0.0
+    if kind == SINE and step[0] == 1.0:
+        x = r[3] * (tau - step[1])
+        x2 = x * x
+        sx = x + x * x2 * (-1.0 / 6.0 + x2 * (1.0 / 120.0))
+        cx = 1.0 + x2 * (-0.5 + x2 * (1.0 / 24.0 + x2 * (-1.0 / 720.0)))
+        return r[1] + r[2] * (step[2] * cx + step[3] * sx), r[2] * r[3] * (step[3] * cx - step[2] * sx)
+    return rate_of(kind, tau, r)
 
 
 @njit(cache=True)
