@@ -167,9 +167,9 @@ def test_analytic_panel_costs_little(no_display, capsys):
 
 
 def test_preload_imports_what_logging_needs():
-    """`_preload` (run beside the integration) imports rerun and what its first conversions
-    import (pyarrow loads pandas on its first list): logging the scene afterwards imports no
-    new module on the main thread."""
+    """`_preload` (run beside the integration) imports rerun and makes its first conversions:
+    logging the scene afterwards imports no new module on the main thread, and pandas, which
+    pyarrow would load on its first conversion, is never loaded (and can still be imported)."""
     code = """
 import sys
 import numpy as np
@@ -188,6 +188,13 @@ rr.send_columns("pose", indexes=[rr.TimeColumn("t", duration=np.zeros(2))],
                 columns=rr.Transform3D.columns(quaternion=np.tile([0.0, 0.0, 0.0, 1.0], (2, 1))), recording=rec)
 new = sorted(m for m in set(sys.modules) - before if not m.startswith("gyroviz"))
 assert not new, new
+assert "pandas" not in sys.modules
+try:
+    import pandas
+except ImportError:  # not installed: nothing more to check
+    pass
+else:
+    assert "pandas" in sys.modules
 """
     p = subprocess.run([sys.executable, "-c", code], env=_no_display_env(), capture_output=True, text=True,
                        timeout=120)

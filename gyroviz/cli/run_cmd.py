@@ -142,9 +142,8 @@ PRELOAD = ("rerun", "pyarrow", "gyroviz.core.beat", "gyroviz.core.residual", "gy
 
 
 def _preload() -> None:
-    """Import what showing the run needs (rerun above all, about half a second) and make the
-    first conversions that import more (pyarrow imports pandas on its first list, about a
-    quarter of a second): called on a thread while the compiled integrator runs without the
+    """Import what showing the run needs (rerun above all, a third of a second) and make the
+    first conversions: called on a thread while the compiled integrator runs without the
     interpreter lock. A failing import is left to be raised where the module is needed."""
     import importlib
 
@@ -154,13 +153,44 @@ def _preload() -> None:
         import sys
 
         pa, rr = sys.modules["pyarrow"], sys.modules["rerun"]
-        pa.array([0.0])
+        with _without_pandas():
+            pa.array(np.zeros(1))
         rr.ViewCoordinates.RIGHT_HAND_Z_UP.as_component_batches()
         rr.Scalars.columns(scalars=np.zeros(1))
         rr.Transform3D.columns(quaternion=np.array([[0.0, 0.0, 0.0, 1.0]]))
         rr.TimeColumn("t", duration=np.zeros(1))
     except Exception:
         pass
+
+
+class _without_pandas:
+    """Within it, pandas cannot be imported. pyarrow imports pandas, if it is installed, on
+    its first conversion to tell pandas objects apart (a fifth of a second of CPU, beside an
+    integration that needs the other core); told that there is none, it keeps to numpy for
+    the rest of the process. A pandas imported already, or after, is left alone."""
+
+    def __enter__(self):
+        import sys
+
+        self._finder = _NoPandas()
+        if "pandas" not in sys.modules:
+            sys.meta_path.insert(0, self._finder)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        import sys
+
+        if self._finder in sys.meta_path:
+            sys.meta_path.remove(self._finder)
+
+
+class _NoPandas:
+    """A `sys.meta_path` finder that refuses pandas."""
+
+    def find_spec(self, name, path=None, target=None):
+        if name == "pandas" or name.startswith("pandas."):
+            raise ImportError(f"{name} is not loaded while gyroviz run logs to Rerun")
+        return None
 
 
 class _Beside:

@@ -12,7 +12,8 @@ from dataclasses import dataclass
 import numpy as np
 
 
-def _axis_quat(angle: np.ndarray, axis: int) -> np.ndarray:
+def axis_quat(angle: np.ndarray, axis: int) -> np.ndarray:
+    """(x, y, z, w) quaternions of rotations by `angle` about coordinate `axis`."""
     q = np.zeros((*np.shape(angle), 4))
     q[..., axis] = np.sin(0.5 * np.asarray(angle))
     q[..., 3] = np.cos(0.5 * np.asarray(angle))
@@ -41,9 +42,9 @@ def quat_to_matrix(q: np.ndarray) -> np.ndarray:
     ], -2)
 
 
-def rot_x(a): return quat_to_matrix(_axis_quat(a, 0))
-def rot_y(a): return quat_to_matrix(_axis_quat(a, 1))
-def rot_z(a): return quat_to_matrix(_axis_quat(a, 2))
+def rot_x(a): return quat_to_matrix(axis_quat(a, 0))
+def rot_y(a): return quat_to_matrix(axis_quat(a, 1))
+def rot_z(a): return quat_to_matrix(axis_quat(a, 2))
 
 
 @dataclass(frozen=True)
@@ -72,9 +73,9 @@ class Orientations:
 
 def orientations(substrate_angle, phi, theta) -> Orientations:
     """Orientations for substrate angle Omega_z t, drive angle phi and sense angle theta."""
-    qz = _axis_quat(np.asarray(substrate_angle, float), 2)
-    qx = _axis_quat(np.asarray(phi, float), 0)
-    qy = _axis_quat(np.asarray(theta, float), 1)
+    qz = axis_quat(np.asarray(substrate_angle, float), 2)
+    qx = axis_quat(np.asarray(phi, float), 0)
+    qy = axis_quat(np.asarray(theta, float), 1)
     g = quat_mul(qz, qx)
     return Orientations(qz, qx, qy, g, quat_mul(g, qy))
 

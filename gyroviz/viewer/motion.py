@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from gyroviz.core.exaggeration import auto_exaggeration, auto_factors, nice_factor, parse_factor  # noqa: F401 (re-exported)
+from gyroviz.core.kinematics import axis_quat
 from gyroviz.viewer import entities as E
 from gyroviz.viewer.body_meshes import COLORS, BodyMesh, device_meshes, flat
 from gyroviz.viewer.decimate import pose_stride, stride
@@ -50,14 +51,6 @@ def scene_size() -> float:
 
 def _rgb(c, scale: float = 1.0) -> tuple[int, ...]:
     return tuple(int(min(255, max(0, round(v * scale)))) for v in c[:3])
-
-
-def _axis_quat(angle: np.ndarray, axis: int) -> np.ndarray:
-    """(x, y, z, w) quaternions of rotations by `angle` about coordinate `axis`."""
-    q = np.zeros((len(angle), 4))
-    q[:, axis] = np.sin(0.5 * angle)
-    q[:, 3] = np.cos(0.5 * angle)
-    return q
 
 
 @functools.lru_cache(maxsize=4)
@@ -280,16 +273,16 @@ def log_motion(rr, rec, P, run, *, exaggerate="auto", exaggerate_turn="auto", ma
     points: dict[str, int] = {}
     # the local rotations of the scene graph (gyroviz.core.kinematics.orientations: substrate
     # about z, gimbal about x, plate about the gimbal's y), without the world products
-    for body, idx, q in (("substrate", sub, _axis_quat(kt * params.omega_z * run.tau[sub], 2)),
-                         ("gimbal", sel, _axis_quat(k * run.phi[sel], 0)),
-                         ("plate", sel, _axis_quat(k * run.theta[sel], 1))):
+    for body, idx, q in (("substrate", sub, axis_quat(kt * params.omega_z * run.tau[sub], 2)),
+                         ("gimbal", sel, axis_quat(k * run.phi[sel], 0)),
+                         ("plate", sel, axis_quat(k * run.theta[sel], 1))):
         rr.send_columns(P(E.BODIES[body]), indexes=index(idx), columns=rr.Transform3D.columns(quaternion=q),
                         recording=rec)
         points[E.BODIES[body]] = len(idx)
     # the strobe timeline: its own chunks, without t or sample, so each timeline has one pose set
     strobe_t = [rr.TimeColumn(TIMELINE_STROBE, duration=st.tau / params.omega1)]
-    for body, q in (("substrate", _axis_quat(kt * params.omega_z * st.tau, 2)),
-                    ("gimbal", _axis_quat(k * st.phi, 0)), ("plate", _axis_quat(k * st.theta, 1))):
+    for body, q in (("substrate", axis_quat(kt * params.omega_z * st.tau, 2)),
+                    ("gimbal", axis_quat(k * st.phi, 0)), ("plate", axis_quat(k * st.theta, 1))):
         rr.send_columns(P(E.BODIES[body]), indexes=strobe_t, columns=rr.Transform3D.columns(quaternion=q),
                         recording=rec)
     points[f"{TIMELINE_STROBE}:poses"] = len(st)
