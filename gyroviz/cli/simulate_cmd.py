@@ -31,6 +31,12 @@ def register(sub) -> None:
     r.add_argument("--record", action="store_true", help="record the run to OUT/NAME.mcap while it runs")
     r.add_argument("--name", default=None, help="recording name (default: PRESET-YYYYMMDD-HHMMSS)")
     r.add_argument("--out", default="recordings", metavar="DIR", help="folder of the recording (default recordings)")
+    v = p.add_argument_group("viewer (streamed: memory bounded whatever the run's length)")
+    v.add_argument("--save", metavar="FILE.rrd", default=None,
+                   help="log the run to FILE.rrd for the Rerun viewer while it runs (never overwrites)")
+    v.add_argument("--connect", nargs="?", const=True, default=None, metavar="URL",
+                   help="stream the run to a running Rerun viewer while it runs (default URL "
+                        "rerun+http://127.0.0.1:9876/proxy)")
     p.set_defaults(func=execute, quick_exit=True)  # it closes what it writes: no teardown needed
 
 
@@ -68,40 +74,101 @@ def settings_from_args(args, tau_end: float):
     return SolverSettings(tau_end, args.model, args.samples_per_period, args.rtol, args.atol)
 
 
-def _simulate_recorded(args, params, settings):
-    """simulate() streamed into a Recorder (see gyroviz.recording): a fixed window of samples is
-    held whatever the run's length, and the end state is kept as the blocks pass
-    (`SteadyStream`). The recorder refuses, before any file exists, a run the disk cannot hold.
-    Returns (the `StreamedRun`, its end state, the recording's path)."""
+def _simulate_streamed(args, params, settings):
+    """simulate() streamed into a Recorder (see gyroviz.recording) if --record, and into a Rerun
+    sink (`gyroviz.viewer.stream.ViewStream`) if --save or --connect: a fixed window of samples
+    is held whatever the run's length, and the end state is kept as the blocks pass
+    (`SteadyStream`). The recorder refuses, before any file exists, a run the disk cannot hold;
+    a --save file that exists is refused before any work. Returns (the `StreamedRun`, its end
+    state, the recording's path or None, the viewer sink's lines to print)."""
+    import contextlib
+
     from gyroviz.core.streamed_steady import SteadyStream
     from gyroviz.recording import Recorder
 
-    recorder = Recorder(args.out, args.name, params=params, preset=args.preset, solver=settings,
-                        config={"command": "simulate", "preset": args.preset, "config": args.config, "set": args.sets})
-    with recorder:
-        stream = SteadyStream(params.p, settings.samples_per_period, then=recorder.on_samples)
-        result = simulate(params, settings=settings, callback=stream, keep=False)
-        return result, stream.end_state(params.drive_period), recorder.finish(result, _slow_flow(result))
+    recorder = None
+    if args.record:
+        recorder = Recorder(args.out, args.name, params=params, preset=args.preset, solver=settings,
+                            config={"command": "simulate", "preset": args.preset, "config": args.config,
+                                    "set": args.sets})
+    name = recorder.name if recorder is not None else f"{args.preset}-simulate"
+    plan = sink = None
+    said: list[str] = []  # printed after the summary
+    if args.save is not None or args.connect is not None:
+        from gyroviz.viewer.sink import plan_sink
+
+        plan = plan_sink(args, name, recordings_dir=args.out, say=said.append)
+    try:
+        with recorder if recorder is not None else contextlib.nullcontext():
+            callback = recorder.on_samples if recorder is not None else None
+            view = None
+            if plan is not None:
+                sink = plan.open()
+                view, envelope = _view_stream(sink, params, settings, callback)
+                callback = view
+            stream = SteadyStream(params.p, settings.samples_per_period, then=callback)
+            result = simulate(params, settings=settings, callback=stream, keep=False)
+            recording = recorder.finish(result, _slow_flow(result)) if recorder is not None else None
+        steady = stream.end_state(params.drive_period)
+        if view is not None and sink is not None:
+            notes = [f"recording: {recording}"] if recording is not None else []
+            view.finish(result, envelope, stream, name=f"{name} · {args.preset}", notes=notes)
+            sink.finish()
+    except BaseException:
+        if sink is not None:
+            sink.abort()
+        elif plan is not None:
+            plan.abort()
+        raise
+    return result, steady, recording, said
+
+
+def _view_stream(sink, params, settings, then):
+    """The `ViewStream` of a run into `sink`, with the 3D factors `gyroviz run` picks (from
+    the slow flow's peak, which is also the envelope drawn: None if it fails)."""
+    import numpy as np
+    import rerun as rr
+
+    from gyroviz.core.exaggeration import auto_factors
+    from gyroviz.core.slowflow import slow_flow
+    from gyroviz.viewer.log import MAX_POINTS, MAX_TRANSFORMS
+    from gyroviz.viewer.stream import ViewStream
+
+    try:
+        envelope = slow_flow(params, tau=np.arange(0.0, settings.tau_end, params.drive_period))
+        peak = max(float(np.max(envelope.a1)), float(np.max(envelope.a2)))
+    except GyrovizError:
+        envelope, peak = None, 0.0
+    k, kt = auto_factors(max(peak, abs(params.phi0), abs(params.theta0)), abs(params.omega_z) * settings.tau_end)
+    view = ViewStream(rr, sink.rec, params, settings.model, settings.samples(params.drive_period),
+                      settings.samples_per_period, k=k, kt=kt, max_points=MAX_POINTS, max_transforms=MAX_TRANSFORMS,
+                      then=then)
+    return view, envelope
 
 
 def execute(args) -> int:
     params = params_from_args(args)
     settings = settings_from_args(args, tau_end_from_args(args))
     steady = None
-    if getattr(args, "record", False):
-        result, steady, recording = _simulate_recorded(args, params, settings)
-    else:
-        if args.name is not None:
-            from gyroviz.errors import ParameterError
+    said: list[str] = []
+    if args.name is not None and not getattr(args, "record", False):
+        from gyroviz.errors import ParameterError
 
-            raise ParameterError(f"--name {args.name!r} is not allowed without --record")
+        raise ParameterError(f"--name {args.name!r} is not allowed without --record")
+    viewer = getattr(args, "save", None) is not None or getattr(args, "connect", None) is not None
+    if getattr(args, "record", False) or viewer:
+        result, steady, recording, said = _simulate_streamed(args, params, settings)
+    else:
         check_fits_in_memory(params, settings)
         result, recording = simulate(params, settings=settings), None
     s = summary(result, steady=steady)
     if recording is not None:
         s["recording"] = str(recording)
+    if getattr(args, "save", None) is not None:
+        s["rrd"] = str(args.save)
     if args.json:
         print_json(s)
+        print("".join(f"{line}\n" for line in said), end="", file=sys.stderr)
         return 0
     print(f"gyroviz simulate: {params_source(args)}, model {s['model']}, tau 0..{s['tau_end']:.6g} "
           f"({_duration(s['t_end_s'])} at omega1 = {params.omega1:.6g} rad/s), {s['samples']} samples")
@@ -124,6 +191,7 @@ def execute(args) -> int:
           f"{s['elapsed_s']:.3f} s (rtol {s['rtol']:g}, atol {s['atol']:g})")
     if recording is not None:
         print(f"  recorded {recording} ({recording.stat().st_size / 1e6:.1f} MB)")
+    print("".join(f"{line}\n" for line in said), end="")
     return 0
 
 

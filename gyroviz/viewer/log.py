@@ -83,10 +83,15 @@ class LogInfo:
     @property
     def decimation(self) -> str:
         """One sentence saying what was decimated."""
-        pose = "every pose" if self.transform_stride == 1 else f"1 pose in {self.transform_stride}"
-        series = ("plotted series at full resolution" if self.bucket == 1 else
-                  f"plotted series as min/max of every {self.bucket} samples (envelope exact)")
-        return f"3D: {pose}; {series}"
+        return decimation(self.transform_stride, self.bucket)
+
+
+def decimation(transform_stride: int, bucket: int) -> str:
+    """One sentence saying what a pose stride and a min/max bucket size decimate."""
+    pose = "every pose" if transform_stride == 1 else f"1 pose in {transform_stride}"
+    series = ("plotted series at full resolution" if bucket == 1 else
+              f"plotted series as min/max of every {bucket} samples (envelope exact)")
+    return f"3D: {pose}; {series}"
 
 
 def log_run(run, envelope=None, branches=None, *, exaggerate="auto", exaggerate_turn="auto", analytic: bool = False,

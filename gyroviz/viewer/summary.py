@@ -31,11 +31,13 @@ SYMBOLS = {"omega_z": "ω_z", "f0": "f₀", "c1": "c₁", "c2": "c₂", "alpha1"
 
 def markdown(run, *, beat_info: Beat, steady=None, slow=None, exaggerate: float, exaggerate_turn: float,
              decimation: str, name: str | None = None, notes=()) -> str:
-    """The markdown of the summary panel: short lines, so it reads in a narrow panel."""
+    """The markdown of the summary panel: short lines, so it reads in a narrow panel. `run` is a
+    `Run` or a `StreamedRun`."""
     p = run.params
     w1 = p.omega1
+    tau_end = float(run.tau_last if hasattr(run, "tau_last") else run.tau[-1])
     L = [f"### {name or 'gyroviz run'}", "",
-         f"{run.model} equations · τ 0 … {run.tau[-1]:.6g} · t 0 … {seconds(run.tau[-1] / w1)} "
+         f"{run.model} equations · τ 0 … {tau_end:.6g} · t 0 … {seconds(tau_end / w1)} "
          f"(ω₁ = 2π·{w1 / (2 * math.pi):.6g} Hz) · {len(run):,} samples", ""]
     if steady is not None:
         settle = max(steady.settle_tau_phi, steady.settle_tau_theta)
