@@ -204,3 +204,29 @@ def test_the_default_cubic_sweep_tells_modulation_from_slow_transients():
                 assert r["class"] == "settled" and b.stable[k] and d < 2e-3, (r, d)
                 ran_on += r["tau"] > cap * 1.01
     assert classes.count("modulated") == 3 and ran_on == 8
+
+
+def test_a_slow_flow_step_cut_at_the_cap_integrates_its_last_chunk_once(monkeypatch):
+    # sigma = -6e-5 has no stable state: the step is modulated and stops at the first cap; the
+    # amplitude range it reports is that of the slow flow over its last chunk, integrated once
+    import gyroviz.core.sweep as sweep_mod
+    from gyroviz.core import modulation as mod
+    from gyroviz.core.slowflow import integrate_states, settle
+
+    calls = []
+    monkeypatch.setattr(sweep_mod, "integrate_states", lambda q, x0, t: calls.append(x0) or integrate_states(q, x0, t))
+    p = preset("paper-small-damping")
+    T = 4 / min(p.c1, p.c2)
+    sw = sweep(p, [-6e-5], "up", chunk_tau=T, max_chunks=3, run_on=0, progress=False)
+    assert sw.records()[0]["class"] == "modulated" and sw.tau[0] == 3 * T and len(calls) == 1
+    # the same three chunks by hand, from the sweep's own start
+    q = mod.coefficients(p, -6e-5)
+    A1, A2 = mod.initial_amplitudes(p.replace(sigma=-6e-5))
+    x = np.array([A1.real, A1.imag, A2.real, A2.imag])
+    for _ in range(2):
+        x = settle(q, x, T)
+    np.testing.assert_array_equal(calls[0], x)
+    xs, _ = integrate_states(q, x, np.linspace(0.0, T, 101))
+    a1s, a2s = mod.polar(xs)[:2]
+    assert sw.a1_range[0].tolist() == [a1s.min(), a1s.max()] and sw.a2_range[0].tolist() == [a2s.min(), a2s.max()]
+    assert sw.a1[0] == pytest.approx(mod.polar(settle(q, x, T))[0], rel=1e-12)

@@ -267,19 +267,26 @@ def _slow_step(params, sig, state, T, max_chunks, tol, run_on, **_):
         last = state
         state = settle(q, state, T)
         k += 1
+        chunk = None
         ok = check.update(*map(float, mod.polar(state)[:2]))
         if ok:
             break
         if k % max_chunks == 0:
-            xs, _states = integrate_states(q, last, np.linspace(0.0, T, 101))
-            a1s, a2s = mod.polar(xs)[:2]
-            cls = _class(params, sig, False, *mod.polar(state), a1s, a2s)
+            chunk = _chunk_amplitudes(q, last, T)
+            cls = _class(params, sig, False, *mod.polar(state), *chunk)
             if cls != SETTLING or k >= (1 + run_on) * max_chunks:
                 break
-    xs, _states = integrate_states(q, last, np.linspace(0.0, T, 101))
-    a1s, a2s = mod.polar(xs)[:2]
+    # a step cut at the cap has its last chunk's amplitudes already, from its classification
+    a1s, a2s = _chunk_amplitudes(q, last, T) if chunk is None else chunk
     a1, a2, P1, P2 = mod.polar(state)
     return state, (a1, a2, P1, P2, ok, k * T, a1s.min(), a1s.max(), a2s.min(), a2s.max(), SETTLED if ok else cls)
+
+
+def _chunk_amplitudes(q, start: np.ndarray, T: float) -> tuple[np.ndarray, np.ndarray]:
+    """a1 and a2 along the slow flow over one chunk of length T from `start`."""
+    xs, _states = integrate_states(q, start, np.linspace(0.0, T, 101))
+    a1s, a2s = mod.polar(xs)[:2]
+    return a1s, a2s
 
 
 def _full_step(params, sig, state, T, max_chunks, tol, run_on, *, model, fit_periods, spp, rtol, atol):
