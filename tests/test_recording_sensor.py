@@ -207,3 +207,37 @@ def test_export_carries_the_rate_columns(recorded, tmp_path):
     np.testing.assert_allclose(z["omega_z"], w, rtol=0, atol=1e-15 * np.max(np.abs(w)))
     np.testing.assert_allclose(z["domega_z"], dw, rtol=0, atol=1e-15 * np.max(np.abs(dw)))
     np.testing.assert_allclose(z["psi"], profile.psi(run.tau), rtol=1e-12)
+
+
+def test_views_behind_the_samples_are_written_on_closing_with_the_yaw_psi(tmp_path, monkeypatch):
+    """A views write that fails with something other than the disk (the samples before it are
+    already in the file) leaves the views behind the samples; closing the failed recording
+    writes them, the /tf substrate still turned by psi rather than omega_z t."""
+    params = get_preset("sensor").params
+    profile = _profile(params)
+    write_views = channels.write_views
+    failed = []
+
+    def fail_once(*args, **kw):
+        if not failed:
+            failed.append(args[4:6])  # the (start, stop) samples it was given
+            raise RuntimeError("views write refused once")
+        return write_views(*args, **kw)
+
+    monkeypatch.setattr(channels, "write_views", fail_once)
+    with pytest.raises(RuntimeError, match="views write refused once"):
+        with Recorder(tmp_path, "behind", params=params, preset="sensor", rate=profile,
+                      solver={"tau_end": TAU_END, "samples_per_period": 32, "rtol": 1e-10, "atol": 1e-14}) as rec:
+            run = simulate(params, TAU_END, rate=profile, samples_per_period=32, rtol=1e-10, atol=1e-14,
+                           callback=rec.on_samples)
+            rec.finish(run)
+    assert rec.status == "failed" and failed == [(0, channels.CHUNK_SAMPLES)]
+    msgs = _mcap_messages(rec.part_path, channels.TOPIC_TF)
+    idx = np.array([m[1].sequence for m in msgs])
+    assert idx.min() == 0 and idx.max() >= channels.CHUNK_SAMPLES // 2  # the views of the first chunk
+    z = np.array([m[2].transforms[0].rotation.z for m in msgs])
+    wq = np.array([m[2].transforms[0].rotation.w for m in msgs])
+    tau = load(rec.part_path).run.tau
+    psi = profile.psi(tau)[idx]
+    np.testing.assert_allclose(2 * np.arctan2(z, wq), psi, atol=1e-12)
+    assert np.ptp(psi - params.omega_z * tau[idx]) > 1e-4  # omega_z t would be told apart

@@ -317,20 +317,23 @@ class Recorder:
         # samples come only after open() and the first on_samples, which set all four
         assert w is not None and ch is not None and self._tau is not None and self._y is not None
         assert self._stride is not None
+        start = self._flushed
         psi = None
-        if stop > self._flushed:
+        if stop > start:
             rate = None
             if self.rate is not None:
-                # the yaw is carried on from the last recorded sample: the views below
-                # (samples _viewed == _flushed on) take it from these columns
-                *rate, carry = self.rate.psi_columns(self._tau[self._flushed:stop], self._rate_carry)
+                # the yaw is carried on from the last recorded sample: the views below take
+                # it from these columns when they start where the samples do
+                *rate, carry = self.rate.psi_columns(self._tau[start:stop], self._rate_carry)
                 psi = rate[2]
-            channels.write_samples(w, ch, self._flushed, stop, self._tau, self._y, self.params.omega1, rate)
+            channels.write_samples(w, ch, start, stop, self._tau, self._y, self.params.omega1, rate)
             if self.rate is not None:
                 self._rate_carry = carry
             self._flushed = stop  # before the views: if they fail, closing must not write these again
-        if self.rate is not None and (psi is None or self._viewed != stop - len(psi)):
-            psi = self.rate.psi(self._tau[:stop])[self._viewed:]  # not reached: views follow the samples
+        if self.rate is not None and self._viewed != start:
+            # views behind the samples (a views write that failed other than on the disk, then
+            # closing): the carried yaw starts too late for them, so it is integrated from tau = 0
+            psi = self.rate.psi(self._tau[:stop])[self._viewed:]
         channels.write_views(w, ch, self._tau, self._y, self._viewed, stop, self.params, self._stride, self.exaggerate,
                              psi)
         self._viewed = stop
