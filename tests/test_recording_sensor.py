@@ -225,12 +225,11 @@ def test_views_behind_the_samples_are_written_on_closing_with_the_yaw_psi(tmp_pa
         return write_views(*args, **kw)
 
     monkeypatch.setattr(channels, "write_views", fail_once)
-    with pytest.raises(RuntimeError, match="views write refused once"):
-        with Recorder(tmp_path, "behind", params=params, preset="sensor", rate=profile,
-                      solver={"tau_end": TAU_END, "samples_per_period": 32, "rtol": 1e-10, "atol": 1e-14}) as rec:
-            run = simulate(params, TAU_END, rate=profile, samples_per_period=32, rtol=1e-10, atol=1e-14,
-                           callback=rec.on_samples)
-            rec.finish(run)
+    solver = {"tau_end": TAU_END, "samples_per_period": 32, "rtol": 1e-10, "atol": 1e-14}
+    rec = Recorder(tmp_path, "behind", params=params, preset="sensor", rate=profile, solver=solver)
+    with pytest.raises(RuntimeError, match="views write refused once"), rec:
+        rec.finish(simulate(params, TAU_END, rate=profile, samples_per_period=32, rtol=1e-10, atol=1e-14,
+                            callback=rec.on_samples))
     assert rec.status == "failed" and failed == [(0, channels.CHUNK_SAMPLES)]
     msgs = _mcap_messages(rec.part_path, channels.TOPIC_TF)
     idx = np.array([m[1].sequence for m in msgs])
