@@ -43,6 +43,30 @@ def _scalars(chunks):
     raise AssertionError("no scalars")
 
 
+def _theta_panel(rrd):
+    """(the θ panel's title in the saved blueprint, the series names logged under sensor/theta,
+    one list an entity)."""
+    from rerun.chunk import RrdReader
+
+    reader = RrdReader(rrd)
+    titles = {}
+    for chunk in reader.store(store=reader.blueprints()[-1]).stream():
+        row = chunk.to_record_batch().to_pylist()[-1]
+        if row.get("ViewBlueprint:space_origin"):
+            titles[row["ViewBlueprint:space_origin"][0]] = row["ViewBlueprint:display_name"][0]
+    names = [rb.column("SeriesLines:names").to_pylist()[-1]
+             for chunks in (v for k, v in _chunks(rrd).items() if k.startswith("/sensor/theta/"))
+             for rb in (c.to_record_batch() for c in chunks) if "SeriesLines:names" in rb.schema.names]
+    return titles["sensor/theta"], names
+
+
+def _names_what_is_drawn(title, names):
+    """The title has one part per entity drawn (then the unit), each part naming its series."""
+    parts = title.rsplit(" (", 1)[0].split(" · ")
+    assert len(parts) == len(names), (title, names)
+    assert all(any(n in part for part in parts) for entity in names for n in entity), (title, names)
+
+
 def _dps(w, omega1):
     return np.asarray(w) * omega1 * 180 / math.pi
 
@@ -58,6 +82,9 @@ def test_view_rebuilds_the_sensor_view_from_the_recording(capsys, tmp_path):
                    "/sensor/quadrature/quadrature", "/sensor/theta/carrier", "/sensor/theta/envelope",
                    "/sensor/theta/slowflow", "/sensor/profile"):
         assert entity in chunks, entity
+    title, names = _theta_panel(rrd)
+    _names_what_is_drawn(title, names)
+    assert "slow flow violet" in title
     rec = load(path)
     p = rec.params
     # the true rate is the profile given on the command line, evaluated independently here
@@ -155,7 +182,8 @@ def test_replay_of_a_sensor_recording_takes_the_3d_factors_and_refuses_analytic(
 
 def test_sensor_view_without_a_slow_flow(tmp_path):
     """A recording without its slow flow (recovered, or run with the amplitude loop) still
-    gets the sensor view: theta and its demodulated envelope, no slow-flow series."""
+    gets the sensor view: theta and its demodulated envelope, no slow-flow series, and the θ
+    panel's title names only what is drawn."""
     from gyroviz.core import sensor
     from gyroviz.core.demod import demodulate
     from gyroviz.core.simulate import simulate
@@ -171,6 +199,9 @@ def test_sensor_view_without_a_slow_flow(tmp_path):
     chunks = _chunks(tmp_path / "s.rrd")
     assert "/sensor/theta/carrier" in chunks and "/sensor/theta/envelope" in chunks
     assert "/sensor/theta/slowflow" not in chunks
+    title, names = _theta_panel(tmp_path / "s.rrd")
+    _names_what_is_drawn(title, names)
+    assert "slow flow" not in title
 
 
 def test_replay_draws_the_sensor_device_at_the_factor_sensor_picks(capsys, tmp_path):

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -22,11 +23,13 @@ from gyroviz.viewer.decimate import minmax_indices
 from gyroviz.viewer.plots import HEADROOM, PAD, angle_scale, symmetric_range
 
 SENSOR = "sensor"
+# the θ panel's title names its series by colour, only those drawn: a recording may have no slow flow
+THETA_SERIES = {"carrier": "θ orange", "envelope": "±|Z₂| white", "slowflow": "±a₂ slow flow violet"}
 PANELS = {
     f"{SENSOR}/rate": "rate: true white, demodulated blue",
     f"{SENSOR}/error": "error of the demodulated rate",
     f"{SENSOR}/quadrature": "quadrature channel",
-    f"{SENSOR}/theta": "θ orange · ±|Z₂| white · ±a₂ slow flow violet",
+    f"{SENSOR}/theta": " · ".join(THETA_SERIES.values()),
 }
 MAX_POINTS = 20_000
 COLORS = {"true": (230, 230, 230), "demodulated": (66, 165, 245), "error": (239, 83, 80),
@@ -56,10 +59,20 @@ def describe(profile, omega1: float, unit: str) -> str:
             f"{hz(v['nu1']):.4g} Hz over {v['duration'] / omega1:.4g} s{start}")
 
 
-def blueprint(unit: str, size: float = 1.4, axes: dict | None = None):
+class PanelAxis(NamedTuple):
+    """What `log_sensor_view` drew in one plot panel: the unit of its values, the y range whose
+    ticks carry numbers (None: the viewer's own) and the title naming the series drawn."""
+
+    unit: str
+    range: tuple[float, float] | None
+    title: str
+
+
+def blueprint(unit: str, size: float = 1.4, axes: dict[str, PanelAxis] | None = None):
     """The sensor layout: the device (camera placed for a device of `size` scene units) beside
-    the four plots on one time axis and the profile text. `axes` (panel path -> (unit, y
-    range), from `log_sensor_view`) fixes each panel's range so that its ticks carry numbers."""
+    the four plots on one time axis and the profile text. `axes` (panel path -> `PanelAxis`,
+    from `log_sensor_view`) gives each panel its title and the range at which its ticks carry
+    numbers; without it the panels get the full titles and the viewer's ranges."""
     import rerun.blueprint as rrb
 
     from gyroviz.viewer.blueprint import device_eye
@@ -68,7 +81,7 @@ def blueprint(unit: str, size: float = 1.4, axes: dict | None = None):
     axes = axes or {}
 
     def plot(path: str, title: str):
-        panel_unit, r = axes.get(path, ("rad" if path.endswith("theta") else unit, None))
+        panel_unit, r, title = axes.get(path, PanelAxis("rad" if path.endswith("theta") else unit, None, title))
         # no legend box over the data: the titles name the colours (the hover label names every series)
         return rrb.TimeSeriesView(name=f"{title} ({panel_unit})", origin=path,
                                   axis_y=rrb.ScalarAxis(range=r, zoom_lock=False) if r is not None else None,
@@ -131,7 +144,7 @@ def log_sensor_view(rec, run, trace, *, unit: str, slow_flow_a2=None, max_points
                     exaggerate="auto", exaggerate_turn="auto"):
     """Log the sensor view of `run` into the recording stream `rec` (see `save_sensor_view`);
     returns the `Motion` of its 3D device (`gyroviz.viewer.motion.log_motion`) and the panels'
-    axes for `blueprint`: panel path -> (unit, y range). Rates read in `unit`, θ in the angle
+    axes for `blueprint`: panel path -> `PanelAxis`. Rates read in `unit`, θ in the angle
     unit in which its peak reads 1 ... 1000 (as in the run view). `exaggerate` is the 3D factor
     on phi and theta, `exaggerate_turn` the one on psi ("auto": as `gyroviz run` picks them)."""
     import rerun as rr
@@ -172,13 +185,15 @@ def log_sensor_view(rec, run, trace, *, unit: str, slow_flow_a2=None, max_points
     send(f"{SENSOR}/theta/carrier", fast, theta(run.theta[fast]), ["θ"], [COLORS["theta"]], minmax=True)
     send(f"{SENSOR}/theta/envelope", slow, theta(np.column_stack([env, -env])), ["±|Z₂|", "±|Z₂|"],
          [COLORS["envelope"]] * 2)
+    drawn = ["carrier", "envelope"]
     if a2 is not None:
         send(f"{SENSOR}/theta/slowflow", slow, theta(np.column_stack([a2, -a2])),
              ["±a₂ slow flow", "±a₂ slow flow"], [COLORS["slowflow"]] * 2)
-    axes = {f"{SENSOR}/rate": (unit, _panel_range(true, measured)),
-            f"{SENSOR}/error": (unit, _panel_range(measured - true)),
-            f"{SENSOR}/quadrature": (unit, _panel_range(quad)),
-            f"{SENSOR}/theta": (theta.unit, theta.range)}
+        drawn.append("slowflow")
+    axes = {f"{SENSOR}/rate": PanelAxis(unit, _panel_range(true, measured), PANELS[f"{SENSOR}/rate"]),
+            f"{SENSOR}/error": PanelAxis(unit, _panel_range(measured - true), PANELS[f"{SENSOR}/error"]),
+            f"{SENSOR}/quadrature": PanelAxis(unit, _panel_range(quad), PANELS[f"{SENSOR}/quadrature"]),
+            f"{SENSOR}/theta": PanelAxis(theta.unit, theta.range, " · ".join(THETA_SERIES[k] for k in drawn))}
 
     # 3D: the device as `gyroviz run` draws it, with the substrate's pose replaced by psi(t)
     psi = run.rate.psi(run.tau)
