@@ -18,6 +18,8 @@ from gyroviz.files import replacing
 
 FORMATS = ("png", "svg")
 GREY, BLACK = "0.55", "black"
+CUT_MS = 6.0  # marker size of a Fig. 5 sweep step still settling (settled steps: 4)
+CUT_LABEL = "still settling when the run-on ended"
 
 
 def _pyplot():
@@ -166,13 +168,15 @@ def figure5(plt, sweep_model: str = "cubic", sweep_points: int = 25,
 
 
 def _figure5(plt, sweeps, sweep_model, sw_sigma, grid, sigma, progress, calls):
+    from matplotlib.legend_handler import HandlerTuple
+
     from gyroviz.core.response import frequency_response
     from gyroviz.core.study import MODULATED, SETTLING
     from gyroviz.core.sweep import on_state, sweep, unvisited
     from gyroviz.presets import preset
 
     fig, axes = plt.subplots(1, 2, figsize=(9.0, 3.9), sharex=True)
-    any_cut = False
+    cut_markers: list[str] = []  # of the sweeps with a step still settling, in the legend's order
     for name, color in (("paper-small-damping", GREY), ("paper-large-damping", BLACK)):
         params = preset(name)
         b = frequency_response(params, grid)
@@ -202,11 +206,14 @@ def _figure5(plt, sweeps, sweep_model, sw_sigma, grid, sigma, progress, calls):
                 # a step that never settles because the motion is modulated shows its range
                 mod = sw.classes == MODULATED
                 ax.plot(sw.sigma[~mod], a[~mod], marker, color=color, ms=4, mfc="none", mew=0.9)
-                # one still moving when its run-on ended: filled, its value is not yet a steady state
+                # one still moving when its run-on ended: its value is not yet a steady state, so
+                # its sweep's marker filled and larger, to stand out where up, down and branch
+                # markers overlap on one settled point
                 cut = sw.classes == SETTLING
                 if cut.any():
-                    ax.plot(sw.sigma[cut], a[cut], marker, color=color, ms=4, mew=0.9)
-                    any_cut = True
+                    ax.plot(sw.sigma[cut], a[cut], marker, color=color, ms=CUT_MS, mew=0.9, zorder=4)
+                    if marker not in cut_markers:
+                        cut_markers.append(marker)
                 if mod.any():
                     ax.vlines(sw.sigma[mod], rng[mod, 0], rng[mod, 1], color=color, lw=0.9, alpha=0.7)
     h = [plt.Line2D([], [], color=GREY, lw=1.4, label="c = 2.2e-5"),
@@ -218,8 +225,12 @@ def _figure5(plt, sweeps, sweep_model, sw_sigma, grid, sigma, progress, calls):
          plt.Line2D([], [], ls="", marker="v", mfc="none", color="0.3", label=f"down-sweep ({sweep_model})"),
          plt.Line2D([], [], ls="", marker="s", mfc="none", color="0.3", ms=4, label="sweep started on a branch"),
          plt.Line2D([], [], color="0.3", lw=0.9, label="modulated: amplitude range")]
-    if any_cut:
-        h.append(plt.Line2D([], [], ls="", marker="^", color="0.3", ms=4, label="still settling when the run-on ended"))
+    labels = [x.get_label() for x in h]
+    if cut_markers:
+        # one entry for the style (filled, larger), showing the marker of each kind of sweep that has such steps
+        h.append(tuple(plt.Line2D([], [], ls="", marker=m, color="0.3", ms=CUT_MS, mew=0.9)
+                       for m in sorted(cut_markers, key="^vs".index)))
+        labels.append(CUT_LABEL)
     axes[0].set_ylabel(r"$a_1$ (drive, $\varphi$) [rad]")
     axes[1].set_ylabel(r"$a_2$ (sense, $\vartheta$) [rad]")
     for ax in axes:
@@ -227,7 +238,8 @@ def _figure5(plt, sweeps, sweep_model, sw_sigma, grid, sigma, progress, calls):
         ax.set_xlim(*sigma)
         ax.set_ylim(bottom=0)
         ax.ticklabel_format(style="sci", scilimits=(-2, 2))
-    fig.legend(handles=h, fontsize=7.5, loc="lower center", ncols=5, frameon=False)
+    fig.legend(h, labels, fontsize=7.5, loc="lower center", ncols=5, frameon=False, handlelength=3.2,
+               handler_map={tuple: HandlerTuple(ndivide=None, pad=0.2)})
     fig.suptitle("Fig. 5 — steady-state amplitude vs detuning (slow flow, corrected); "
                  "solid stable, dashed unstable", fontsize=9)
     fig.tight_layout(rect=(0, 0.12, 1, 1))

@@ -54,3 +54,48 @@ def test_bad_workers_get_one_line_and_write_nothing(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--workers -1 is not allowed" in err[0], err
     assert not out.exists()
+
+
+def test_figure5_steps_still_settling_keep_their_sweeps_marker_in_one_legend_entry(monkeypatch):
+    """Down-sweep steps reported still settling are drawn as filled down-triangles (not as the
+    up-sweep's marker); the legend has one entry for them, showing just that marker."""
+    import dataclasses
+
+    import numpy as np
+    from matplotlib.lines import Line2D
+
+    import gyroviz.core.sweep as sweep_mod
+    from gyroviz.core.study import SETTLED, SETTLING
+    from gyroviz.figures import CUT_LABEL, CUT_MS, _pyplot, figure5
+
+    real = sweep_mod.sweep
+    cut: list[tuple[float, float]] = []
+
+    def sweep(params, sigma, direction="up", model="slowflow", **kw):
+        sw = real(params, sigma, direction, model, **kw)
+        if direction != "down" or len(sw) < 4:
+            return sw
+        cls = sw.classes.copy()
+        pick = np.flatnonzero(cls == SETTLED)[1:3]
+        cls[pick] = SETTLING
+        cut.extend(zip(sw.sigma[pick], sw.a1[pick]))
+        return dataclasses.replace(sw, classes=cls)
+
+    monkeypatch.setattr(sweep_mod, "sweep", sweep)
+    plt = _pyplot()
+    fig = figure5(plt, "slowflow", 6)
+    try:
+        assert cut
+        filled = [ln for ln in fig.axes[0].get_lines() if ln.get_marker() in ("^", "v", "s")
+                  and ln.get_markerfacecolor() != "none"]
+        assert {ln.get_marker() for ln in filled} == {"v"}
+        drawn = {(float(x), float(y)) for ln in filled for x, y in zip(ln.get_xdata(), ln.get_ydata())}
+        assert drawn == {(float(x), float(y)) for x, y in cut}
+        assert all(ln.get_markersize() == CUT_MS for ln in filled)
+        (legend,) = fig.legends
+        assert [t.get_text() for t in legend.get_texts()].count(CUT_LABEL) == 1
+        keys = [ln for ln in legend.findobj(Line2D) if ln.get_marker() in ("^", "v", "s")
+                and ln.get_markerfacecolor() != "none"]
+        assert [ln.get_marker() for ln in keys] == ["v"] and keys[0].get_markersize() == CUT_MS
+    finally:
+        plt.close(fig)
