@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
 import re
+from collections.abc import Iterator
+from typing import Any
 
 import numpy as np
 
@@ -250,29 +253,39 @@ def _open_loop_flow(flow, loop):
         return None
 
 
-def _figure_sensor(path, run, true, measured, quad, dem, unit) -> None:
+@contextlib.contextmanager
+def _figure_file(path, nrows: int = 1, **subplots: Any) -> Iterator[Any]:
+    """The axes of a new matplotlib figure (Agg: no display needed) of `nrows` rows, written to
+    `path` at 100 dpi when the block ends without an error."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(3, 1, figsize=(10, 8), sharex=True)
-    t = run.t
-    axes[0].plot(t, true, "k", lw=2, label="true rate")
-    axes[0].plot(t, measured, "C0", lw=1.2, label="demodulated rate")
-    axes[0].plot(t, quad, "C2", lw=1, label="quadrature")
-    axes[0].set_ylabel(unit)
-    axes[0].legend(loc="best")
-    axes[1].plot(t, measured - true, "C3")
-    axes[1].set_ylabel(f"error [{unit}]")
-    axes[2].plot(t, run.theta, "C1", lw=0.3, label="theta")
-    axes[2].plot(t, dem.a2, "k", lw=1, label="envelope")
-    axes[2].set_ylabel("theta [rad]")
-    axes[2].set_xlabel("t [s]")
-    axes[2].legend(loc="best")
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    fig, axes = plt.subplots(nrows, 1, **subplots)
+    try:
+        yield axes
+        fig.tight_layout()
+        fig.savefig(path, dpi=100)
+    finally:
+        plt.close(fig)
+
+
+def _figure_sensor(path, run, true, measured, quad, dem, unit) -> None:
+    with _figure_file(path, 3, figsize=(10, 8), sharex=True) as axes:
+        t = run.t
+        axes[0].plot(t, true, "k", lw=2, label="true rate")
+        axes[0].plot(t, measured, "C0", lw=1.2, label="demodulated rate")
+        axes[0].plot(t, quad, "C2", lw=1, label="quadrature")
+        axes[0].set_ylabel(unit)
+        axes[0].legend(loc="best")
+        axes[1].plot(t, measured - true, "C3")
+        axes[1].set_ylabel(f"error [{unit}]")
+        axes[2].plot(t, run.theta, "C1", lw=0.3, label="theta")
+        axes[2].plot(t, dem.a2, "k", lw=1, label="envelope")
+        axes[2].set_ylabel("theta [rad]")
+        axes[2].set_xlabel("t [s]")
+        axes[2].legend(loc="best")
 
 
 def run_scale_factor(args) -> int:
@@ -312,26 +325,18 @@ def run_scale_factor(args) -> int:
 
 
 def _figure_scale_factor(path, params, args, sf) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     from gyroviz.core import sensor
 
     other = sensor.scale_factor(params, float(np.max(np.abs(sf.omega_z))), n=sf.omega_z.size, agc=not sf.agc)
-    fig, ax = plt.subplots(figsize=(8, 5))
-    rate = _to_unit(args, params, sf.omega_z)
-    for res, label in ((sf, "amplitude control" if sf.agc else "open-loop drive"),
-                       (other, "amplitude control" if other.agc else "open-loop drive")):
-        ax.plot(rate, res.output, label=label)
-    ax.plot(rate, sf.calibration.scale_factor * sf.omega_z, "k--", lw=1, label="linear (zero-rate slope)")
-    ax.set_xlabel(f"rate [{args.unit}]")
-    ax.set_ylabel("rate channel [rad of theta]")
-    ax.legend()
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    with _figure_file(path, figsize=(8, 5)) as ax:
+        rate = _to_unit(args, params, sf.omega_z)
+        for res, label in ((sf, "amplitude control" if sf.agc else "open-loop drive"),
+                           (other, "amplitude control" if other.agc else "open-loop drive")):
+            ax.plot(rate, res.output, label=label)
+        ax.plot(rate, sf.calibration.scale_factor * sf.omega_z, "k--", lw=1, label="linear (zero-rate slope)")
+        ax.set_xlabel(f"rate [{args.unit}]")
+        ax.set_ylabel("rate channel [rad of theta]")
+        ax.legend()
 
 
 def run_step(args) -> int:
@@ -352,20 +357,12 @@ def run_step(args) -> int:
         "final_output_rad": st.final, "agc_time_s": args.agc_time,
     }
     if args.figure:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        fig, ax = plt.subplots(figsize=(8, 4.5))
-        ax.plot(st.tau / w1, st.output / st.calibration.scale_factor * w1 / UNITS[args.unit], label="output")
-        ax.plot(st.tau / w1, st.profile(st.tau) * w1 / UNITS[args.unit], "k--", label="true rate")
-        ax.set_xlabel("t [s]")
-        ax.set_ylabel(args.unit)
-        ax.legend()
-        fig.tight_layout()
-        fig.savefig(args.figure, dpi=100)
-        plt.close(fig)
+        with _figure_file(args.figure, figsize=(8, 4.5)) as ax:
+            ax.plot(st.tau / w1, st.output / st.calibration.scale_factor * w1 / UNITS[args.unit], label="output")
+            ax.plot(st.tau / w1, st.profile(st.tau) * w1 / UNITS[args.unit], "k--", label="true rate")
+            ax.set_xlabel("t [s]")
+            ax.set_ylabel(args.unit)
+            ax.legend()
     if args.json:
         print_json(out)
         return 0
@@ -395,23 +392,15 @@ def run_bandwidth(args) -> int:
         "frequency_hz": hz.tolist(), "gain_db": (20 * np.log10(bw.gain)).tolist(), "phase_deg": bw.phase_deg.tolist(),
     }
     if args.figure:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        fig, (a, b) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
-        a.semilogx(hz, out["gain_db"])
-        a.axhline(-3, color="k", lw=0.5)
-        a.axvline(out["f_mechanical_hz"], color="C3", ls="--", lw=1, label="mechanical estimate")
-        a.set_ylabel("gain [dB]")
-        a.legend()
-        b.semilogx(hz, bw.phase_deg)
-        b.set_ylabel("phase [deg]")
-        b.set_xlabel("rate frequency [Hz]")
-        fig.tight_layout()
-        fig.savefig(args.figure, dpi=100)
-        plt.close(fig)
+        with _figure_file(args.figure, 2, figsize=(8, 6), sharex=True) as (a, b):
+            a.semilogx(hz, out["gain_db"])
+            a.axhline(-3, color="k", lw=0.5)
+            a.axvline(out["f_mechanical_hz"], color="C3", ls="--", lw=1, label="mechanical estimate")
+            a.set_ylabel("gain [dB]")
+            a.legend()
+            b.semilogx(hz, bw.phase_deg)
+            b.set_ylabel("phase [deg]")
+            b.set_xlabel("rate frequency [Hz]")
     if args.json:
         print_json(out)
         return 0
