@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
+from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -100,71 +103,74 @@ def _title(ds, text):
     return f"{text}\n{ds.attrs.get('preset', '')}  ({ds.attrs.get('axes', '')})"
 
 
-def uniqueness_map(ds, path: Path, dpi: int = 110) -> Path:
+@contextlib.contextmanager
+def _map_figure(path: Path, dpi: int, figsize: tuple[float, float]) -> Iterator[tuple[Any, Any]]:
+    """(figure, axes) of one map (matplotlib's Agg: no display needed), written to `path` at
+    `dpi` when the block ends without an error."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=figsize, layout="constrained")
+    try:
+        yield fig, ax
+        fig.savefig(path, dpi=dpi)
+    finally:
+        plt.close(fig)
+
+
+def uniqueness_map(ds, path: Path, dpi: int = 110) -> Path:
     from matplotlib.colors import BoundaryNorm, ListedColormap
+    from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
     x, y = _axes2(ds, "n_stable")
     nmax = max(int(ds["n_stable"].max()), 2)
     colours = ["#d62728", "#e8e8e8", "#6baed6", "#08519c", "#3f007d"][:nmax + 1]
-    fig, ax = plt.subplots(figsize=(8, 5.2), layout="constrained")
-    _mesh(ax, ds, "n_stable", x, y, cmap=ListedColormap(colours), norm=BoundaryNorm(np.arange(-0.5, nmax + 1), nmax + 1))
-    handles: list = [Patch(color=colours[0], label="0 stable: modulated (past a Hopf point)"),
-               Patch(color=colours[1], label="1 stable state")]
-    handles += [Patch(color=colours[k], label=f"{k} stable states") for k in range(2, nmax + 1)]
-    if "n_steady" in ds and x == "sigma":
-        multi = (ds["n_steady"] > 1).transpose(y, x).astype(float).values
-        ax.contour(ds[x].values, ds[y].values, multi, levels=[0.5], colors="k", linewidths=1.0)
-        handles.append(plt.Line2D([], [], color="k", lw=1, label="multi-valued region (between folds)"))
-    cc = critical_damping(ds)
-    if cc is not None and y in ("c", "c1", "c2"):
-        ax.axhline(cc, color="#2ca02c", ls="--", lw=1.5)
-        handles.append(plt.Line2D([], [], color="#2ca02c", ls="--", label=f"unique from c = {cc:.3g}"))
-    ax.legend(handles=handles, loc="upper right", fontsize=8, framealpha=0.9)
-    ax.set_title(_title(ds, "Stable steady states of the slow flow"), fontsize=10)
-    fig.savefig(path, dpi=dpi)
-    plt.close(fig)
+    with _map_figure(path, dpi, (8, 5.2)) as (_fig, ax):
+        _mesh(ax, ds, "n_stable", x, y, cmap=ListedColormap(colours),
+              norm=BoundaryNorm(np.arange(-0.5, nmax + 1), nmax + 1))
+        handles: list = [Patch(color=colours[0], label="0 stable: modulated (past a Hopf point)"),
+                         Patch(color=colours[1], label="1 stable state")]
+        handles += [Patch(color=colours[k], label=f"{k} stable states") for k in range(2, nmax + 1)]
+        if "n_steady" in ds and x == "sigma":
+            multi = (ds["n_steady"] > 1).transpose(y, x).astype(float).values
+            ax.contour(ds[x].values, ds[y].values, multi, levels=[0.5], colors="k", linewidths=1.0)
+            handles.append(Line2D([], [], color="k", lw=1, label="multi-valued region (between folds)"))
+        cc = critical_damping(ds)
+        if cc is not None and y in ("c", "c1", "c2"):
+            ax.axhline(cc, color="#2ca02c", ls="--", lw=1.5)
+            handles.append(Line2D([], [], color="#2ca02c", ls="--", label=f"unique from c = {cc:.3g}"))
+        ax.legend(handles=handles, loc="upper right", fontsize=8, framealpha=0.9)
+        ax.set_title(_title(ds, "Stable steady states of the slow flow"), fontsize=10)
     return path
 
 
 def settling_map(ds, path: Path, dpi: int = 110) -> Path:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     from matplotlib.colors import LogNorm
 
     x, y = _axes2(ds, "settle_tau")
-    fig, ax = plt.subplots(figsize=(8, 5.2), layout="constrained")
-    st = ds["settle_tau"].where(ds["class"] == 0)
-    v = st.values[np.isfinite(st.values)]
-    norm = LogNorm(vmin=max(v.min(), 1.0), vmax=v.max()) if len(v) else None
-    m = _mesh(ax, ds.assign(_st=st), "_st", x, y, cmap="viridis", norm=norm)
-    fig.colorbar(m, ax=ax, label="settling time τ (within 1 % of the end amplitudes)")
-    cls = ds["class"].transpose(y, x).values
-    X, Y = np.meshgrid(ds[x].values, ds[y].values)
-    for code, marker, colour in ((1, "o", "#ff7f0e"), (2, "x", "#d62728"), (3, "s", "k")):
-        sel = cls == code
-        if sel.any():
-            name = "still settling when the run-on ended" if code == 1 else CLASSES[code]
-            ax.scatter(X[sel], Y[sel], marker=marker, s=22, color=colour, label=f"{name} ({int(sel.sum())})")
-    if (cls > 0).any():
-        ax.legend(loc="upper right", fontsize=8, framealpha=0.9)
-    ax.set_title(_title(ds, "Settling time of the full model from rest"), fontsize=10)
-    fig.savefig(path, dpi=dpi)
-    plt.close(fig)
+    with _map_figure(path, dpi, (8, 5.2)) as (fig, ax):
+        st = ds["settle_tau"].where(ds["class"] == 0)
+        v = st.values[np.isfinite(st.values)]
+        norm = LogNorm(vmin=max(v.min(), 1.0), vmax=v.max()) if len(v) else None
+        m = _mesh(ax, ds.assign(_st=st), "_st", x, y, cmap="viridis", norm=norm)
+        fig.colorbar(m, ax=ax, label="settling time τ (within 1 % of the end amplitudes)")
+        cls = ds["class"].transpose(y, x).values
+        X, Y = np.meshgrid(ds[x].values, ds[y].values)
+        for code, marker, colour in ((1, "o", "#ff7f0e"), (2, "x", "#d62728"), (3, "s", "k")):
+            sel = cls == code
+            if sel.any():
+                name = "still settling when the run-on ended" if code == 1 else CLASSES[code]
+                ax.scatter(X[sel], Y[sel], marker=marker, s=22, color=colour, label=f"{name} ({int(sel.sum())})")
+        if (cls > 0).any():
+            ax.legend(loc="upper right", fontsize=8, framealpha=0.9)
+        ax.set_title(_title(ds, "Settling time of the full model from rest"), fontsize=10)
     return path
 
 
 def basin_map(ds, path: Path, dpi: int = 110) -> Path:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     from matplotlib.colors import BoundaryNorm, ListedColormap
     from matplotlib.patches import Patch
 
@@ -178,20 +184,19 @@ def basin_map(ds, path: Path, dpi: int = 110) -> Path:
     xs = stable_states(base)
     k = max(len(xs), int(ds["basin"].max()) + 1, 1)
     colours = ["#bbbbbb", *["#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b"][:k]]
-    fig, ax = plt.subplots(figsize=(6.6, 7), layout="constrained")
-    _mesh(ax, ds, "basin", x, y, cmap=ListedColormap(colours), norm=BoundaryNorm(np.arange(-1.5, k), k + 1))
-    handles = [Patch(color=colours[0], label="no steady state (modulated)")]
-    for i in range(k):
-        a1 = 2 * np.hypot(*xs[i, :2]) if i < len(xs) else np.nan
-        a2 = 2 * np.hypot(*xs[i, 2:]) if i < len(xs) else np.nan
-        share = float((ds["basin"] == i).mean())
-        handles.append(Patch(color=colours[i + 1], label=f"state {i}: a1 = {a1:.3g}, a2 = {a2:.3g} ({100 * share:.0f} %)"))
-    fig.legend(handles=handles, loc="outside lower center", fontsize=8, ncols=1)
-    ax.set_aspect("equal" if ds[x].attrs.get("scale") != "log" and ds[y].attrs.get("scale") != "log" else "auto")
-    ax.set_title(_title(ds, f"Basins of attraction (slow flow) at σ = {base.sigma:g}, c1 = {base.c1:g}, c2 = {base.c2:g}"),
-                 fontsize=10)
-    fig.savefig(path, dpi=dpi)
-    plt.close(fig)
+    with _map_figure(path, dpi, (6.6, 7)) as (fig, ax):
+        _mesh(ax, ds, "basin", x, y, cmap=ListedColormap(colours), norm=BoundaryNorm(np.arange(-1.5, k), k + 1))
+        handles = [Patch(color=colours[0], label="no steady state (modulated)")]
+        for i in range(k):
+            a1 = 2 * np.hypot(*xs[i, :2]) if i < len(xs) else np.nan
+            a2 = 2 * np.hypot(*xs[i, 2:]) if i < len(xs) else np.nan
+            share = float((ds["basin"] == i).mean())
+            handles.append(Patch(color=colours[i + 1],
+                                 label=f"state {i}: a1 = {a1:.3g}, a2 = {a2:.3g} ({100 * share:.0f} %)"))
+        fig.legend(handles=handles, loc="outside lower center", fontsize=8, ncols=1)
+        ax.set_aspect("equal" if ds[x].attrs.get("scale") != "log" and ds[y].attrs.get("scale") != "log" else "auto")
+        ax.set_title(_title(ds, f"Basins of attraction (slow flow) at σ = {base.sigma:g}, c1 = {base.c1:g}, "
+                                f"c2 = {base.c2:g}"), fontsize=10)
     return path
 
 
