@@ -47,10 +47,10 @@ def test_per_period_peaks_fed_in_blocks_are_those_of_the_whole_run():
     run = simulate(p, 300 * p.drive_period + 0.4, progress=False)  # a partial period at the end
     want = peak_envelope(run)
     rng = np.random.default_rng(5)
-    s = PeakStream(len(run), run.samples_per_period)
+    s = PeakStream(len(run), run.samples_per_period, p.drive_period / run.samples_per_period)
     cuts = np.sort(rng.choice(np.arange(1, len(run)), size=9, replace=False))
     for a, b in zip([0, *cuts], [*cuts, len(run)]):
-        s.feed(run.tau[a:b], run.phi[a:b], run.theta[a:b])
+        s.feed(run.phi[a:b], run.theta[a:b])
     for got, ref in zip(s.finish(), want):
         np.testing.assert_array_equal(got, ref)
     assert len(want[0]) == 300
@@ -103,7 +103,7 @@ def test_a_streamed_view_logs_what_log_run_logs_of_the_whole_run(tmp_path):
                       max_transforms=transforms)
     steady = SteadyStream(p.p, whole.samples_per_period, then=view)
     streamed = simulate(p, tau_end, progress=False, callback=steady, keep=False)
-    counts = view.finish(streamed, envelope, steady)
+    counts = view.finish(streamed, envelope, steady.end_state(p.drive_period))
     b.flush()
     b.disconnect()
 

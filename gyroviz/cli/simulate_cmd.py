@@ -112,7 +112,8 @@ def _simulate_streamed(args, params, settings):
         steady = stream.end_state(params.drive_period)
         if view is not None and sink is not None:
             notes = [f"recording: {recording}"] if recording is not None else []
-            view.finish(result, envelope, stream, name=f"{name} · {args.preset}", notes=notes)
+            view.finish(result, envelope, steady, None if envelope is not None else stream.envelope(),
+                        name=f"{name} · {args.preset}", notes=notes)
             sink.finish()
     except BaseException:
         if sink is not None:
@@ -131,11 +132,16 @@ def _view_stream(sink, params, settings, then):
 
     from gyroviz.core.exaggeration import auto_factors
     from gyroviz.core.slowflow import slow_flow
+    from gyroviz.viewer.decimate import stride
     from gyroviz.viewer.log import MAX_POINTS, MAX_TRANSFORMS
     from gyroviz.viewer.stream import ViewStream
 
+    # the drive periods `gyroviz run` draws the slow flow at (one in `es` past the plotting
+    # budget), and the last: a long run's one point per period would cost memory for nothing
+    grid = np.arange(0.0, settings.tau_end, params.drive_period)
+    es = stride(len(grid), MAX_POINTS)
     try:
-        envelope = slow_flow(params, tau=np.arange(0.0, settings.tau_end, params.drive_period))
+        envelope = slow_flow(params, tau=np.unique(np.concatenate([grid[::es], grid[-1:]])))
         peak = max(float(np.max(envelope.a1)), float(np.max(envelope.a2)))
     except GyrovizError:
         envelope, peak = None, 0.0

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
+from numba import njit
 
 from gyroviz.core.params import Params
 from gyroviz.core.periods import by_period, whole_periods
@@ -84,20 +85,31 @@ def maxima(tau: np.ndarray, a: np.ndarray, drop: float = 0.05) -> np.ndarray:
     range of `a` (so ripple and noise do not count), refined by a parabola."""
     if len(a) < 3 or not np.ptp(a) > 0:
         return np.empty(0)
-    delta = drop * float(np.ptp(a))
-    peaks, rising = [], False
-    lo = hi = float(a[0])
+    a = np.ascontiguousarray(a, dtype=float)
+    return _refine(tau, a, _zigzag(a, drop * float(np.ptp(a))))
+
+
+@njit(cache=True, nogil=True)
+def _zigzag(a, delta):
+    """Indices of the maxima of `a` that a rise and then a fall by more than `delta` isolate
+    (compiled: a long run's envelope has a row per drive period, millions of them)."""
+    peaks = np.empty(a.size, np.int64)
+    count = 0
+    rising = False
+    lo = hi = a[0]
     ihi = 0
-    for i, v in enumerate(a.tolist()):
+    for i in range(a.size):
+        v = a[i]
         if v > hi:
             hi, ihi = v, i
         lo = min(lo, v)
         if not rising and v - lo > delta:
             rising, hi, ihi = True, v, i
         elif rising and hi - v > delta:
-            peaks.append(ihi)
+            peaks[count] = ihi
+            count += 1
             rising, lo = False, v
-    return _refine(tau, a, np.asarray(peaks, dtype=int))
+    return peaks[:count]
 
 
 def _refine(tau: np.ndarray, a: np.ndarray, peaks: np.ndarray) -> np.ndarray:

@@ -51,12 +51,15 @@ class SteadyStream:
         self._first = 0          # sample index of self._tau[0]
         self._rows = 0           # drive periods whose envelope row is computed
         self._table: tuple[np.ndarray, np.ndarray] | None = None  # `period_projection.phase_table`
-        self._rows_out: list[np.ndarray] = []  # a1, a2, Psi1, Psi2 per period
-        self._mid: list[np.ndarray] = []
+        # a1, a2, Psi1, Psi2 and the middle time per period, allocated at the first call for
+        # the run's length (the callback gets the whole grid), so that none is copied later
+        self._env = np.empty((5, 0))
         self.samples = 0
 
     def __call__(self, start: int, stop: int, tau: np.ndarray, y: np.ndarray):
         mark = self._then(start, stop, tau, y) if self._then is not None else None
+        if self._env.shape[1] < len(tau) // self.spp:
+            self._env = np.concatenate([self._env, np.empty((5, len(tau) // self.spp - self._env.shape[1]))], axis=1)
         self._tau = np.concatenate([self._tau, tau[start:stop]])
         self._phi = np.concatenate([self._phi, y[0, start:stop]])
         self._theta = np.concatenate([self._theta, y[2, start:stop]])
@@ -73,8 +76,8 @@ class SteadyStream:
             rows = np.empty((4, full - self._rows))
             period_projection.project(self._tau[i0:], self._phi[i0:], self._theta[i0:], self.p, c, s,
                                       full - self._rows, rows)
-            self._rows_out.append(rows)
-            self._mid.append(self._tau[i0:i0 + (full - self._rows) * n:n] + 0.5 * (2.0 * math.pi / self.p))
+            self._env[:4, self._rows:full] = rows
+            self._env[4, self._rows:full] = self._tau[i0:i0 + (full - self._rows) * n:n] + 0.5 * (2.0 * math.pi / self.p)
             self._rows = full
         drop = max(len(self._tau) - self._keep, 0)
         drop = min(drop, self._rows * n - self._first)  # never a sample of a period still to be done
@@ -86,9 +89,8 @@ class SteadyStream:
     def envelope(self) -> HarmonicEnvelope:
         """`Run.envelope()` of the samples seen."""
         m = whole_periods(self.samples, self.spp)
-        rows = np.concatenate(self._rows_out, axis=1)[:, :m] if self._rows_out else np.empty((4, 0))
-        mid = np.concatenate(self._mid)[:m] if self._mid else np.empty(0)
-        return HarmonicEnvelope(mid, rows[0], rows[1], rows[2], rows[3])
+        e = self._env[:, :min(m, self._rows)]
+        return HarmonicEnvelope(e[4], e[0], e[1], e[2], e[3])
 
     def end_state(self, drive_period: float, tolerance: float = 0.01) -> SteadyState | None:
         """`Run.end_state()` of the samples seen: the fit over the last `periods` drive periods

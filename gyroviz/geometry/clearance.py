@@ -183,6 +183,9 @@ def _body_overlap(ra, ca, ea, rb, cb, eb) -> np.ndarray:
     return ~np.any((d >= rA + rB - 1e-9 * norm) & (norm > 1e-9), axis=1)
 
 
+PIECE = 1 << 16
+
+
 def pareto_front(phi, theta, points: int = FRONT_POINTS, bins: int = 8192) -> tuple[np.ndarray, np.ndarray]:
     """Corners (|phi|, |theta|) that dominate every sample, at most `points` of them.
 
@@ -190,16 +193,19 @@ def pareto_front(phi, theta, points: int = FRONT_POINTS, bins: int = 8192) -> tu
     and the largest |theta| in it, which dominates the bin's samples (conservative by one bin
     width, 1/8192 of the peak |phi|). The Pareto front of those corners is coarsened to
     `points` corners, each the componentwise max of a run of consecutive front points."""
-    a, b = np.abs(np.asarray(phi, float)).ravel(), np.abs(np.asarray(theta, float)).ravel()
-    if len(a) == 0:
+    phi, theta = np.asarray(phi, float).ravel(), np.asarray(theta, float).ravel()
+    if len(phi) == 0:
         return np.zeros(0), np.zeros(0)
-    top = float(a.max())
-    if top > 0 and len(a) > bins:
-        idx = np.minimum((a * (bins / top)).astype(np.int64), bins - 1)
+    top = float(max(np.abs(phi[i:i + PIECE]).max() for i in range(0, len(phi), PIECE)))
+    if top > 0 and len(phi) > bins:
         best = np.full(bins, -1.0)
-        np.maximum.at(best, idx, b)
+        for i in range(0, len(phi), PIECE):  # in pieces: a million poses need no copies of their size
+            idx = np.minimum((np.abs(phi[i:i + PIECE]) * (bins / top)).astype(np.int64), bins - 1)
+            np.maximum.at(best, idx, np.abs(theta[i:i + PIECE]))
         used = best >= 0
         a, b = (np.arange(1, bins + 1) * (top / bins))[used], best[used]
+    else:
+        a, b = np.abs(phi), np.abs(theta)
     order = np.argsort(-a, kind="stable")  # |phi| descending (a tie may keep a dominated point: harmless)
     a, b = a[order], b[order]
     best_so_far = np.maximum.accumulate(b)

@@ -187,6 +187,39 @@ def _drawing(run, k: float, sel: np.ndarray, strobe_phi: np.ndarray, strobe_thet
     return drawing(Geometry(), k, angles_phi, angles_theta)
 
 
+def scene_texts(k: float, kt: float, d, turn: str, drive_hz: float, apparent_hz: float):
+    """(label, notes, strobe text, t-timeline text) of the 3D view drawn at factors `k`, `kt`
+    with the clearance `d` (`gyroviz.geometry.clearance.drawing`, or None)."""
+    gap = d.limit.gap_um if d is not None else math.nan
+    true_gap = d.true_limit.gap_um if d is not None else math.nan
+    label = f"φ, θ ×{k:g} · {turn} ×{kt:g} (1 = true scale)"
+    notes: list[str] = []
+    if d is not None:
+        if d.deepened:
+            label += f"\ngap drawn {gap:g} µm (true {true_gap:g} µm): nothing touches"
+            notes.append(f"3D: gap under the structure drawn {gap:g} µm (true {true_gap:g} µm): at ×{k:g} the "
+                         f"true gap would let {' and '.join(d.true_limit.binding)} overlap above "
+                         f"×{d.true_limit.factor:.3g}")
+        if d.overlap:
+            label += (f"\n×{k:g} DRAWS {d.limit.binding[0].upper()} THROUGH {d.limit.binding[1].upper()} "
+                      f"(largest clear ×{d.limit.factor:.3g})")
+            notes.append(f"3D: ×{k:g} puts {d.limit.binding[0]} through {d.limit.binding[1]} even with the gap "
+                         f"drawn {gap:g} µm; the largest factor that keeps the bodies apart is "
+                         f"×{d.limit.factor:.3g}")
+    strobe_text = (f"strobe timeline: 1 pose per drive period\ncarrier {drive_hz:.4g} Hz shown at "
+                   f"{apparent_hz:.3g} Hz ({apparent_hz * PLAYBACK_SPEED:.2g} Hz at {PLAYBACK_SPEED:g}× play)"
+                   f"\nenvelope at its true pace, true time t")
+    true_text = f"{E.TIMELINE_T} timeline: true motion\ncarrier at {drive_hz:.4g} Hz: scrub it,\nor Play the strobe timeline"
+    return label, notes, strobe_text, true_text
+
+
+def substrate_stride(s: int, n: int, kt: float, omega_z: float, dtau: float) -> int:
+    """Stride of the substrate's poses: a multiple of the bodies' stride `s`, about one pose per
+    `TURN_STEP` of its drawn turn (`n`, the first pose alone, for a substrate at rest)."""
+    turn_per_sample = abs(kt * omega_z) * dtau
+    return max(s, s * int(TURN_STEP / (turn_per_sample * s))) if turn_per_sample > 0 else n
+
+
 def log_motion(rr, rec, P, run, *, exaggerate="auto", exaggerate_turn="auto", max_transforms: int = MAX_TRANSFORMS,
                scene: bool = True, apparent_hz: float = APPARENT_HZ, turn: str = "Ω_z·t") -> Motion:
     """Log the 3D device of `run`: the scene (if `scene`), the poses on t/sample and on strobe.
@@ -240,34 +273,14 @@ def log_motion(rr, rec, P, run, *, exaggerate="auto", exaggerate_turn="auto", ma
     colors = {"gimbal": COLORS["gimbal"], "plate": COLORS["plate"], **{b: m.color for b, m in meshes.items()}}
     size = scene_size()
 
-    label = f"φ, θ ×{k:g} · {turn} ×{kt:g} (1 = true scale)"
-    notes: list[str] = []
-    if d is not None:
-        if d.deepened:
-            label += f"\ngap drawn {gap:g} µm (true {true_gap:g} µm): nothing touches"
-            notes.append(f"3D: gap under the structure drawn {gap:g} µm (true {true_gap:g} µm): at ×{k:g} the "
-                         f"true gap would let {' and '.join(d.true_limit.binding)} overlap above "
-                         f"×{d.true_limit.factor:.3g}")
-        if d.overlap:
-            label += (f"\n×{k:g} DRAWS {d.limit.binding[0].upper()} THROUGH {d.limit.binding[1].upper()} "
-                      f"(largest clear ×{d.limit.factor:.3g})")
-            notes.append(f"3D: ×{k:g} puts {d.limit.binding[0]} through {d.limit.binding[1]} even with the gap "
-                         f"drawn {gap:g} µm; the largest factor that keeps the bodies apart is "
-                         f"×{d.limit.factor:.3g}")
-    drive_hz = params.omega1 / params.drive_period
-    strobe_text = (f"strobe timeline: 1 pose per drive period\ncarrier {drive_hz:.4g} Hz shown at "
-                   f"{st.apparent_hz:.3g} Hz ({st.apparent_hz * PLAYBACK_SPEED:.2g} Hz at {PLAYBACK_SPEED:g}× play)"
-                   f"\nenvelope at its true pace, true time t")
-    true_text = f"{E.TIMELINE_T} timeline: true motion\ncarrier at {drive_hz:.4g} Hz: scrub it,\nor Play the strobe timeline"
+    label, notes, strobe_text, true_text = scene_texts(k, kt, d, turn, params.omega1 / params.drive_period,
+                                                       st.apparent_hz)
 
     if scene:
         _log_scene(rr, rec, P, meshes, size, label, strobe_text, true_text)
 
     # poses on t/sample: gimbal and plate every s-th sample; the slow substrate turn needs fewer
-    dtau = params.drive_period / run.samples_per_period
-    turn_per_sample = abs(kt * params.omega_z) * dtau
-    s_sub = max(s, s * int(TURN_STEP / (turn_per_sample * s))) if turn_per_sample > 0 else n
-    sub = np.arange(0, n, s_sub)
+    sub = np.arange(0, n, substrate_stride(s, n, kt, params.omega_z, params.drive_period / run.samples_per_period))
     def index(idx):
         return [rr.TimeColumn(E.TIMELINE_T, duration=t[idx]), rr.TimeColumn(E.TIMELINE_SAMPLE, sequence=idx)]
     points: dict[str, int] = {}

@@ -127,28 +127,30 @@ class PeakStream:
     period, the time of its middle sample and the largest |phi| and |theta| (one row per
     period kept, the samples of one period held)."""
 
-    def __init__(self, n: int, samples_per_period: int) -> None:
+    def __init__(self, n: int, samples_per_period: int, dtau: float) -> None:
         from gyroviz.core.periods import whole_periods
 
-        self.spp = int(samples_per_period)
+        self.spp, self.dtau = int(samples_per_period), float(dtau)
         self.m = whole_periods(int(n), self.spp)
-        self._carry = np.empty((3, 0))
+        self._carry = np.empty((2, 0))
         self._done = 0
-        self._rows = _Columns(self.m, float, float, float)
+        self._rows = _Columns(self.m, float, float)
 
-    def feed(self, tau: np.ndarray, phi: np.ndarray, theta: np.ndarray) -> None:
-        buf = np.hstack([self._carry, np.vstack([tau, phi, theta])])
+    def feed(self, phi: np.ndarray, theta: np.ndarray) -> None:
+        buf = np.hstack([self._carry, np.vstack([phi, theta])])
         whole = min(buf.shape[1] // self.spp, self.m - self._done)
         if whole > 0:
-            body = buf[:, :whole * self.spp].reshape(3, whole, self.spp)
-            self._rows.append(body[0, :, self.spp // 2], np.abs(body[1]).max(axis=1), np.abs(body[2]).max(axis=1))
+            body = buf[:, :whole * self.spp].reshape(2, whole, self.spp)
+            self._rows.append(np.abs(body[0]).max(axis=1), np.abs(body[1]).max(axis=1))
             self._done += whole
             buf = buf[:, whole * self.spp:]
-        self._carry = buf if self._done < self.m else np.empty((3, 0))
+        self._carry = buf if self._done < self.m else np.empty((2, 0))
 
     def finish(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        tau, phi, theta = self._rows.arrays()
-        return tau, phi, theta
+        """(tau of each period's middle sample, max |phi|, max |theta|); tau is simulate's grid
+        k dtau, value for value."""
+        phi, theta = self._rows.arrays()
+        return (np.arange(len(phi)) * self.spp + self.spp // 2) * self.dtau, phi, theta
 
 
 class ViewStream:
@@ -178,7 +180,7 @@ class ViewStream:
     def __init__(self, rr, rec, params, model: str, n: int, samples_per_period: int, *, k: float, kt: float,
                  max_points: int, max_transforms: int, then: Callable | None = None) -> None:
         from gyroviz.core.strobe import advance_for, strobe_instants
-        from gyroviz.viewer.motion import APPARENT_HZ, TURN_STEP
+        from gyroviz.viewer.motion import APPARENT_HZ, substrate_stride
         from gyroviz.viewer.plots import ripple_budget
 
         self.rr, self.rec, self.params, self.model = rr, rec, params, model
@@ -188,9 +190,7 @@ class ViewStream:
         self._then = then
         dtau = params.drive_period / self.spp
         self.s = pose_stride(self.n, max_transforms, self.spp)
-        turn_per_sample = abs(self.kt * params.omega_z) * dtau
-        self.s_sub = (max(self.s, self.s * int(TURN_STEP / (turn_per_sample * self.s))) if turn_per_sample > 0
-                      else self.n)
+        self.s_sub = substrate_stride(self.s, self.n, self.kt, params.omega_z, dtau)
         ripple = min(self.max_points, ripple_budget(self.n, self.spp))
         self.series = {f"{E.PHI}/phi": MinMaxStream(self.n, self.max_points),
                        f"{E.THETA}/theta": MinMaxStream(self.n, self.max_points),
@@ -204,7 +204,7 @@ class ViewStream:
         at, _ = strobe_instants(0.0, (self.n - 1) * dtau, params.drive_period, self.advance)
         self._at = at[::stride(len(at), max_transforms)].copy()  # not a view that keeps every instant
         self._next_at = 0
-        self._peaks = PeakStream(self.n, self.spp)  # for the beat
+        self._peaks = PeakStream(self.n, self.spp, dtau)  # for the beat
         self._strobe = _Columns(len(self._at), float, float)  # phi, theta at the strobe instants
         self._strobe_pending: list[np.ndarray] = []  # rows tau, phi, theta not sent yet
         self._strobe_waiting = 0
@@ -231,7 +231,7 @@ class ViewStream:
                                                                      "pot_sense")}}
         for path, stream in self.series.items():
             stream.feed(t, values[path])
-        self._peaks.feed(t, phi, theta)
+        self._peaks.feed(phi, theta)
         self._poses(start, stop, tau, y)
         self._strobe_block(start, stop, tau, y)
         self.samples = stop
@@ -306,18 +306,19 @@ class ViewStream:
         self.points[key] = self.points.get(key, 0) + tau.size
 
     # the end ---------------------------------------------------------------------------------
-    def finish(self, result, envelope=None, steady=None, *, name: str | None = None, notes=()) -> dict:
+    def finish(self, result, envelope=None, steady=None, harmonic=None, *, name: str | None = None,
+               notes=()) -> dict:
         """Log the rest once `result` (the `StreamedRun`) is complete, send the layout and
         return the logged point counts by entity. `envelope` is the slow flow drawn over the
-        angles (None: the run's own harmonic fit, from `steady`'s stream if given); `steady`
-        the end state for the summary."""
+        angles (None: `harmonic`, the run's own harmonic fit, if given); `steady` the end state
+        for the summary (`SteadyStream.end_state`, `envelope` and `harmonic` too)."""
         from gyroviz.core.strobe import hermite
         from gyroviz.geometry import Geometry
         from gyroviz.geometry.clearance import drawing
         from gyroviz.viewer import plots
         from gyroviz.viewer.blueprint import build_blueprint
         from gyroviz.viewer.body_meshes import COLORS
-        from gyroviz.viewer.motion import PLAYBACK_SPEED, TIMELINE_STROBE, _log_scene, drawn_meshes, scene_size
+        from gyroviz.viewer.motion import TIMELINE_STROBE, _log_scene, drawn_meshes, scene_size, scene_texts
 
         rr, rec, p = self.rr, self.rec, self.params
         if result.samples != self.n or self.samples != self.n:
@@ -333,18 +334,8 @@ class ViewStream:
         d = drawing(Geometry(), self.k, np.concatenate([angles[0], st[0]]), np.concatenate([angles[1], st[1]]))
         meshes, _source = drawn_meshes(d.limit.gap_um if d.deepened else None)
         size = scene_size()
-        label = f"φ, θ ×{self.k:g} · Ω_z·t ×{self.kt:g} (1 = true scale)"
-        if d.deepened:
-            label += f"\ngap drawn {d.limit.gap_um:g} µm (true {d.true_limit.gap_um:g} µm): nothing touches"
-        if d.overlap:
-            label += (f"\n×{self.k:g} DRAWS {d.limit.binding[0].upper()} THROUGH {d.limit.binding[1].upper()} "
-                      f"(largest clear ×{d.limit.factor:.3g})")
-        apparent = self.advance * self.drive_hz
-        strobe_text = (f"strobe timeline: 1 pose per drive period\ncarrier {self.drive_hz:.4g} Hz shown at "
-                       f"{apparent:.3g} Hz ({apparent * PLAYBACK_SPEED:.2g} Hz at {PLAYBACK_SPEED:g}× play)"
-                       f"\nenvelope at its true pace, true time t")
-        true_text = (f"{E.TIMELINE_T} timeline: true motion\ncarrier at {self.drive_hz:.4g} Hz: scrub it,\n"
-                     "or Play the strobe timeline")
+        label, motion_notes, strobe_text, true_text = scene_texts(self.k, self.kt, d, "Ω_z·t", self.drive_hz,
+                                                                  self.advance * self.drive_hz)
         _log_scene(rr, rec, lambda path: E.join("/", path), meshes, size, label, strobe_text, true_text)
 
         # the panels' units from the kept values: their peaks are the run's
@@ -352,8 +343,8 @@ class ViewStream:
         peaks = SimpleNamespace(phi=v[f"{E.PHI}/phi"], theta=v[f"{E.THETA}/theta"], dphi=v[f"{E.RATES}/dphi"],
                                 dtheta=v[f"{E.RATES}/dtheta"],
                                 energy=SimpleNamespace(drive=v[f"{E.ENERGY}/drive"], sense=v[f"{E.ENERGY}/sense"]))
-        if envelope is None and steady is not None:
-            h = steady.envelope()
+        if envelope is None and harmonic is not None:
+            h = harmonic
             env_tau, a1, a2, env_label = h.tau, h.a1, h.a2, "harmonic fit of the run"
         elif envelope is not None:
             env_tau, a1, a2, env_label = envelope.tau, envelope.a1, envelope.a2, "slow flow"
@@ -386,10 +377,9 @@ class ViewStream:
         from gyroviz.viewer.log import decimation
         from gyroviz.viewer.summary import markdown
 
-        notes = [*notes, *([f"3D: gap under the structure drawn {d.limit.gap_um:g} µm (true {d.true_limit.gap_um:g} µm)"]
-                           if d.deepened else []), "streamed: logged while it ran, no whole run held in memory"]
+        notes = [*notes, *motion_notes, "streamed: logged while it ran, no whole run held in memory"]
         text = markdown(result, beat_info=measure_beat(*self._peaks.finish(), p),
-                        steady=steady.end_state(p.drive_period) if steady is not None else None, slow=envelope,
+                        steady=steady, slow=envelope,
                         exaggerate=self.k, exaggerate_turn=self.kt,
                         decimation=decimation(self.s, self.series[f"{E.PHI}/phi"].k), name=name, notes=notes)
         rr.log(E.join("/", E.SUMMARY), rr.TextDocument(text, media_type=rr.MediaType.MARKDOWN), static=True,
