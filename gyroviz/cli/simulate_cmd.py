@@ -85,13 +85,14 @@ def _simulate_streamed(args, params, settings):
 
     from gyroviz.core.streamed_steady import SteadyStream
     from gyroviz.recording import Recorder
+    from gyroviz.recording.writer import default_name
 
     recorder = None
     if args.record:
         recorder = Recorder(args.out, args.name, params=params, preset=args.preset, solver=settings,
                             config={"command": "simulate", "preset": args.preset, "config": args.config,
                                     "set": args.sets})
-    name = recorder.name if recorder is not None else f"{args.preset}-simulate"
+    name = recorder.name if recorder is not None else default_name(args.preset)
     plan = sink = None
     said: list[str] = []  # printed after the summary
     if args.save is not None or args.connect is not None:
