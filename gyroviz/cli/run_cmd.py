@@ -68,7 +68,7 @@ def execute(args) -> int:
     from gyroviz.recording import Recorder
     from gyroviz.viewer import log as vlog
     from gyroviz.viewer.show import show_run
-    from gyroviz.viewer.sink import deferred, plan_sink
+    from gyroviz.viewer.sink import abort, deferred, plan_sink
 
     t_wall = time.perf_counter()
     params = params_from_args(args)
@@ -121,10 +121,7 @@ def execute(args) -> int:
                         name=f"{recorder.name} · {preset.name}", notes=[f"recording: {mcap}", *notes])
         _report_state(result, envelope, mcap, *analysis.result())
     except BaseException:
-        if sink is not None:
-            sink.abort()
-        elif plan is not None:
-            plan.abort()
+        abort(sink, plan)
         raise
     print(f"  viewer: {info.decimation}; 3D angles ×{k:g}, substrate turn ×{kt:g} (1 = true scale); "
           f"logged in {info.elapsed_s:.1f} s")

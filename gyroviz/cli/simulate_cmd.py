@@ -117,10 +117,10 @@ def _simulate_streamed(args, params, settings):
                         name=f"{name} · {args.preset}", notes=notes)
             sink.finish()
     except BaseException:
-        if sink is not None:
-            sink.abort()
-        elif plan is not None:
-            plan.abort()
+        if plan is not None:  # an open sink has a plan
+            from gyroviz.viewer.sink import abort
+
+            abort(sink, plan)
         raise
     return result, steady, recording, said
 

@@ -443,6 +443,14 @@ class SinkPlan:
             self._server = None
 
 
+def abort(sink: Sink | None, plan: SinkPlan | None) -> None:
+    """After a failure: abort the open `sink`, else release what `plan` reserved."""
+    if sink is not None:
+        sink.abort()
+    elif plan is not None:
+        plan.abort()
+
+
 def plan_sink(args: argparse.Namespace, name: str, *, recordings_dir: str | Path = "recordings",
               application_id: str = APPLICATION_ID, say: Callable[[str], None] = print) -> SinkPlan:
     """Decide and check the sink of `args` without importing rerun (see `SinkPlan`).
