@@ -118,3 +118,14 @@ def test_amplitude_loop_from_the_command_line_raises_the_drive_and_records_no_op
     assert out["agc_time_s"] == 0.02 and out["f0_end"] > out["f0_start"] * (1 + 1e-3)
     rec = load(out["recording"])
     assert rec.config["config"]["agc_time_s"] == 0.02 and rec.envelope is None and rec.sensor is not None
+
+
+@pytest.mark.parametrize("command", ["sensor", "scale-factor", "bandwidth"])
+def test_a_figure_file_matplotlib_cannot_write_is_refused_before_the_run(capsys, tmp_path, command):
+    argv = [command, "--figure", str(tmp_path / "f.xyz")] + (["--rate", "step:w1=10"] if command == "sensor" else [])
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert "f.xyz' is not allowed: the file name must end in one of .png" in err and "Traceback" not in err
+    assert not list(tmp_path.iterdir())

@@ -56,6 +56,18 @@ def test_per_period_peaks_fed_in_blocks_are_those_of_the_whole_run():
     assert len(want[0]) == 300
 
 
+@pytest.mark.parametrize("periods, budget", [(10.0, 100), (1000.37, 100), (5000.0, 7), (0.3, 5)])
+def test_the_thinned_strobe_instants_are_every_jth_of_all(periods, budget):
+    from gyroviz.core.strobe import strobe_instants, thinned_instants
+    from gyroviz.viewer.decimate import stride
+
+    T, advance = 2.0 * np.pi / 1.0001, 1 / 1500.0
+    for tau_end in (periods * T, float(strobe_instants(0.0, periods * T, T, advance)[0][-1])):
+        every = strobe_instants(0.0, tau_end, T, advance)[0]
+        np.testing.assert_array_equal(thinned_instants(tau_end, T, advance, budget),
+                                      every[::stride(len(every), budget)])
+
+
 def _read(path) -> dict:
     """{entity: [record batches of its temporal chunks]}."""
     out: dict = {}
@@ -148,6 +160,8 @@ def test_simulate_save_streams_a_whole_rrd_and_never_overwrites(tmp_path):
     env.pop("DISPLAY", None)
     cmd = [sys.executable, "-m", "gyroviz", "simulate", "--tau-end", "2000", "--save", str(tmp_path / "x.rrd"),
            "--record", "--out", str(tmp_path)]
+    both = subprocess.run([*cmd, "--connect"], env=env, capture_output=True, text=True, timeout=300)
+    assert both.returncode != 0 and "--save and --connect" in both.stderr and "Traceback" not in both.stderr
     first = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
     assert first.returncode == 0, first.stderr
     assert not list(tmp_path.glob("*.part"))

@@ -26,7 +26,23 @@ def _common(p, *, default_preset: str = "sensor") -> None:
     p.set_defaults(preset=default_preset)
     p.add_argument("--unit", default="deg/s", choices=tuple(UNITS), help="rate unit (default: deg/s)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
-    p.add_argument("--figure", metavar="PNG", help="also write a matplotlib figure to this file")
+    p.add_argument("--figure", metavar="PNG", type=_figure_path,
+                   help=f"also write a matplotlib figure to this file ({', '.join('.' + f for f in FIGURE_FORMATS)})")
+
+
+FIGURE_FORMATS = ("png", "pdf", "svg", "jpg", "jpeg", "webp", "eps", "ps", "tif", "tiff")
+
+
+def _figure_path(text: str) -> str:
+    """An argparse type: a file name whose ending names a format matplotlib writes (checked
+    before the run, which may be long)."""
+    import argparse
+    from pathlib import Path
+
+    if Path(text).suffix.lower().lstrip(".") not in FIGURE_FORMATS:
+        raise argparse.ArgumentTypeError(f"{text!r} is not allowed: the file name must end in one of "
+                                         + ", ".join("." + f for f in FIGURE_FORMATS))
+    return text
 
 
 def register(sub) -> None:

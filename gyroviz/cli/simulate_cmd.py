@@ -141,8 +141,11 @@ def _view_stream(sink, params, settings, then):
     # budget), and the last: a long run's one point per period would cost memory for nothing
     grid = np.arange(0.0, settings.tau_end, params.drive_period)
     es = stride(len(grid), MAX_POINTS)
+    drawn = grid[::es]
+    if drawn[-1] != grid[-1] and len(drawn) < MAX_POINTS:  # the summary's "at the end", within the budget
+        drawn = np.append(drawn, grid[-1])
     try:
-        envelope = slow_flow(params, tau=np.unique(np.concatenate([grid[::es], grid[-1:]])))
+        envelope = slow_flow(params, tau=drawn)
         peak = max(float(np.max(envelope.a1)), float(np.max(envelope.a2)))
     except GyrovizError:
         envelope, peak = None, 0.0
@@ -162,6 +165,11 @@ def execute(args) -> int:
         from gyroviz.errors import ParameterError
 
         raise ParameterError(f"--name {args.name!r} is not allowed without --record")
+    if getattr(args, "save", None) is not None and getattr(args, "connect", None) is not None:
+        from gyroviz.errors import ParameterError
+
+        raise ParameterError("--save and --connect together are not allowed: the run goes to one viewer sink, "
+                             "a file or a running viewer")
     viewer = getattr(args, "save", None) is not None or getattr(args, "connect", None) is not None
     if getattr(args, "record", False) or viewer:
         result, steady, recording, said = _simulate_streamed(args, params, settings)

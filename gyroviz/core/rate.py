@@ -124,7 +124,10 @@ def step_phase(kind, t, h, r):
     return NO_STEP
 
 
-@njit(inline="always")
+# Not numba's inline="always" (which copies the IR of every kind's branch into each of a
+# step's 15 stages: four times the compile time); LLVM inlines it, and drops the branches of
+# the kinds that the integrator does not have.
+@njit(cache=True)
 def rate_at_stage(kind, tau, r, step):
     """(omega_z, d omega_z / d tau) at `tau`, a stage of the step whose `step_phase` is `step`;
     (0, 0) for a constant-rate model (kind < 0), which reads none.

@@ -58,8 +58,10 @@ class SteadyStream:
 
     def __call__(self, start: int, stop: int, tau: np.ndarray, y: np.ndarray):
         mark = self._then(start, stop, tau, y) if self._then is not None else None
-        if self._env.shape[1] < len(tau) // self.spp:
-            self._env = np.concatenate([self._env, np.empty((5, len(tau) // self.spp - self._env.shape[1]))], axis=1)
+        if self._env.shape[1] < len(tau) // self.spp:  # the first call (np.empty commits no memory yet)
+            grown = np.empty((5, len(tau) // self.spp))
+            grown[:, :self._rows] = self._env[:, :self._rows]
+            self._env = grown
         self._tau = np.concatenate([self._tau, tau[start:stop]])
         self._phi = np.concatenate([self._phi, y[0, start:stop]])
         self._theta = np.concatenate([self._theta, y[2, start:stop]])

@@ -75,6 +75,18 @@ def strobe_instants(tau0: float, tau_end: float, drive_period: float, advance: f
     return tau[keep], k[keep]
 
 
+def thinned_instants(tau_end: float, drive_period: float, advance: float, budget: int) -> np.ndarray:
+    """``strobe_instants(0, tau_end, ...)[0][::j]``, j = ceil(count / budget) (every instant
+    within the budget), computed for the kept instants alone: a long run has millions."""
+    if not (math.isfinite(drive_period) and drive_period > 0):
+        raise ParameterError(f"drive_period={drive_period!r} is not allowed: a finite number > 0")
+    last = math.floor(tau_end / drive_period)
+    # every period before the last has its instant inside it; the last one's may lie past tau_end
+    count = last + int((last + math.fmod(last * advance, 1.0)) * drive_period <= tau_end)
+    k = np.arange(0, count, max(1, math.ceil(count / max(budget, 1))), dtype=np.int64)
+    return (k + np.mod(k * advance, 1.0)) * drive_period
+
+
 def hermite(tau: np.ndarray, y: np.ndarray, dy: np.ndarray, at: np.ndarray) -> np.ndarray:
     """Cubic Hermite interpolation of samples y(tau) with slopes dy = dy/dtau at `at`.
 

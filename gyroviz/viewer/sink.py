@@ -482,17 +482,18 @@ def plan_sink(args: argparse.Namespace, name: str, *, recordings_dir: str | Path
     else:
         path = Path(recordings_dir) / f"{name}.rrd"
         reason = "--headless" if opt("headless") else "no display (DISPLAY and WAYLAND_DISPLAY are unset)"
-    part, fd = _reserve_file(path)
+    part, fd = _reserve_file(path, "choose another --save name" if save is not None
+                             else "choose another --name, or --save FILE.rrd")
     return plan("save", path=path, reason=reason, _part=part, _lock_fd=fd)
 
 
-def _reserve_file(path: Path) -> tuple[Path, int]:
-    """Create ``PATH.part`` exclusively and hold its lock; refuse an existing `path`."""
+def _reserve_file(path: Path, hint: str) -> tuple[Path, int]:
+    """Create ``PATH.part`` exclusively and hold its lock; refuse an existing `path` (saying `hint`)."""
     from gyroviz.filelock import hold
 
     part = path.with_name(path.name + ".part")
     if path.exists():
-        raise RecordingError(f"{path} exists; it is never overwritten: choose another --save name or --name")
+        raise RecordingError(f"{path} exists; it is never overwritten: {hint}")
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
     except FileExistsError:

@@ -28,7 +28,7 @@ import numpy as np
 
 from gyroviz.core.kinematics import axis_quat
 from gyroviz.viewer import entities as E
-from gyroviz.viewer.decimate import bucket_size, pose_stride, stride
+from gyroviz.viewer.decimate import bucket_size, pose_stride
 
 BATCH = 1 << 16  # poses per body and Rerun chunk while the run streams
 
@@ -179,7 +179,7 @@ class ViewStream:
 
     def __init__(self, rr, rec, params, model: str, n: int, samples_per_period: int, *, k: float, kt: float,
                  max_points: int, max_transforms: int, then: Callable | None = None) -> None:
-        from gyroviz.core.strobe import advance_for, strobe_instants
+        from gyroviz.core.strobe import advance_for, thinned_instants
         from gyroviz.viewer.motion import APPARENT_HZ, substrate_stride
         from gyroviz.viewer.plots import ripple_budget
 
@@ -201,8 +201,7 @@ class ViewStream:
         # the strobe instants of the whole run, thinned as log_motion thins them
         self.drive_hz = params.omega1 / params.drive_period
         self.advance = advance_for(APPARENT_HZ, self.drive_hz)
-        at, _ = strobe_instants(0.0, (self.n - 1) * dtau, params.drive_period, self.advance)
-        self._at = at[::stride(len(at), max_transforms)].copy()  # not a view that keeps every instant
+        self._at = thinned_instants((self.n - 1) * dtau, params.drive_period, self.advance, max_transforms)
         self._next_at = 0
         self._peaks = PeakStream(self.n, self.spp, dtau)  # for the beat
         self._strobe = _Columns(len(self._at), float, float)  # phi, theta at the strobe instants
@@ -218,9 +217,9 @@ class ViewStream:
     def __call__(self, start: int, stop: int, tau: np.ndarray, y: np.ndarray):
         from gyroviz.core.equations import energies
 
+        if start != self.samples or not start < stop <= self.n:  # a caller's bug, before anything is written
+            raise RuntimeError(f"samples {start}..{stop} of {self.n} do not follow on from {self.samples}")
         mark = self._then(start, stop, tau, y) if self._then is not None else None
-        if start != self.samples or stop <= start:
-            raise RuntimeError(f"samples {start}..{stop} do not follow on from {self.samples}")
         t = tau[start:stop]
         phi, dphi, theta, dtheta = (y[i, start:stop] for i in range(4))
         e = energies(self.model, self.params, phi, dphi, theta, dtheta)
@@ -351,7 +350,7 @@ class ViewStream:
         else:
             env_tau = a1 = a2 = np.zeros(0)
             env_label = ""
-        scales = plots.choose_scales([peaks], [SimpleNamespace(a1=a1, a2=a2)])
+        scales = plots.choose_scales([peaks], [envelope])  # as log_run: the slow flow's peak counts, a fit's not
         colors = {"gimbal": COLORS["gimbal"], "plate": COLORS["plate"], **{b: m.color for b, m in meshes.items()}}
         out = plots.SeriesLog(rr, rec, "/", np.zeros(0), {}, self.points)
         cd, cs = colors["gimbal"], colors["plate"]
