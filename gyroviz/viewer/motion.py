@@ -171,10 +171,11 @@ class Motion:
     points: dict = field(default_factory=dict)
 
 
-def time_columns(rr, t: np.ndarray, idx: np.ndarray) -> list:
-    """The timelines of the samples `idx`: t (seconds), sample, and strobe (the same seconds),
-    so a plotted series shows on the strobe timeline too."""
-    return [rr.TimeColumn(E.TIMELINE_T, duration=t[idx]), rr.TimeColumn(E.TIMELINE_SAMPLE, sequence=idx),
+def time_columns(rr, t: np.ndarray, idx, sample: np.ndarray | None = None) -> list:
+    """The timelines of the samples `idx`: t (seconds, ``t[idx]``), sample (`sample`, default
+    `idx`), and strobe (the same seconds), so a plotted series shows on the strobe timeline too."""
+    return [rr.TimeColumn(E.TIMELINE_T, duration=t[idx]),
+            rr.TimeColumn(E.TIMELINE_SAMPLE, sequence=idx if sample is None else sample),
             rr.TimeColumn(TIMELINE_STROBE, duration=t[idx])]
 
 

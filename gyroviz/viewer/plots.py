@@ -218,11 +218,27 @@ class SeriesLog:
     def samples(self, path: str, x: np.ndarray, keep: np.ndarray, scale: Scale | None = None) -> None:
         """The run's samples `keep` of `x` (in `scale`'s unit, which is applied to the kept
         samples alone) on every timeline (t, sample, strobe)."""
+        self.send(path, keep, self.t[keep], np.asarray(x)[keep], scale)
+
+    def send(self, path: str, idx: np.ndarray, seconds: np.ndarray, y: np.ndarray, scale: Scale | None = None) -> None:
+        """Values `y` of the samples `idx` at times `seconds`, on every timeline."""
         rr = self.rr
-        y = np.asarray(x)[keep]
-        rr.send_columns(self.path(path), indexes=time_columns(rr, self.t, keep),
+        rr.send_columns(self.path(path), indexes=time_columns(rr, seconds, slice(None), idx),
                         columns=rr.Scalars.columns(scalars=scale(y) if scale is not None else y), recording=self.rec)
-        self.points[path] = len(keep)
+        self.points[path] = len(idx)
+
+
+def series_styles(colors: dict) -> dict[str, tuple]:
+    """Colour, line width and the `Scales` field of every per-sample series, by path: the
+    angles, their rates, the mode energies and their parts (`colors` of gimbal and plate)."""
+    cd, cs = colors["gimbal"], colors["plate"]
+    return {f"{E.PHI}/phi": (cd, 1.2, "angle"), f"{E.THETA}/theta": (cs, 1.2, "angle"),
+            f"{E.RATES}/dphi": (cd, 1.0, "rates"), f"{E.RATES}/dtheta": (cs, 1.0, "rates"),
+            f"{E.ENERGY}/drive": (cd, 2.0, "energy"), f"{E.ENERGY}/sense": (cs, 2.0, "energy"),
+            f"{E.ENERGY_PARTS}/kin_drive": (_rgb(cd, 0.6), 1.0, "energy"),
+            f"{E.ENERGY_PARTS}/pot_drive": (_rgb(cd, 1.4), 1.0, "energy"),
+            f"{E.ENERGY_PARTS}/kin_sense": (_rgb(cs, 0.6), 1.0, "energy"),
+            f"{E.ENERGY_PARTS}/pot_sense": (_rgb(cs, 1.4), 1.0, "energy")}
 
 
 def _rgb(c, scale: float = 1.0, alpha: int | None = None):
@@ -245,33 +261,29 @@ def ripple_budget(n: int, samples_per_period: int, cap: int = RIPPLE_POINTS) -> 
 
 def log_angles(out: SeriesLog, run, scale: Scale, colors: dict, max_points: int) -> None:
     """phi and theta, in the angle unit, up to `max_points` samples (min/max buckets above)."""
-    for path, x, color in ((f"{E.PHI}/phi", run.phi, colors["gimbal"]), (f"{E.THETA}/theta", run.theta, colors["plate"])):
-        out.style(path, color, 1.2, E.SERIES[path][0])
-        out.samples(path, x, minmax_indices(np.asarray(x), max_points), scale)
+    _log_series(out, ((f"{E.PHI}/phi", run.phi), (f"{E.THETA}/theta", run.theta)), scale, colors, max_points)
 
 
 def log_rates(out: SeriesLog, run, scale: Scale, colors: dict, max_points: int) -> None:
     """dphi/dtau and dtheta/dtau: the min and max of buckets of whole drive periods."""
     budget = min(max_points, ripple_budget(len(run), run.samples_per_period))
-    for path, x, color in ((f"{E.RATES}/dphi", run.dphi, colors["gimbal"]),
-                           (f"{E.RATES}/dtheta", run.dtheta, colors["plate"])):
-        out.style(path, color, 1.0, E.SERIES[path][0])
-        out.samples(path, x, minmax_indices(np.asarray(x), budget), scale)
+    _log_series(out, ((f"{E.RATES}/dphi", run.dphi), (f"{E.RATES}/dtheta", run.dtheta)), scale, colors, budget)
 
 
 def log_energies(out: SeriesLog, run, scale: Scale, colors: dict, max_points: int) -> None:
     """T1+V1 and T2+V2 (the exchange), and T1, V1, T2, V2 in their tab: min/max of buckets
     of whole drive periods."""
     e = run.energy
-    cd, cs = colors["gimbal"], colors["plate"]
     budget = min(max_points, ripple_budget(len(run), run.samples_per_period))
-    series = ((f"{E.ENERGY}/drive", e.drive, cd, 2.0),
-              (f"{E.ENERGY}/sense", e.sense, cs, 2.0),
-              (f"{E.ENERGY_PARTS}/kin_drive", e.kin_drive, _rgb(cd, 0.6), 1.0),
-              (f"{E.ENERGY_PARTS}/pot_drive", e.pot_drive, _rgb(cd, 1.4), 1.0),
-              (f"{E.ENERGY_PARTS}/kin_sense", e.kin_sense, _rgb(cs, 0.6), 1.0),
-              (f"{E.ENERGY_PARTS}/pot_sense", e.pot_sense, _rgb(cs, 1.4), 1.0))
-    for path, x, color, width in series:
+    _log_series(out, [(f"{E.ENERGY}/{name}", getattr(e, name)) for name in ("drive", "sense")]
+                + [(f"{E.ENERGY_PARTS}/{name}", getattr(e, name))
+                   for name in ("kin_drive", "pot_drive", "kin_sense", "pot_sense")], scale, colors, budget)
+
+
+def _log_series(out: SeriesLog, series, scale: Scale, colors: dict, budget: int) -> None:
+    styles = series_styles(colors)
+    for path, x in series:
+        color, width, _ = styles[path]
         out.style(path, color, width, E.SERIES[path][0])
         out.samples(path, x, minmax_indices(np.asarray(x), budget), scale)
 

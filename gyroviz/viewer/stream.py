@@ -317,7 +317,7 @@ class ViewStream:
         from gyroviz.viewer import plots
         from gyroviz.viewer.blueprint import build_blueprint
         from gyroviz.viewer.body_meshes import COLORS
-        from gyroviz.viewer.motion import TIMELINE_STROBE, _log_scene, drawn_meshes, scene_size, scene_texts
+        from gyroviz.viewer.motion import _log_scene, drawn_meshes, scene_size, scene_texts
 
         rr, rec, p = self.rr, self.rec, self.params
         if result.samples != self.n or self.samples != self.n:
@@ -353,23 +353,10 @@ class ViewStream:
         scales = plots.choose_scales([peaks], [envelope])  # as log_run: the slow flow's peak counts, a fit's not
         colors = {"gimbal": COLORS["gimbal"], "plate": COLORS["plate"], **{b: m.color for b, m in meshes.items()}}
         out = plots.SeriesLog(rr, rec, "/", np.zeros(0), {}, self.points)
-        cd, cs = colors["gimbal"], colors["plate"]
-        styles = {f"{E.PHI}/phi": (cd, 1.2, scales.angle), f"{E.THETA}/theta": (cs, 1.2, scales.angle),
-                  f"{E.RATES}/dphi": (cd, 1.0, scales.rates), f"{E.RATES}/dtheta": (cs, 1.0, scales.rates),
-                  f"{E.ENERGY}/drive": (cd, 2.0, scales.energy), f"{E.ENERGY}/sense": (cs, 2.0, scales.energy),
-                  f"{E.ENERGY_PARTS}/kin_drive": (plots._rgb(cd, 0.6), 1.0, scales.energy),
-                  f"{E.ENERGY_PARTS}/pot_drive": (plots._rgb(cd, 1.4), 1.0, scales.energy),
-                  f"{E.ENERGY_PARTS}/kin_sense": (plots._rgb(cs, 0.6), 1.0, scales.energy),
-                  f"{E.ENERGY_PARTS}/pot_sense": (plots._rgb(cs, 1.4), 1.0, scales.energy)}
-        for path, (idx, t, x) in kept.items():
-            color, width, scale = styles[path]
+        for path, (color, width, unit) in plots.series_styles(colors).items():
+            idx, t, x = kept[path]
             out.style(path, color, width, E.SERIES[path][0])
-            seconds = t / p.omega1
-            rr.send_columns(out.path(path), indexes=[rr.TimeColumn(E.TIMELINE_T, duration=seconds),
-                                                     rr.TimeColumn(E.TIMELINE_SAMPLE, sequence=idx),
-                                                     rr.TimeColumn(TIMELINE_STROBE, duration=seconds)],
-                            columns=rr.Scalars.columns(scalars=scale(x)), recording=rec)
-            self.points[path] = len(idx)
+            out.send(path, idx, t / p.omega1, x, getattr(scales, unit))
         if len(env_tau):
             plots.log_envelopes(out, env_tau, a1, a2, env_label, scales.angle, p, self.spp, self.max_points)
         from gyroviz.core.beat import measure_beat
