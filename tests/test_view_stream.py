@@ -152,6 +152,41 @@ def test_a_streamed_view_logs_what_log_run_logs_of_the_whole_run(tmp_path):
     assert np.abs(cb["Transform3D:quaternion"][:, 0]).max() > 10 * np.abs(np.sin(0.5 * whole.phi)).max()
 
 
+def test_rows_sent_in_chunks_read_back_whole_and_in_order(tmp_path):
+    """`send_rows` cuts 40 values, and `send_poses` 40 poses on t/sample and 40 on strobe,
+    into chunks of at most 7 rows, the last one short; the file holds every row once, with
+    its times and values."""
+    from gyroviz.core.kinematics import axis_quat
+    from gyroviz.viewer.chunks import send_rows
+    from gyroviz.viewer.motion import send_poses
+
+    n, rows = 40, 7
+    sample = np.arange(0, 3 * n, 3)
+    t, angle = 1e-4 * sample, np.linspace(-0.5, 0.5, n)
+    rec = rr.RecordingStream("gyroviz-test")
+    rec.save(tmp_path / "rows.rrd")
+    send_rows(rr, "/y", n, lambda sl: ([rr.TimeColumn(E.TIMELINE_SAMPLE, sequence=sample[sl])],
+                                       rr.Scalars.columns(scalars=angle[sl])), rec, rows=rows)
+    send_poses(rr, rec, "/q", angle, 1, t=t, sample=sample, rows=rows)
+    send_poses(rr, rec, "/q", -angle, 0, strobe=2e-4 * sample, rows=rows)
+    rec.flush()
+    rec.disconnect()
+    chunks = _read(tmp_path / "rows.rrd")
+    assert sorted(b.num_rows for b in chunks["/y"]) == [5] + [rows] * 5
+    assert sorted(b.num_rows for b in chunks["/q"]) == [5, 5] + [rows] * 10
+    times, cols = _table(chunks["/y"], "sample")
+    np.testing.assert_array_equal(times, sample)
+    np.testing.assert_array_equal(cols["Scalars:scalars"][:, 0], angle)
+    for timeline, times_of, q in (("sample", sample, axis_quat(angle, 1)), ("t", t, axis_quat(angle, 1)),
+                                  ("strobe", 2e-4 * sample, axis_quat(-angle, 0))):
+        times, cols = _table(chunks["/q"], timeline)
+        if timeline == "sample":
+            np.testing.assert_array_equal(times, sample)
+        else:  # nanoseconds
+            np.testing.assert_allclose(times.astype(np.int64), times_of * 1e9, rtol=0, atol=1.0)
+        np.testing.assert_array_equal(cols["Transform3D:quaternion"], q.astype(np.float32), err_msg=timeline)
+
+
 def test_simulate_save_streams_a_whole_rrd_and_never_overwrites(tmp_path):
     env = {"PYTHONPATH": str(__import__("pathlib").Path(__file__).resolve().parent.parent)}
     import os

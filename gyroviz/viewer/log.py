@@ -4,8 +4,9 @@
 (`gyroviz.viewer.plots`: angles, envelopes, energies, rates, residuals, analytic error), the
 frequency response (`gyroviz.viewer.response`) and the summary (`gyroviz.viewer.summary`).
 Analysis comes from `gyroviz.core` (beat period, residuals); the loggers only draw it.
-Every per-sample quantity goes through `rr.send_columns` (one call per entity), never a
-per-sample `rr.log` loop; the static parts (meshes, axes, styles, summary) are logged once.
+Every per-sample quantity goes through `rr.send_columns`, in chunks of at most 16,384 rows
+(`gyroviz.viewer.chunks.send_rows`), never a per-sample `rr.log` loop; the static parts
+(meshes, axes, styles, summary) are logged once.
 """
 
 from __future__ import annotations

@@ -28,6 +28,7 @@ from gyroviz.core.exaggeration import auto_exaggeration, auto_factors, nice_fact
 from gyroviz.core.kinematics import axis_quat
 from gyroviz.viewer import entities as E
 from gyroviz.viewer.body_meshes import COLORS, BodyMesh, device_meshes, flat
+from gyroviz.viewer.chunks import ROWS, send_rows
 from gyroviz.viewer.decimate import pose_stride, stride
 
 MAX_TRANSFORMS = 1_000_000  # 3D poses per body on the t timeline, before striding (`pose_stride`)
@@ -282,27 +283,34 @@ def log_motion(rr, rec, P, run, *, exaggerate="auto", exaggerate_turn="auto", ma
 
     # poses on t/sample: gimbal and plate every s-th sample; the slow substrate turn needs fewer
     sub = np.arange(0, n, substrate_stride(s, n, kt, params.omega_z, params.drive_period / run.samples_per_period))
-    def index(idx):
-        return [rr.TimeColumn(E.TIMELINE_T, duration=t[idx]), rr.TimeColumn(E.TIMELINE_SAMPLE, sequence=idx)]
     points: dict[str, int] = {}
     # the local rotations of the scene graph (gyroviz.core.kinematics.orientations: substrate
     # about z, gimbal about x, plate about the gimbal's y), without the world products
-    for body, idx, q in (("substrate", sub, axis_quat(kt * params.omega_z * run.tau[sub], 2)),
-                         ("gimbal", sel, axis_quat(k * run.phi[sel], 0)),
-                         ("plate", sel, axis_quat(k * run.theta[sel], 1))):
-        rr.send_columns(P(E.BODIES[body]), indexes=index(idx), columns=rr.Transform3D.columns(quaternion=q),
-                        recording=rec)
+    for body, idx, angle, axis in (("substrate", sub, kt * params.omega_z * run.tau[sub], 2),
+                                   ("gimbal", sel, k * run.phi[sel], 0), ("plate", sel, k * run.theta[sel], 1)):
+        send_poses(rr, rec, P(E.BODIES[body]), angle, axis, t=t[idx], sample=idx)
         points[E.BODIES[body]] = len(idx)
     # the strobe timeline: its own chunks, without t or sample, so each timeline has one pose set
-    strobe_t = [rr.TimeColumn(TIMELINE_STROBE, duration=st.tau / params.omega1)]
-    for body, q in (("substrate", axis_quat(kt * params.omega_z * st.tau, 2)),
-                    ("gimbal", axis_quat(k * st.phi, 0)), ("plate", axis_quat(k * st.theta, 1))):
-        rr.send_columns(P(E.BODIES[body]), indexes=strobe_t, columns=rr.Transform3D.columns(quaternion=q),
-                        recording=rec)
+    strobe_s = st.tau / params.omega1
+    for body, angle, axis in (("substrate", kt * params.omega_z * st.tau, 2), ("gimbal", k * st.phi, 0),
+                              ("plate", k * st.theta, 1)):
+        send_poses(rr, rec, P(E.BODIES[body]), angle, axis, strobe=strobe_s)
     points[f"{TIMELINE_STROBE}:poses"] = len(st)
     return Motion(k, kt, s, len(st), st.apparent_hz, d.limit.factor if d else math.inf,
                   d.true_limit.factor if d else math.inf, gap, true_gap, bool(d and d.overlap), label, notes,
                   colors, mesh_source, size, points)
+
+
+def send_poses(rr, rec, path: str, angle: np.ndarray, axis: int, *, t=None, sample=None, strobe=None,
+               rows: int = ROWS) -> None:
+    """One body's rotations by `angle` (rad, as drawn) about coordinate `axis`, at the times
+    `t` (seconds) and samples `sample` of the t and sample timelines, or at the times
+    `strobe` of the strobe timeline. The quaternions are made chunk by chunk (`send_rows`)."""
+    def columns(sl):
+        index = ([rr.TimeColumn(TIMELINE_STROBE, duration=strobe[sl])] if strobe is not None else
+                 [rr.TimeColumn(E.TIMELINE_T, duration=t[sl]), rr.TimeColumn(E.TIMELINE_SAMPLE, sequence=sample[sl])])
+        return index, rr.Transform3D.columns(quaternion=axis_quat(angle[sl], axis))
+    send_rows(rr, path, len(angle), columns, rec, rows)
 
 
 def _log_scene(rr, rec, P, meshes, size: float, label: str, strobe_text: str, true_text: str) -> None:

@@ -40,8 +40,9 @@ from typing import Any
 import numpy as np
 
 from gyroviz.viewer import entities as E
+from gyroviz.viewer.chunks import send_rows
 from gyroviz.viewer.decimate import minmax_indices, stride
-from gyroviz.viewer.motion import TIMELINE_STROBE, time_columns
+from gyroviz.viewer.motion import time_columns
 
 HEADROOM = 1.05   # the range ends this much above the peak
 RIPPLE_POINTS = 40_000  # per energy or rate series: 25 per pixel of a 1600 px wide plot
@@ -223,8 +224,9 @@ class SeriesLog:
     def send(self, path: str, idx: np.ndarray, seconds: np.ndarray, y: np.ndarray, scale: Scale | None = None) -> None:
         """Values `y` of the samples `idx` at times `seconds`, on every timeline."""
         rr = self.rr
-        rr.send_columns(self.path(path), indexes=time_columns(rr, seconds, slice(None), idx),
-                        columns=rr.Scalars.columns(scalars=scale(y) if scale is not None else y), recording=self.rec)
+        y = scale(y) if scale is not None else y
+        send_rows(rr, self.path(path), len(idx), lambda sl: (time_columns(rr, seconds[sl], slice(None), idx[sl]),
+                                                             rr.Scalars.columns(scalars=y[sl])), self.rec)
         self.points[path] = len(idx)
 
 
@@ -295,17 +297,17 @@ def log_envelopes(out: SeriesLog, tau: np.ndarray, a1: np.ndarray, a2: np.ndarra
     es = stride(len(tau), max_points)
     tau, a1, a2 = (np.asarray(v)[::es] for v in (tau, a1, a2))
     dtau = params.drive_period / samples_per_period
-    index = [rr.TimeColumn(E.TIMELINE_T, duration=tau / params.omega1),
-             rr.TimeColumn(E.TIMELINE_SAMPLE, sequence=np.round(tau / dtau).astype(np.int64)),
-             rr.TimeColumn(TIMELINE_STROBE, duration=tau / params.omega1)]
+    seconds, sample = tau / params.omega1, np.round(tau / dtau).astype(np.int64)
     for (path, (name, _)), a in zip(E.ENVELOPES.items(), (a1, a2)):
         color, what = out.styles.get(path, (ENVELOPE_COLOR, label))  # a styled name goes in the brackets
         out.style(path, color, 3.5, f"{name} ({what})", minmax=False, count=2, styled=False)
-        if len(a):
-            rr.send_columns(out.path(path), indexes=index,
-                            columns=rr.Scalars.columns(scalars=scale(np.column_stack([a, -a]))), recording=out.rec)
+        y = scale(np.column_stack([a, -a]))
+
+        def columns(sl: slice, y: np.ndarray = y) -> tuple:
+            return time_columns(rr, seconds[sl], slice(None), sample[sl]), rr.Scalars.columns(scalars=y[sl])
+        send_rows(rr, out.path(path), len(a), columns, out.rec)
         out.points[path] = len(a)
-    return index
+    return time_columns(rr, seconds, slice(None), sample)
 
 
 def log_residuals(out: SeriesLog, check, colors: dict) -> None:

@@ -26,11 +26,11 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from gyroviz.core.kinematics import axis_quat
 from gyroviz.viewer import entities as E
 from gyroviz.viewer.decimate import bucket_size, pose_stride
 
-BATCH = 1 << 16  # poses per body and Rerun chunk while the run streams
+AXES = {"substrate": 2, "gimbal": 0, "plate": 1}  # each body turns about z, x, y of its parent
+BATCH = 1 << 16  # poses per body gathered while the run streams, then sent (`send_poses` chunks them)
 
 
 class _Columns:
@@ -244,26 +244,26 @@ class ViewStream:
             if not idx.size:
                 continue
             if body == "substrate":
-                q = axis_quat(self.kt * wz * tau[idx], 2)
+                angle = self.kt * wz * tau[idx]
             elif body == "gimbal":
-                q = axis_quat(self.k * y[0, idx], 0)
+                angle = self.k * y[0, idx]
                 self._angles.append(y[0, idx], y[2, idx])
             else:
-                q = axis_quat(self.k * y[2, idx], 1)
-            self._pending[body].append((idx, tau[idx] / omega1, q))
+                angle = self.k * y[2, idx]
+            self._pending[body].append((idx, tau[idx] / omega1, angle))
             self._waiting[body] += idx.size
         self._send(final=False)
 
     def _send(self, *, final: bool) -> None:
+        from gyroviz.viewer.motion import send_poses
+
         rr = self.rr
         for body, parts in self._pending.items():
             if not parts or not (final or self._waiting[body] >= BATCH):
                 continue
             self._pending[body], self._waiting[body] = [], 0
-            idx, t, q = (np.concatenate(p) for p in zip(*parts))
-            rr.send_columns(E.join("/", E.BODIES[body]), indexes=[rr.TimeColumn(E.TIMELINE_T, duration=t),
-                                                     rr.TimeColumn(E.TIMELINE_SAMPLE, sequence=idx)],
-                            columns=rr.Transform3D.columns(quaternion=q), recording=self.rec)
+            idx, t, angle = (np.concatenate(p) for p in zip(*parts))
+            send_poses(rr, self.rec, E.join("/", E.BODIES[body]), angle, AXES[body], t=t, sample=idx)
             self.points[E.BODIES[body]] = self.points.get(E.BODIES[body], 0) + idx.size
 
     def _strobe_block(self, start: int, stop: int, tau: np.ndarray, y: np.ndarray) -> None:
@@ -286,7 +286,7 @@ class ViewStream:
 
     def _strobe_poses(self, at: np.ndarray, phi: np.ndarray, theta: np.ndarray, final: bool = False) -> None:
         """Keep the strobe angles (for the clearance) and send the poses in batches."""
-        from gyroviz.viewer.motion import TIMELINE_STROBE
+        from gyroviz.viewer.motion import TIMELINE_STROBE, send_poses
 
         self._strobe.append(phi, theta)
         self._strobe_pending.append(np.vstack([at, phi, theta]))
@@ -296,11 +296,9 @@ class ViewStream:
         tau, phi, theta = np.hstack(self._strobe_pending)
         self._strobe_pending, self._strobe_waiting = [], 0
         rr, p = self.rr, self.params
-        strobe_t = [rr.TimeColumn(TIMELINE_STROBE, duration=tau / p.omega1)]
-        for body, q in (("substrate", axis_quat(self.kt * p.omega_z * tau, 2)),
-                        ("gimbal", axis_quat(self.k * phi, 0)), ("plate", axis_quat(self.k * theta, 1))):
-            rr.send_columns(E.join("/", E.BODIES[body]), indexes=strobe_t,
-                            columns=rr.Transform3D.columns(quaternion=q), recording=self.rec)
+        for body, angle in (("substrate", self.kt * p.omega_z * tau), ("gimbal", self.k * phi),
+                            ("plate", self.k * theta)):
+            send_poses(rr, self.rec, E.join("/", E.BODIES[body]), angle, AXES[body], strobe=tau / p.omega1)
         key = f"{TIMELINE_STROBE}:poses"
         self.points[key] = self.points.get(key, 0) + tau.size
 
