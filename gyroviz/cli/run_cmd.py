@@ -44,8 +44,8 @@ def register(sub) -> None:
     g.add_argument("--max-points", type=int, default=None, metavar="N",
                    help="plotted points per series before min/max decimation (default 200000)")
     g.add_argument("--max-transforms", type=int, default=None, metavar="N",
-                   help="3D poses per body before striding (default 1000000; a thinned run keeps about 8 "
-                        "per drive period)")
+                   help="3D poses per body before striding (default 1000000; a thinned run keeps 4 per "
+                        "drive period; a budget at or above the sample count keeps every pose)")
     r = p.add_argument_group("recording")
     r.add_argument("--name", default=None, help="recording name (default: PRESET-YYYYMMDD-HHMMSS)")
     r.add_argument("--out", default="recordings", metavar="DIR",

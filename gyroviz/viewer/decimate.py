@@ -8,8 +8,8 @@ Rules (docs/viewer.md):
   the signal survives, so the envelope of an oscillation is exact at the sample level; the
   kept points are real samples, not averages.
 - 3D transforms are thinned by a plain stride s = ceil(n / max_transforms), and a run that is
-  thinned at all keeps about 8 poses per drive period: the pose is exact at the logged
-  samples and held in between.
+  thinned at all keeps about 4 poses per drive period (the carrier's quarter periods): the
+  pose is exact at the logged samples and held in between.
 """
 
 from __future__ import annotations
@@ -51,10 +51,15 @@ def bucket_size(n: int, max_points: int) -> int:
     return max(2, math.ceil(2 * n / max(max_points - 4, 2)))
 
 
-def pose_stride(n: int, max_transforms: int, samples_per_period: int, per_period: int = 8) -> int:
+POSES_PER_PERIOD = 4  # a thinned run's 3D poses per drive period on the t timeline
+
+
+def pose_stride(n: int, max_transforms: int, samples_per_period: int, per_period: int = POSES_PER_PERIOD) -> int:
     """Stride of the 3D poses: every pose of a run within `max_transforms`; a longer run,
-    thinned anyway, keeps `per_period` poses per drive period (enough to follow the carrier
-    when scrubbing), or fewer when `max_transforms` asks for it."""
+    thinned anyway, keeps `per_period` poses per drive period, or fewer when `max_transforms`
+    asks for it. Four follow the carrier's sign and phase when scrubbing the t timeline (the
+    strobe timeline shows the motion itself); each pose is a row Rerun encodes, and halving
+    them from eight cut the default `gyroviz run` by a tenth."""
     s = stride(n, max_transforms)
     return s if s == 1 else max(s, samples_per_period // max(per_period, 1))
 
