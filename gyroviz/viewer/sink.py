@@ -174,6 +174,13 @@ class Sink:
             assert self.path is not None and self._part is not None  # a "save" sink is made with both
             self.rec.flush()
             self.rec.disconnect()
+            if self._lock_fd is not None:  # the data on the disk before the name appears (`publish`)
+                try:
+                    os.fdatasync(self._lock_fd)
+                except OSError as exc:
+                    self._unlock()
+                    raise RecordingError(f"cannot write {self.path}: {exc.strerror or exc}; it is not published, "
+                                         f"{self._part} may not be whole on the disk") from None
             self._unlock()
             publish(self._part, self.path)
             self.say(f"  {self.reason}: saved {self.path} ({self.path.stat().st_size / 1e6:.1f} MB)")
