@@ -80,12 +80,24 @@ def test_glb_round_trip_keeps_the_geometry_and_colours(exported):
             assert tuple(mesh.visual.material.baseColorFactor) == G.COLORS[name]
 
 
-def test_shipped_meshes_are_what_gyroviz_mesh_writes(exported):
+def test_shipped_meshes_are_what_gyroviz_mesh_writes(exported, tmp_path):
+    """The same solids, part by part: volume, area, bounds, colour. Not the same bytes: the
+    boolean engine's triangulation is not part of its result (manifold3d 4 cuts the gimbal
+    frame into 72 triangles where 3 made 80, with the same vertices, volume and area)."""
     shipped = glb_files()
     assert tuple(shipped) == BODIES
     for body in BODIES:
-        assert shipped[body] == (exported / f"{body}.glb").read_bytes(), \
-            f"gyroviz/assets/{body}.glb is stale: run `gyroviz mesh --out gyroviz/assets` and commit it"
+        (tmp_path / f"{body}.glb").write_bytes(shipped[body])
+        ours, fresh = G.load_glb(tmp_path / f"{body}.glb"), G.load_glb(exported / f"{body}.glb")
+        stale = f"gyroviz/assets/{body}.glb is stale: run `gyroviz mesh --out gyroviz/assets` and commit it"
+        assert set(ours) == set(fresh), stale
+        for name, mesh in ours.items():
+            ref = fresh[name]
+            assert mesh.is_watertight, stale
+            assert mesh.volume == pytest.approx(ref.volume, rel=1e-6), stale
+            assert mesh.area == pytest.approx(ref.area, rel=1e-6), stale
+            np.testing.assert_allclose(mesh.bounds, ref.bounds, rtol=0, atol=5e-11, err_msg=stale)
+            assert tuple(mesh.visual.material.baseColorFactor) == tuple(ref.visual.material.baseColorFactor)
 
 
 def test_numpy_glb_reader_agrees_with_trimesh(exported):

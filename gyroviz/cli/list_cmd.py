@@ -36,7 +36,7 @@ def state_of(i) -> str:
 def table(infos) -> list[str]:
     head = ("file", "date", "preset", "model", "sigma", "f0", "c1", "c2", "omega_z", "duration", "samples", "size",
             "state")
-    rows = [head]
+    rows: list[tuple[str, ...]] = [head]
     for i in infos:
         rrd = i.kind == "rrd"
         rows.append((i.path.name, i.created.strftime("%Y-%m-%d %H:%M:%S") if i.created else "-", i.preset or "-",
