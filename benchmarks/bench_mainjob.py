@@ -4,8 +4,11 @@ Each round runs, in fresh interpreters and in alternating order, ``gyroviz simul
 baseline: the same preset, model, length and tolerances, no recording) and ``gyroviz run
 --headless --save X.rrd`` (the default main job headless: MCAP and .rrd written, no viewer
 started). The figure is the median over the rounds of the per-round ratio run / simulate.
-Goal: at most 1.5x. The integrator is compiled (or loaded from numba's cache) once before
-the rounds, so neither side pays the first-run compilation.
+Goal: at most 1.5x. Both commands run once before the rounds, so neither pays the first
+run's compilation in a round: numba's (the integrator, and what the run's analysis
+compiles), and Python's bytecode, which `compileall` writes first (Python writes it on a
+first import anyway, unless PYTHONDONTWRITEBYTECODE is set, as on some CI machines: then
+each start compiles every gyroviz module it imports, 0.14 s for those of `run`).
 
 Usage: ``python benchmarks/bench_mainjob.py [ROUNDS] [-- extra options for both commands]``.
 """
@@ -14,6 +17,7 @@ from __future__ import annotations
 
 import os
 import resource
+import shutil
 import statistics
 import subprocess
 import sys
@@ -49,7 +53,12 @@ def main() -> None:
     extra = argv[argv.index("--") + 1:] if "--" in argv else []
     rounds = int(argv[0]) if argv and argv[0] != "--" else ROUNDS
     with tempfile.TemporaryDirectory(prefix="gyroviz-bench-") as tmp:
+        subprocess.run([sys.executable, "-m", "compileall", "-q", str(Path(_ROOT) / "gyroviz")], check=True,
+                       stdout=subprocess.DEVNULL)
+        warm = Path(tmp) / "warm"
         _time(["simulate", *extra], tmp)  # compile or load the integrator, warm the OS caches
+        _time(["run", "--headless", "--save", str(warm / "x.rrd"), "--out", str(warm), *extra], tmp)
+        shutil.rmtree(warm)
         sim, run, ratios = [], [], []
         for i in range(rounds):
             out = Path(tmp) / f"r{i}"
@@ -65,14 +74,14 @@ def main() -> None:
                 raise SystemExit(f"round {i}: the run did not write both x.rrd and its MCAP recording")
             for f in out.iterdir():  # keep the disk use of the rounds bounded
                 f.unlink()
-    cpu = [r / s for s, r in zip(CPU["simulate"][1:], CPU["run"])]  # the first simulate was the warm-up
+    cpu = [r / s for s, r in zip(CPU["simulate"][1:], CPU["run"][1:])]  # the first of each was the warm-up
     r = statistics.median(ratios)
     print(f"gyroviz simulate {' '.join(extra)}: {statistics.median(sim):.2f} s (median of {rounds})")
     print(f"gyroviz run --headless --save X.rrd: {statistics.median(run):.2f} s")
     print(f"ratio run / simulate: median {r:.2f} (pairs {', '.join(f'{x:.2f}' for x in ratios)}); "
           f"goal <= {GOAL}: {'met' if r <= GOAL else 'NOT met'}")
     print(f"CPU time (user + system, all threads) run / simulate: median {statistics.median(cpu):.2f} "
-          f"(simulate {statistics.median(CPU['simulate'][1:]):.2f} s, run {statistics.median(CPU['run']):.2f} s): "
+          f"(simulate {statistics.median(CPU['simulate'][1:]):.2f} s, run {statistics.median(CPU['run'][1:]):.2f} s): "
           "on a loaded machine the wall ratio tends to this one")
 
 
