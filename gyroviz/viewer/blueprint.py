@@ -124,7 +124,7 @@ def build_blueprint(*, prefixes: Sequence[str] = ("/",), exaggerate: float | Non
     side: list[Any] = []
     if response_plot:
         x_range, y_range = response.bounds()
-        side.append(rrb.Spatial2DView(name="frequency response a(σ) · operating point", origin="/",
+        side.append(rrb.Spatial2DView(name="frequency response a(σ)", origin="/",
                                       contents=under(E.RESPONSE),
                                       visual_bounds=rrb.VisualBounds2D(x_range=x_range, y_range=y_range),
                                       background=(22, 24, 30)))
