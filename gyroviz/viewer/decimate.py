@@ -59,7 +59,7 @@ def pose_stride(n: int, max_transforms: int, samples_per_period: int, per_period
     thinned anyway, keeps `per_period` poses per drive period, or fewer when `max_transforms`
     asks for it. Four follow the carrier's sign and phase when scrubbing the t timeline (the
     strobe timeline shows the motion itself); each pose is a row Rerun encodes, and halving
-    them from eight cut the default `gyroviz run` by a tenth."""
+    them from eight cut the default `gyroviz run` by 6-9 %."""
     s = stride(n, max_transforms)
     return s if s == 1 else max(s, samples_per_period // max(per_period, 1))
 
