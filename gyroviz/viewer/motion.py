@@ -32,6 +32,9 @@ from gyroviz.viewer.chunks import ROWS, send_rows
 from gyroviz.viewer.decimate import pose_stride, stride
 
 MAX_TRANSFORMS = 1_000_000  # 3D poses per body on the t timeline, before striding (`pose_stride`)
+# the local rotations of the scene graph (gyroviz.core.kinematics.orientations): the substrate
+# about z, the gimbal about x, the plate about the gimbal's y
+AXES = {"substrate": 2, "gimbal": 0, "plate": 1}
 MM = 1e3                   # scene units per metre: the 3D view is in millimetres
 TURN_STEP = 0.005          # rad: the substrate pose is logged about every TURN_STEP of its turn
 
@@ -284,17 +287,15 @@ def log_motion(rr, rec, P, run, *, exaggerate="auto", exaggerate_turn="auto", ma
     # poses on t/sample: gimbal and plate every s-th sample; the slow substrate turn needs fewer
     sub = np.arange(0, n, substrate_stride(s, n, kt, params.omega_z, params.drive_period / run.samples_per_period))
     points: dict[str, int] = {}
-    # the local rotations of the scene graph (gyroviz.core.kinematics.orientations: substrate
-    # about z, gimbal about x, plate about the gimbal's y), without the world products
-    for body, idx, angle, axis in (("substrate", sub, kt * params.omega_z * run.tau[sub], 2),
-                                   ("gimbal", sel, k * run.phi[sel], 0), ("plate", sel, k * run.theta[sel], 1)):
-        send_poses(rr, rec, P(E.BODIES[body]), angle, axis, t=t[idx], sample=idx)
+    # each body's local rotation (`AXES`), without the world products
+    for body, idx, angle in (("substrate", sub, kt * params.omega_z * run.tau[sub]),
+                             ("gimbal", sel, k * run.phi[sel]), ("plate", sel, k * run.theta[sel])):
+        send_poses(rr, rec, P(E.BODIES[body]), angle, AXES[body], t=t[idx], sample=idx)
         points[E.BODIES[body]] = len(idx)
     # the strobe timeline: its own chunks, without t or sample, so each timeline has one pose set
     strobe_s = st.tau / params.omega1
-    for body, angle, axis in (("substrate", kt * params.omega_z * st.tau, 2), ("gimbal", k * st.phi, 0),
-                              ("plate", k * st.theta, 1)):
-        send_poses(rr, rec, P(E.BODIES[body]), angle, axis, strobe=strobe_s)
+    for body, angle in (("substrate", kt * params.omega_z * st.tau), ("gimbal", k * st.phi), ("plate", k * st.theta)):
+        send_poses(rr, rec, P(E.BODIES[body]), angle, AXES[body], strobe=strobe_s)
     points[f"{TIMELINE_STROBE}:poses"] = len(st)
     return Motion(k, kt, s, len(st), st.apparent_hz, d.limit.factor if d else math.inf,
                   d.true_limit.factor if d else math.inf, gap, true_gap, bool(d and d.overlap), label, notes,

@@ -29,7 +29,6 @@ import numpy as np
 from gyroviz.viewer import entities as E
 from gyroviz.viewer.decimate import bucket_size, pose_stride
 
-AXES = {"substrate": 2, "gimbal": 0, "plate": 1}  # each body turns about z, x, y of its parent
 BATCH = 1 << 16  # poses per body gathered while the run streams, then sent (`send_poses` chunks them)
 
 
@@ -255,7 +254,7 @@ class ViewStream:
         self._send(final=False)
 
     def _send(self, *, final: bool) -> None:
-        from gyroviz.viewer.motion import send_poses
+        from gyroviz.viewer.motion import AXES, send_poses
 
         rr = self.rr
         for body, parts in self._pending.items():
@@ -286,7 +285,7 @@ class ViewStream:
 
     def _strobe_poses(self, at: np.ndarray, phi: np.ndarray, theta: np.ndarray, final: bool = False) -> None:
         """Keep the strobe angles (for the clearance) and send the poses in batches."""
-        from gyroviz.viewer.motion import TIMELINE_STROBE, send_poses
+        from gyroviz.viewer.motion import AXES, TIMELINE_STROBE, send_poses
 
         self._strobe.append(phi, theta)
         self._strobe_pending.append(np.vstack([at, phi, theta]))
